@@ -273,22 +273,36 @@ def line_size(Y: float) -> int:
     return int(math.ceil(Y / 2.0 + 4.0 * Y ** (1.0 / 3.0) + 3.0))
 
 
-def _generator(p0: np.ndarray, pks: Sequence[np.ndarray], deltas: Sequence[float], Ns: Sequence[int]):
-    """Discretised generator (scaled units).  ``p0`` monic of degree n >= 1."""
+def _generator(p0: np.ndarray, pks: Sequence[np.ndarray], deltas: np.ndarray, Ns: Sequence[int]) -> np.ndarray:
+    """Discretised generators for a batch of delay values (scaled units), shape ``(B, m, m)``.
+
+    ``p0`` monic of degree n >= 1; ``deltas`` of shape ``(B, K)``, one column
+    per ``pks[k]``, discretised by ``Ns[k]`` Chebyshev nodes.  A line with
+    ``Ns[k] = 0`` (a delay equal to zero) merges its polynomial into ``p0``
+    (``deg p_k < n`` keeps ``p0`` monic).
+    """
+    deltas = np.asarray(deltas, dtype=float)
+    B = deltas.shape[0]
     n = len(p0) - 1
-    m = n + int(sum(Ns))
-    M = np.zeros((m, m))
+    lines = [(k, N) for k, N in enumerate(Ns) if N > 0]
+    m = n + sum(N for _, N in lines)
+    M = np.zeros((B, m, m))
+    for k, N in enumerate(Ns):
+        if N == 0:
+            p0 = _poly.add(p0, pks[k])
     if n > 1:
-        M[np.arange(n - 1), np.arange(1, n)] = 1.0
-    M[n - 1, :n] = -p0[::-1][:n]
+        M[:, np.arange(n - 1), np.arange(1, n)] = 1.0
+    M[:, n - 1, :n] = -p0[::-1][:n]
     off = n
-    for c, d, N in zip(pks, deltas, Ns):
+    for k, N in lines:
+        c = pks[k]
         ck = np.zeros(n)
         ck[: len(c)] = c[::-1]
-        D = (2.0 / d) * _cheb(N)
-        M[off:off + N, :n] = np.outer(D[1:, 0], ck)
-        M[off:off + N, off:off + N] = D[1:, 1:]
-        M[n - 1, off + N - 1] -= 1.0
+        Dx = _cheb(N)
+        scale = 2.0 / deltas[:, k]
+        M[:, off:off + N, :n] = (scale[:, None] * Dx[1:, 0])[:, :, None] * ck
+        M[:, off:off + N, off:off + N] = scale[:, None, None] * Dx[1:, 1:][None]
+        M[:, n - 1, off + N - 1] -= 1.0
         off += N
     return M
 
@@ -445,7 +459,7 @@ def _refined(p0s, pks_s, deltas, Ns, R):
     eigenvalues whose Newton iteration failed and that are not close to a
     refined root (roots the listing would otherwise lose without a word).
     """
-    M = _generator(p0s, pks_s, deltas, Ns)
+    M = _generator(p0s, pks_s, np.asarray(deltas, dtype=float)[None, :], Ns)[0]
     lam = np.linalg.eigvals(M)
     lam = lam[np.abs(lam) <= 1.5 * R]
     polys = [p0s] + list(pks_s)
@@ -767,8 +781,6 @@ def stability_grid(
             "max_size",
         )
     max_real = np.full(flat1.size, np.nan)
-    stable = np.zeros(flat1.size, dtype=bool)
-    rechecked = 0
     keys = {}
     for i in range(flat1.size):
         keys.setdefault(tuple(sizes[i]), []).append(i)
@@ -776,16 +788,15 @@ def stability_grid(
     pending = []
     for key, idx in keys.items():
         idx = np.asarray(idx)
-        mr, bad = _grid_batch(p0s, pks_all, deltas[idx], key, R, n)
+        mr, bad = _grid_batch(p0s, pks_all, deltas[idx], key, R)
         max_real[idx] = mr
         pending.extend(idx[bad].tolist())
         done += idx.size
         if progress is not None:
             progress(done, total)
     for i in pending:
-        rechecked += 1
         key = tuple(2 * k for k in sizes[i])
-        mr, bad = _grid_batch(p0s, pks_all, deltas[[i]], key, 2 * R, n)
+        mr, bad = _grid_batch(p0s, pks_all, deltas[[i]], key, 2 * R)
         max_real[i] = mr[0]
     stable = max_real < -mg / rho
     notes = [f"root region bound: {how}"]
@@ -799,37 +810,15 @@ def stability_grid(
         max_real=(max_real * rho).reshape(D1.shape),
         margin=mg,
         radius_rad_s=R * rho,
-        rechecked=rechecked,
+        rechecked=len(pending),
         notes=tuple(notes),
     )
 
 
-def _grid_batch(p0s, pks_all, deltas, key, R, n):
+def _grid_batch(p0s, pks_all, deltas, key, R):
     """Rightmost real part (scaled) for a batch of points sharing line sizes."""
     B = deltas.shape[0]
-    lines = [(k, N) for k, N in enumerate(key) if N > 0]
-    # a delay line of zero length (a delay equal to zero, on the axes) merges its
-    # polynomial into p0; deg p_k < n keeps p0 monic
-    m = n + sum(N for _, N in lines)
-    M = np.zeros((B, m, m))
-    zero_k = [k for k, N in enumerate(key) if N == 0]
-    p0b = p0s
-    for k in zero_k:
-        p0b = _poly.add(p0b, pks_all[k])
-    if n > 1:
-        M[:, np.arange(n - 1), np.arange(1, n)] = 1.0
-    M[:, n - 1, :n] = -p0b[::-1][:n]
-    off = n
-    for k, N in lines:
-        c = pks_all[k]
-        ck = np.zeros(n)
-        ck[: len(c)] = c[::-1]
-        Dx = _cheb(N)
-        scale = 2.0 / deltas[:, k]
-        M[:, off:off + N, :n] = scale[:, None, None] * np.outer(Dx[1:, 0], ck)[None]
-        M[:, off:off + N, off:off + N] = scale[:, None, None] * Dx[1:, 1:][None]
-        M[:, n - 1, off + N - 1] -= 1.0
-        off += N
+    M = _generator(p0s, pks_all, deltas, key)
     lam_all = np.linalg.eigvals(M)  # (B, m)
     polys = [p0s] + list(pks_all)
     # refine the rightmost few eigenvalues inside the resolved disc (the verdict
