@@ -79,7 +79,7 @@ MARGIN_REL = 1e-9
 
 
 # ---------------------------------------------------------------------------
-# shared helpers (also used by delays.py)
+# shared helpers (also used by the delays package)
 # ---------------------------------------------------------------------------
 def check_qpoly(P, field: str = "P") -> QPoly:
     if not isinstance(P, QPoly):
