@@ -146,26 +146,23 @@ def test_stable_region_agrees_with_an_independent_grid():
     g = stability_grid(P, np.linspace(0.0, 1.0, 26), np.linspace(0.0, 0.5, 21))
     D1, D2 = np.meshgrid(g.d1_s, g.d2_s, indexing="ij")
     assert np.array_equal(m.stable(D1, D2), g.stable)
-    # the polygon: closed, inside the box, and every stable grid point reachable
-    # from the origin without crossing a curve lies in it (the region is star-shaped here)
-    assert m.region_star_shaped is True
-    poly = m.region
-    assert np.allclose(poly[0], 0) and np.allclose(poly[-1], 0)
-    from matplotlib.path import Path
-
-    inside = Path(poly).contains_points(np.column_stack([D1.ravel(), D2.ravel()]), radius=1e-9)
-    counts = m.unstable_count(D1, D2).ravel()
-    interior = (D1.ravel() > 0) & (D2.ravel() > 0)
-    assert np.all(inside[interior & (counts == 0)])
-    assert not np.any(inside[interior & (counts > 0)])
+    # the shading: exact in d2 on each column, so at the column centres it is the grid's verdict
+    rc = m.region
+    assert rc.consistent
+    cols = rc.d1_s[::16]
+    gc = stability_grid(P, cols, np.linspace(0.01, 0.49, 17))
+    C1, C2 = np.meshgrid(gc.d1_s, gc.d2_s, indexing="ij")
+    assert np.array_equal(rc.stable_at(C1, C2), gc.stable)
+    assert np.array_equal(rc.count_at(C1, C2), m.unstable_count(C1, C2))
 
 
 def test_origin_unstable_is_said():
     P = s - 0.5 + 0.2 * d1 + 0.1 * d2
     m = two_delay_map(P, d1_max=5.0, d2_max=5.0)
-    assert not m.stable_at_origin and m.unstable_at_origin == 1 and m.region is None
-    assert any("not stable" in n for n in m.notes)
+    assert not m.stable_at_origin and m.unstable_at_origin == 1
+    assert any("origin is not stable (1 root in" in n for n in m.notes)
     assert not np.any(m.stable(np.linspace(0, 5, 7), np.linspace(0, 5, 7)))
+    assert not np.any(m.region.stable_mask(rows=50)) and not m.region.stable_intervals()
 
 
 def test_delay_independent_stability_has_no_curves():

@@ -251,19 +251,32 @@ def plot_run(run, path: Path, title: str = "", force_unit: str = "") -> None:
 
 
 def draw_delay_map(ax, m, points=None, title: str = "") -> None:
-    """Two-delay crossing curves (colour: crossing frequency), the stable region containing
-    the origin shaded, and optional labelled points (Gadi et al. Fig. 4)."""
+    """Two-delay crossing curves (colour: crossing frequency), the stable set shaded from the
+    map's root counts (every region with no unstable root, whether or not connected to the
+    origin), and optional labelled points (Gadi et al. Fig. 4)."""
+    import matplotlib
     import matplotlib.colors as mcolors
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
 
+    handles = []
+    rc = m.region
+    if rc is not None:
+        mask = rc.stable_mask(rows=800)
+        if mask.any():
+            img = np.ma.masked_where(~mask, np.ones(mask.shape))
+            ax.imshow(img, origin="lower", extent=(0.0, m.d1_max, 0.0, m.d2_max), aspect="auto",
+                      cmap=mcolors.ListedColormap(["C2"]), alpha=0.2, interpolation="nearest", zorder=0)
+            handles.append(Patch(color="C2", alpha=0.2, label="stable (no root in Re s > 0)"))
     ws = np.concatenate([c.points[:, 2] for c in m.curves]) if m.curves else np.array([1.0])
     norm = mcolors.Normalize(vmin=float(np.min(ws)), vmax=float(np.max(ws)))
-    if m.region is not None and m.stable_at_origin:
-        ax.fill(m.region[:, 0], m.region[:, 1], color="C2", alpha=0.15, lw=0, label="stable region (from the origin)")
     sc = None
     for c in m.curves:
         sc = ax.scatter(c.points[:, 0], c.points[:, 1], c=c.points[:, 2], s=2, cmap="plasma", norm=norm)
     if sc is not None:
         ax.figure.colorbar(sc, ax=ax, label="crossing frequency (rad/s)")
+        handles.append(Line2D([], [], ls="", marker="o", ms=3, color=matplotlib.colormaps["plasma"](0.5),
+                              label="crossing curves (roots on the imaginary axis)"))
     if points:
         for name, (a, b) in points.items():
             ok = bool(m.stable(a, b))
@@ -273,9 +286,14 @@ def draw_delay_map(ax, m, points=None, title: str = "") -> None:
     ax.set_ylim(0, m.d2_max)
     ax.set_xlabel(f"{m.names[0]} (s)")
     ax.set_ylabel(f"{m.names[1]} (s)")
-    ax.set_title(title or "Stability crossing curves", fontsize=10)
+    head = title or "Stability crossing curves"
+    if not m.curves:
+        head += ("\n" if title else " ") + "(no crossing curve in the box: " + (
+            "stable throughout)" if rc is not None and mask.all() else "stability does not change in it)")
+    ax.set_title(head, fontsize=10)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right")
+    if handles:
+        ax.legend(handles=handles, fontsize=8, loc="upper right")
 
 
 def plot_delay_map(m, path: Path, system=None, points=None, title: str = "") -> None:
@@ -287,14 +305,36 @@ def plot_delay_map(m, path: Path, system=None, points=None, title: str = "") -> 
     save(fig, path)
 
 
+def _values_text(key: str, vals) -> str:
+    vals = [f"{v:g}" for v in vals]
+    return f"{key} = " + (", ".join(vals) if len(vals) <= 6 else ", ".join(vals[:5]) + f", ... ({len(vals)} values)")
+
+
 def draw_critical_sweep(ax, sw, key: str, title: str = "") -> None:
     """Critical delay (``d1 = d2``) against the swept parameter (Gadi et al. Fig. 3); ``key`` names it
-    on the axis."""
-    ax.plot(sw.values, sw.critical_delay_s, "C0-")
+    on the axis.  Values without a critical delay (stable for every delay, or not stable without
+    delay) are marked on the axis and named in the legend."""
+    y = np.asarray(sw.critical_delay_s, float)
+    has = np.isfinite(y)
+    if np.any(has):
+        ax.plot(sw.values, y, "C0-", label="critical delay, d1 = d2")
+    every = np.array([r.stable_for_all_delays for r in sw.results], dtype=bool)
+    unstable0 = ~np.asarray(sw.stable_at_zero, bool)
+    for sel, mark, what in ((every & ~has, "C2^", "stable for every delay"),
+                            (unstable0 & ~has, "C3v", "unstable without delay"),
+                            (~has & ~every & ~unstable0, "kx", "no crossing found")):
+        if np.any(sel):
+            ax.plot(sw.values[sel], np.zeros(int(sel.sum())), mark, ms=4, clip_on=False,
+                    label=f"no critical delay ({what}): {_values_text(key, sw.values[sel])}")
     ax.set_xlabel(key)
     ax.set_ylabel("critical delay, d1 = d2 (s)")
-    ax.set_title(title or f"Critical delay against {key}", fontsize=10)
+    head = title or f"Critical delay against {key}"
+    if not np.any(has):
+        head += "\n(no value has a critical delay)"
+        ax.set_ylim(0.0, 1.0)
+    ax.set_title(head, fontsize=10)
     ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
 
 
 def plot_critical_sweep(sw, key: str, path: Path, title: str = "") -> None:
@@ -305,24 +345,37 @@ def plot_critical_sweep(sw, key: str, path: Path, title: str = "") -> None:
 
 def draw_map_sweep(ax, sw, key: str, title: str = "", every: int | None = None) -> None:
     """Two-delay crossing curves for every ``every``-th swept value (Gadi et al. Fig. 5); ``key`` names
-    the parameter in the legend."""
+    the parameter in the legend.  Values drawn without a crossing curve in the box are named in the
+    legend (and in the title when none has one)."""
     import matplotlib
+    from matplotlib.lines import Line2D
 
     vals = sw.values
     every = every or max(1, len(vals) // 8)
     cmap = matplotlib.colormaps["viridis"]
-    for i in range(0, len(vals), every):
+    shown = list(range(0, len(vals), every))
+    none = []
+    for i in shown:
         m = sw.maps[i]
         color = cmap(i / max(1, len(vals) - 1))
+        if not m.curves:
+            none.append(vals[i])
         for j, c in enumerate(m.curves):
             ax.plot(c.points[:, 0], c.points[:, 1], "-", color=color, lw=1.0, label=f"{key} = {vals[i]:g}" if j == 0 else None)
     ax.set_xlabel(f"{sw.maps[0].names[0]} (s)")
     ax.set_ylabel(f"{sw.maps[0].names[1]} (s)")
     ax.set_xlim(0, sw.maps[0].d1_max)
     ax.set_ylim(0, sw.maps[0].d2_max)
-    ax.set_title(title or f"Crossing curves against {key}", fontsize=10)
+    head = title or f"Crossing curves against {key}"
+    if len(none) == len(shown):
+        head += "\n(no crossing curve in the box for any value shown)"
+    ax.set_title(head, fontsize=10)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
+    handles, _labels = ax.get_legend_handles_labels()
+    if none:
+        handles.append(Line2D([], [], ls="", label=f"no crossing in the box: {_values_text(key, none)}"))
+    if handles:
+        ax.legend(handles=handles, fontsize=7)
 
 
 def plot_map_sweep(sw, key: str, path: Path, title: str = "", every: int | None = None) -> None:

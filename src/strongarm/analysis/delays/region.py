@@ -1,127 +1,218 @@
-"""The stable region of a two-delay map and root counts in the ``(d1, d2)`` plane."""
+"""Root counts in the ``(d1, d2)`` plane of a two-delay map, and the stable set they give.
+
+The number of roots with ``Re s > 0`` changes only on a stability crossing
+curve, by 2 per conjugate pair, up when the curve is crossed along its normal
+``grad Re s`` (Gu, Niculescu and Chen 2005, the direction of crossing).  So
+the count at any point is the count at the origin plus the signed crossings
+of any path from the origin to it.  Two paths are used:
+
+* :func:`path_counts` -- the straight segment from the origin (point queries);
+* :func:`column_counts` -- along ``d2 = 0`` to ``(d1, 0)`` and then up the
+  vertical line ``d1 = const``: one pass gives the count on every interval of
+  ``d2`` between two crossings, exactly (up to the polyline's chord error),
+  for each of a set of columns.  This is the shading of the map: a region is
+  stable where its count is zero, whether or not it can be seen from the
+  origin or is connected to it.
+
+Units: seconds.
+"""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
+#: Default number of columns of :func:`column_counts`.
+COLUMNS = 400
 
-def _path_crossings(q, A, Bv, N) -> int:
-    """Signed count (2 per pair) of crossings of the segment 0 -> q with segments A -> Bv."""
-    r = q
+
+@dataclass(frozen=True, eq=False)
+class RegionCounts:
+    """Unstable-root counts of a two-delay map on the columns ``d1 = d1_s[j]``.
+
+    Attributes
+    ----------
+    d1_s : ndarray, shape (n,)
+        Column abscissae (s): the centres of ``n`` equal columns of the box.
+    width_s : float
+        Column width (s); column ``j`` stands for ``[d1_s[j] - width_s / 2, d1_s[j] + width_s / 2]``.
+    d2_edges : tuple of ndarray
+        For each column, the ``d2`` (s) where it meets a crossing curve, with ``0`` and
+        ``d2_max`` added: ascending, ``k_j + 1`` values.
+    counts : tuple of ndarray of int
+        For each column, the number of roots with ``Re s > 0`` on each of its ``k_j``
+        intervals.
+    consistent : bool
+        No count went negative, and at the top of every column the count equals
+        the one along the straight path from the origin (a curve missed or
+        doubled, or an inconsistent direction, breaks one of them).
+    never_stable : bool
+        A root stays on the imaginary axis for all delays: no interval is stable,
+        whatever its count.
+    """
+
+    d1_s: np.ndarray
+    width_s: float
+    d2_edges: tuple
+    counts: tuple
+    consistent: bool
+    never_stable: bool = False
+
+    def count_at(self, d1, d2) -> np.ndarray:
+        """Count of the interval of the nearest column that contains ``d2`` (vectorised).
+
+        Exact in ``d2``; sampled in ``d1`` (the column's count stands for its width).
+        """
+        b1, b2 = np.broadcast_arrays(np.asarray(d1, float), np.asarray(d2, float))
+        j = np.clip(np.floor(b1 / self.width_s).astype(int), 0, len(self.d1_s) - 1)
+        out = np.empty(b1.shape, dtype=int)
+        for idx in np.ndindex(b1.shape):
+            e, c = self.d2_edges[j[idx]], self.counts[j[idx]]
+            k = int(np.clip(np.searchsorted(e, b2[idx], side="right") - 1, 0, len(c) - 1))
+            out[idx] = c[k]
+        return out
+
+    def stable_at(self, d1, d2) -> np.ndarray:
+        """True where the shading says stable (count zero, see :meth:`count_at`)."""
+        if self.never_stable:
+            return np.zeros(np.broadcast(np.asarray(d1), np.asarray(d2)).shape, dtype=bool)
+        return self.count_at(d1, d2) == 0
+
+    def stable_intervals(self) -> list[tuple[float, float, float]]:
+        """Every stable ``(d1, d2_lo, d2_hi)`` (s): the column's intervals with count zero."""
+        if self.never_stable:
+            return []
+        out = []
+        for x, e, c in zip(self.d1_s, self.d2_edges, self.counts):
+            for k in np.flatnonzero(c == 0):
+                out.append((float(x), float(e[k]), float(e[k + 1])))
+        return out
+
+    def stable_mask(self, rows: int) -> np.ndarray:
+        """Boolean image ``(rows, n)`` of the stable set: row ``i`` at
+        ``d2 = (i + 1/2) d2_max / rows``, column ``j`` at ``d1_s[j]`` (for drawing)."""
+        n = len(self.d1_s)
+        top = self.d2_edges[0][-1] if n else 0.0
+        y = (np.arange(rows) + 0.5) * top / rows
+        mask = np.zeros((rows, n), dtype=bool)
+        if self.never_stable:
+            return mask
+        for j, (e, c) in enumerate(zip(self.d2_edges, self.counts)):
+            k = np.clip(np.searchsorted(e, y, side="right") - 1, 0, len(c) - 1)
+            mask[:, j] = c[k] == 0
+        return mask
+
+
+def curve_segments(curves, D1: float, D2: float):
+    """Segments ``(A, B, N)`` of the crossing curves for counting (each ``(M, 2)``, s).
+
+    ``N`` is the unit normal ``grad Re s`` of each segment (mean of its ends).
+    The open ends of a curve lie on the box; they are extended outward by
+    ``1e-9`` of the box diagonal so that a path along the box edge meets them.
+    """
+    A_, B_, N_ = [], [], []
+    ext = 1e-9 * math.hypot(D1, D2)
+    for c in curves:
+        pts = c.points[:, :2].copy()
+        if not c.closed and len(pts) >= 2:
+            for end, nb in ((0, 1), (-1, -2)):
+                v = pts[end] - pts[nb]
+                nv = np.hypot(*v)
+                if nv > 0:
+                    pts[end] = pts[end] + ext * v / nv
+        nrm = c.normals
+        A_.append(pts[:-1])
+        B_.append(pts[1:])
+        nm_ = nrm[:-1] + nrm[1:]
+        nm_ /= np.maximum(np.linalg.norm(nm_, axis=1, keepdims=True), 1e-300)
+        N_.append(nm_)
+    if not A_:
+        return ()
+    return np.vstack(A_), np.vstack(B_), np.vstack(N_)
+
+
+def path_counts(q: np.ndarray, n0: int, segments) -> np.ndarray:
+    """Count at each point of ``q`` ``(M, 2)``: ``n0`` plus the signed crossings (2 per pair)
+    of the straight segment from the origin with the curve segments."""
+    q = np.asarray(q, dtype=float).reshape(-1, 2)
+    out = np.full(q.shape[0], int(n0), dtype=int)
+    if not segments or q.shape[0] == 0:
+        return out
+    A, Bv, N = segments
+    # only segments whose bounding box meets that of the paths can be crossed
+    lo, hi = np.minimum(q.min(axis=0), 0.0), np.maximum(q.max(axis=0), 0.0)
+    near = np.all((np.minimum(A, Bv) <= hi) & (np.maximum(A, Bv) >= lo), axis=1)
+    A, Bv, N = A[near], Bv[near], N[near]
     sv = Bv - A
-    den = r[0] * sv[:, 1] - r[1] * sv[:, 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lam = (A[:, 0] * sv[:, 1] - A[:, 1] * sv[:, 0]) / den
-        mu = (A[:, 0] * r[1] - A[:, 1] * r[0]) / den
-    hit = (den != 0) & (lam > 0) & (lam <= 1) & (mu >= 0) & (mu < 1)
-    if not np.any(hit):
-        return 0
-    sgn = np.sign(N[hit] @ r)
-    return int(2 * np.sum(sgn))
-
-
-def _first_hits(dirs_end, A, Bv):
-    """For rays 0 -> dirs_end[i], the first crossing with segments: (lam, seg index) or (inf, -1)."""
-    sv = Bv - A
-    out_l = np.full(len(dirs_end), np.inf)
-    out_j = np.full(len(dirs_end), -1, dtype=int)
+    cross_a = A[:, 0] * sv[:, 1] - A[:, 1] * sv[:, 0]
     chunk = max(1, 2_000_000 // max(len(A), 1))
-    for i0 in range(0, len(dirs_end), chunk):
-        r = dirs_end[i0:i0 + chunk]
+    for i0 in range(0, q.shape[0], chunk):
+        r = q[i0:i0 + chunk]
+        # the side of the path's line each end lies on, half-open (>= 0): an end shared by two
+        # segments has one side, so a path through a vertex counts the curve once, or not at all
+        # where the curve only touches the line
+        sa = r[:, None, 0] * A[None, :, 1] - r[:, None, 1] * A[None, :, 0] >= 0
+        sb = r[:, None, 0] * Bv[None, :, 1] - r[:, None, 1] * Bv[None, :, 0] >= 0
         den = r[:, None, 0] * sv[None, :, 1] - r[:, None, 1] * sv[None, :, 0]
         with np.errstate(divide="ignore", invalid="ignore"):
-            lam = (A[None, :, 0] * sv[None, :, 1] - A[None, :, 1] * sv[None, :, 0]) / den
-            mu = (A[None, :, 0] * r[:, None, 1] - A[None, :, 1] * r[:, None, 0]) / den
-        ok = (den != 0) & (lam > 1e-12) & (lam <= 1) & (mu >= 0) & (mu < 1)
-        lam = np.where(ok, lam, np.inf)
-        j = np.argmin(lam, axis=1)
-        out_l[i0:i0 + chunk] = lam[np.arange(len(r)), j]
-        out_j[i0:i0 + chunk] = np.where(np.isfinite(out_l[i0:i0 + chunk]), j, -1)
-    return out_l, out_j
+            lam = cross_a[None, :] / den  # where along the path (0: origin, 1: the point)
+        hit = (sa != sb) & (den != 0) & (lam > 0) & (lam <= 1)
+        sgn = np.sign(r @ N.T)  # (m, S): the side each crossing goes to
+        out[i0:i0 + chunk] += 2 * np.sum(np.where(hit, sgn, 0.0), axis=1).astype(int)
+    return out
 
 
-def _region_polygon(curves, seg_piece, seg_index, A, Bv, N, D1, D2, n_rays):
-    """Visible part of the stable region from the origin; (polygon, star_shaped, notes)."""
-    notes = []
-    star = True
+def column_counts(n0: int, segments, D1: float, D2: float, columns: int = COLUMNS,
+                  never_stable: bool = False) -> RegionCounts:
+    """Counts on ``columns`` vertical lines of the box (see the module docstring).
 
-    def ray_end(phi):
-        c, s_ = np.cos(phi), np.sin(phi)
-        with np.errstate(divide="ignore"):
-            L = np.minimum(np.where(c > 0, D1 / np.maximum(c, 1e-300), np.inf),
-                           np.where(s_ > 0, D2 / np.maximum(s_, 1e-300), np.inf))
-        return np.stack([L * c, L * s_], axis=-1)
-
-    def hits(phis):
-        ends = ray_end(np.asarray(phis, dtype=float))
-        lam, j = _first_hits(ends, A, Bv) if len(A) else (np.full(len(ends), np.inf), np.full(len(ends), -1))
-        pts = np.where(np.isfinite(lam)[:, None], ends * np.where(np.isfinite(lam), lam, 1.0)[:, None], ends)
-        if len(seg_piece) == 0:
-            return pts, np.full(len(ends), -1), np.full(len(ends), -1)
-        piece = np.where(j >= 0, seg_piece[np.maximum(j, 0)], -1)
-        idx = np.where(j >= 0, seg_index[np.maximum(j, 0)], -1)
-        if np.any(j >= 0):
-            # the first crossing from a stable origin must be destabilizing
-            jj = j[j >= 0]
-            dirs = ends[j >= 0]
-            if np.any(np.sum(N[jj] * dirs, axis=1) < 0):
-                notes.append("a first crossing from the origin is stabilizing: inconsistent directions")
-        return pts, piece, idx
-
-    def box_edge(p):
-        if abs(p[0] - D1) <= 1e-12 * D1:
-            return 0
-        return 1
-
-    phis = np.linspace(0.0, np.pi / 2, n_rays)
-    pts, piece, idx = hits(phis)
-    poly = [np.zeros(2)]
-    for i in range(n_rays):
-        poly.append(pts[i])
-        if i == n_rays - 1:
-            break
-        lo_phi, hi_phi = phis[i], phis[i + 1]
-        p_lo, k_lo, j_lo = pts[i], piece[i], idx[i]
-        for _guard in range(8):
-            p_hi, k_hi, j_hi = pts[i + 1], piece[i + 1], idx[i + 1]
-            if k_lo == k_hi and (k_lo < 0 and box_edge(p_lo) == box_edge(p_hi) or k_lo >= 0):
-                break
-            # localise the change by bisection on the ray angle
-            a, b = lo_phi, hi_phi
-            pa, ka, ja = p_lo, k_lo, j_lo
-            pb, kb, jb = p_hi, k_hi, j_hi
-            for _ in range(45):
-                mid = 0.5 * (a + b)
-                pm, km, jm = hits([mid])
-                if km[0] == ka and (ka >= 0 or box_edge(pm[0]) == box_edge(pa)):
-                    a, pa, ja = mid, pm[0], jm[0]
-                else:
-                    b, pb, kb, jb = mid, pm[0], km[0], jm[0]
-            if ka < 0 and kb < 0:
-                poly.append(np.array([D1, D2]))  # box corner
-            else:
-                if ka >= 0 and kb >= 0 and np.hypot(*(pa - pb)) > 1e-6 * math.hypot(D1, D2):
-                    star = False
-                poly.append(pa)
-                poly.append(pb)
-            if kb == k_hi:
-                break
-            lo_phi, p_lo, k_lo, j_lo = b, pb, kb, jb
-        # vertices of one curve between two hits on it
-        k_a, j_a, j_b = piece[i], idx[i], idx[i + 1]
-        if k_a >= 0 and k_a == piece[i + 1] and j_a != j_b:
-            cp = curves[k_a].points[:, :2]
-            seq = range(j_a + 1, j_b + 1) if j_b > j_a else range(j_a, j_b, -1)
-            vs = cp[list(seq)]
-            ang = np.arctan2(vs[:, 1], vs[:, 0])
-            if np.all((ang >= phis[i] - 1e-12) & (ang <= phis[i + 1] + 1e-12)):
-                poly.extend(vs)
-            else:
-                star = False
-    poly.append(np.zeros(2))
-    P_ = np.array(poly)
-    keep = np.concatenate([[True], np.any(np.abs(np.diff(P_, axis=0)) > 0, axis=1)])
-    return P_[keep], star, notes
-
+    Each column starts from the count at ``(d1, 0)`` (the path along ``d2 = 0``)
+    and adds ``+-2`` at every crossing with a curve on the way up, the sign
+    that of the normal's ``d2`` component; its count at ``d2_max`` is checked
+    against the straight path from the origin to ``(d1, d2_max)``.
+    """
+    n = int(columns)
+    width = D1 / n
+    xs = (np.arange(n) + 0.5) * width
+    base = path_counts(np.column_stack([xs, np.zeros(n)]), n0, segments)
+    top = path_counts(np.column_stack([xs, np.full(n, D2)]), n0, segments)  # another path: a check
+    edges, counts = [], []
+    consistent = True
+    cols = np.zeros(0, dtype=int)
+    ys = np.zeros(0)
+    sg = np.zeros(0, dtype=int)
+    if segments:
+        A, Bv, N = segments
+        x0, x1 = np.minimum(A[:, 0], Bv[:, 0]), np.maximum(A[:, 0], Bv[:, 0])
+        # the columns each segment spans (half-open in d1: a shared vertex counts once)
+        j0 = np.ceil(x0 / width - 0.5).astype(int)
+        j1 = np.ceil(x1 / width - 0.5).astype(int)  # first column at or beyond x1
+        j0, j1 = np.clip(j0, 0, n), np.clip(j1, 0, n)
+        span = np.maximum(j1 - j0, 0)
+        seg = np.repeat(np.arange(len(A)), span)
+        cols = np.concatenate([np.arange(a, b) for a, b in zip(j0[span > 0], j1[span > 0])]) if seg.size else seg
+        x = xs[cols]
+        ok = (x0[seg] <= x) & (x < x1[seg])
+        seg, cols, x = seg[ok], cols[ok], x[ok]
+        t = (x - A[seg, 0]) / (Bv[seg, 0] - A[seg, 0])
+        ys = A[seg, 1] + t * (Bv[seg, 1] - A[seg, 1])
+        inside = (ys > 0) & (ys < D2)
+        seg, cols, ys = seg[inside], cols[inside], ys[inside]
+        sg = np.where(N[seg, 1] > 0, 2, -2)
+        order = np.lexsort((ys, cols))
+        cols, ys, sg = cols[order], ys[order], sg[order]
+    bounds = np.searchsorted(cols, np.arange(n + 1))
+    for j in range(n):
+        y, g = ys[bounds[j]:bounds[j + 1]], sg[bounds[j]:bounds[j + 1]]
+        c = base[j] + np.concatenate([[0], np.cumsum(g)]).astype(int)
+        e = np.concatenate([[0.0], y, [D2]])
+        if np.any(c < 0) or c[-1] != top[j]:
+            consistent = False
+        # merge neighbouring intervals with the same count (a curve met twice at one point)
+        keep_e = np.concatenate([[True], np.diff(c) != 0, [True]])
+        keep_c = np.concatenate([[True], np.diff(c) != 0])
+        edges.append(e[keep_e])
+        counts.append(c[keep_c])
+    return RegionCounts(xs, float(width), tuple(edges), tuple(counts), bool(consistent), bool(never_stable))

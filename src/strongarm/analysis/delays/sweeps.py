@@ -109,9 +109,9 @@ def two_delay_sweep(
     """Two-delay crossing curves for each parameter value (Gadi et al. Fig. 5).
 
     ``**kw`` is passed to :func:`two_delay_map` (``names``, ``d1_max``,
-    ``d2_max``, ``points_per_curve``, ``region``, ``n_rays``).
+    ``d2_max``, ``points_per_curve``, ``region``, ``columns``).
     """
-    bad = set(kw) - {"names", "d1_max", "d2_max", "points_per_curve", "region", "n_rays"}
+    bad = set(kw) - {"names", "d1_max", "d2_max", "points_per_curve", "region", "columns"}
     if bad:
         raise ModelError(f"unknown keyword(s) {sorted(bad)} for two_delay_map", "kw")
     vals, maps = _run_sweep(builder, values, progress, lambda P: two_delay_map(P, **kw))

@@ -18,7 +18,7 @@ from ...delay import QPoly
 from ...errors import AnalysisError, ModelError, NotSupportedError
 from .._spectral import abs2_in_u, check_qpoly, check_retarded, scale_polys
 from ._terms import TWO_PI, _strip_persistent, _zero_delay_state
-from .region import _path_crossings, _region_polygon
+from .region import COLUMNS, RegionCounts, column_counts, curve_segments, path_counts
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,11 +68,11 @@ class TwoDelayMap:
     unstable_at_origin : int
         Unstable roots at ``d1 = d2 = 0``.
     stable_at_origin : bool
-    region : ndarray of shape (M, 2) or None
-        Polygon (closed, counter-clockwise from the origin) of the part of the
-        stable region containing the origin that is visible from the origin
-        (its star-shaped kernel); equals the region when ``region_star_shaped``.
-    region_star_shaped : bool or None
+    region : RegionCounts or None
+        The number of unstable roots on every interval of ``d2`` between two
+        crossings, on columns of ``d1`` (:func:`.region.column_counts`): the
+        stable set wherever it lies (connected to the origin or not).  Exact
+        in ``d2``, sampled in ``d1`` at the column width.
     persistent_roots_rad_s : tuple of complex
     scale_rad_s : float
     notes : tuple of str
@@ -85,11 +85,11 @@ class TwoDelayMap:
     crossing_set_rad_s: tuple
     unstable_at_origin: int
     stable_at_origin: bool
-    region: np.ndarray | None
-    region_star_shaped: bool | None
+    region: RegionCounts | None
     persistent_roots_rad_s: tuple
     scale_rad_s: float
     notes: tuple = ()
+    zero_root_pinned: bool = False
     _segments: tuple = field(default=(), repr=False)
 
     # ------------------------------------------------------------------ queries
@@ -107,16 +107,11 @@ class TwoDelayMap:
         if np.any((b1 < 0) | (b2 < 0) | (b1 > self.d1_max * (1 + 1e-12)) | (b2 > self.d2_max * (1 + 1e-12))):
             raise AnalysisError("query points must lie in the box of the map", "d1, d2")
         q = np.stack([b1.ravel(), b2.ravel()], axis=1)
-        out = np.full(q.shape[0], self.unstable_at_origin, dtype=int)
-        if self._segments:
-            A, Bv, N = self._segments
-            for i in range(q.shape[0]):
-                out[i] += _path_crossings(q[i], A, Bv, N)
-        return out.reshape(b1.shape)
+        return path_counts(q, self.unstable_at_origin, self._segments).reshape(b1.shape)
 
     def stable(self, d1, d2) -> np.ndarray:
         """True where every root has ``Re s < 0`` (vectorised; see :meth:`unstable_count`)."""
-        if self.persistent_roots_rad_s:
+        if self.persistent_roots_rad_s or self.zero_root_pinned:
             return np.zeros(np.broadcast(np.asarray(d1), np.asarray(d2)).shape, dtype=bool)
         return self.unstable_count(d1, d2) == 0
 
@@ -334,7 +329,7 @@ def two_delay_map(
     points_per_curve: int = 500,
     *,
     region: bool = True,
-    n_rays: int = 181,
+    columns: int = COLUMNS,
 ) -> TwoDelayMap:
     """Stability crossing curves of ``a0 + a1 e^{-s d1} + a2 e^{-s d2}`` in a box.
 
@@ -372,9 +367,10 @@ def two_delay_map(
     points_per_curve : int
         Points of every output polyline (>= 2).
     region : bool
-        Also compute the polygon of the stable region containing the origin.
-    n_rays : int
-        Rays from the origin used for the region polygon.
+        Also count the unstable roots on every region of the box
+        (:class:`~.region.RegionCounts`, the shading of the map).
+    columns : int
+        Columns of ``d1`` for ``region`` (the count is exact along each).
 
     Raises
     ------
@@ -441,45 +437,10 @@ def two_delay_map(
                     pieces.append((k1, k2, i0, i1, full_loop))
         for k1, k2, ta, tb_, full_loop in _clip_pieces(fam, pieces, D1, D2):
             curves.append(_piece(fam, polys, k1, k2, ta, tb_, D1, D2, ppc, rho, full_loop))
-    # segments for counting (pieces ending on the box are extended slightly outwards)
-    A_, B_, N_, pid, sidx = [], [], [], [], []
-    ext = 1e-9 * math.hypot(D1p, D2p)
-    for ci, c in enumerate(curves):
-        pts = c.points[:, :2].copy()
-        if not c.closed and len(pts) >= 2:
-            for end, nb in ((0, 1), (-1, -2)):
-                v = pts[end] - pts[nb]
-                nv = np.hypot(*v)
-                if nv > 0:
-                    pts[end] = pts[end] + ext * v / nv
-        nrm = c.normals
-        A_.append(pts[:-1])
-        B_.append(pts[1:])
-        nm_ = nrm[:-1] + nrm[1:]
-        nm_ /= np.maximum(np.linalg.norm(nm_, axis=1, keepdims=True), 1e-300)
-        N_.append(nm_)
-        pid.append(np.full(len(pts) - 1, ci))
-        sidx.append(np.arange(len(pts) - 1))
-    if A_:
-        A = np.vstack(A_)
-        Bv = np.vstack(B_)
-        Nn = np.vstack(N_)
-        seg_piece = np.concatenate(pid)
-        seg_index = np.concatenate(sidx)
-        segs = (A, Bv, Nn)
-    else:
-        A = Bv = Nn = np.zeros((0, 2))
-        seg_piece = seg_index = np.zeros(0, dtype=int)
-        segs = ()
-    poly_out = None
-    star = None
-    if region and stable0:
-        poly_out, star, rn = _region_polygon(curves, seg_piece, seg_index, A, Bv, Nn, D1p, D2p, int(n_rays))
-        notes.extend(sorted(set(rn)))
-        if not star:
-            notes.append("the stable region is not star-shaped from the origin: the polygon is its visible part")
-    elif region:
-        notes.append("the origin is not stable: no stable region containing it")
+    segs = curve_segments(curves, D1p, D2p)
+    counts = None
+    if region:
+        counts = _region_counts(n0, segs, D1p, D2p, columns, bool(persistent) or zero_pinned, stable0, notes)
     if not intervals:
         notes.append("empty crossing set: stability does not depend on the delays")
     return TwoDelayMap(
@@ -490,13 +451,32 @@ def two_delay_map(
         crossing_set_rad_s=tuple((float(a * rho), float(b * rho)) for a, b in intervals),
         unstable_at_origin=n0,
         stable_at_origin=bool(stable0),
-        region=poly_out,
-        region_star_shaped=star,
+        region=counts,
         persistent_roots_rad_s=tuple(complex(p * rho) for p in persistent),
         scale_rad_s=float(rho),
         notes=tuple(notes),
+        zero_root_pinned=bool(zero_pinned),
         _segments=segs,
     )
+
+
+def _region_counts(n0, segs, D1, D2, columns, never_stable, stable0, notes) -> RegionCounts:
+    """The counts of :func:`.region.column_counts`, with what they assume in ``notes``."""
+    ncol = int(columns)
+    if ncol < 1 or ncol > 100_000:
+        raise ModelError(f"must be between 1 and 100000, got {columns}", "columns")
+    rc = column_counts(n0, segs, D1, D2, ncol, never_stable)
+    notes.append(
+        f"stable set: unstable-root counts carried from the origin across the crossing curves by their "
+        f"directions, exact in d2 on {ncol} columns of d1 (width {rc.width_s:.3g} s, sampled in d1)"
+    )
+    if not rc.consistent:
+        notes.append("the root counts of the map are inconsistent (a negative count, or two paths to one point "
+                     "disagree): a crossing curve was missed; check points with rightmost_roots")
+    if not stable0 and not never_stable:
+        notes.append(f"the origin is not stable ({n0} root{'s' if n0 != 1 else ''} in the right half-plane at d1 = d2 = 0)"
+                     + ("; some regions of the box have no unstable root" if rc.stable_intervals() else ""))
+    return rc
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
