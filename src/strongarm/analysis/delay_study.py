@@ -13,10 +13,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import AnalysisError, ConfigError
+from ..errors import AnalysisError, ConfigError, ModelError, NotSupportedError
 from . import delays as D
 
 __all__ = ["DelayStudy", "delay_study", "parse_sweep", "sweep_critical", "sweep_maps", "delay_map"]
+
+
+#: Largest equal-delay critical delay (s) up to which the ``delays`` report also maps unequal delays.
+MAP_FOR_UNEQUAL_UP_TO_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -28,26 +32,70 @@ class DelayStudy:
     names : tuple of str
         The delays of the characteristic function.
     single : SingleDelayResult
-        All delays equal (``d1 = d2 = d``).
+        All delays equal (``d1 = d2 = d``): the critical delay, every switch and
+        every stable interval of ``d`` up to the horizon.
     rightmost : RightmostRoots
         At the configured delay values.
     configured : dict
         The configured delay values (s).
+    unequal : StableSquare or None
+        For two delays: the largest square ``[0, d]^2`` of stable independent
+        delays, from a two-delay map over ``[0, critical delay]^2`` (None when not
+        computed, see ``unequal_note``).
+    unequal_note : str
+        Why ``unequal`` is None, or what it assumes.
     """
 
     names: tuple
     single: object
     rightmost: object
     configured: dict
+    unequal: object = None
+    unequal_note: str = ""
+
+    def _configured_interval(self):
+        """The equal-delay stable interval holding the configured delays, if they are equal."""
+        vals = {self.configured[n] for n in self.names}
+        if len(vals) != 1:
+            return None
+        d = vals.pop()
+        for lo, hi in self.single.stable_intervals:
+            if lo <= d and (hi is None or d < hi):
+                return [lo, hi]
+        return None
 
     def to_json(self) -> dict:
         s, r = self.single, self.rightmost
         roots = list(r.roots)
+        eq = " = ".join(self.names)
+        unstable = [[lo, hi, n] for lo, hi, n in (s.unstable_counts or ()) if n > 0]
+        windows = len(s.stable_intervals) > 1
+        notes = list(s.notes) + [n for n in r.notes if n not in s.notes]
+        if len(self.names) > 1:
+            notes.insert(0, f"the critical delay and the stable intervals are for equal delays ({eq} = d); "
+                            "independent delays can lose stability earlier: see `delays --map`")
+        if windows:
+            notes.insert(1 if len(self.names) > 1 else 0,
+                         f"stability returns: {len(s.stable_intervals)} separate stable intervals of d; "
+                         "a delay beyond the critical delay can be stable again")
+        u = self.unequal
+        unequal = None
+        if u is not None:
+            dc = s.critical_delay_s
+            unequal = {
+                "stable_square_s": u.d_s,
+                "nearest_crossing_s": None if u.point_s is None else dict(zip(self.names, u.point_s)),
+                "frequency_rad_s": u.frequency_rad_s,
+                "equal_over_unequal": (dc / u.d_s) if (dc and u.d_s) else None,
+                "box_s": list(u.box_s),
+                "notes": list(u.notes),
+            }
         return {
             "delays": list(self.names),
             "configured_delays_s": dict(self.configured),
             "stable_at_zero_delay": bool(s.stable_at_zero),
             "critical_delay_s": s.critical_delay_s,
+            "critical_delay_is_for": f"equal delays ({eq} = d)" if len(self.names) > 1 else f"the delay {eq}",
             "crossing_frequency_rad_s": s.crossing_frequency_rad_s,
             "crossing_frequencies_rad_s": list(s.crossing_frequencies_rad_s),
             "switches": [
@@ -55,13 +103,20 @@ class DelayStudy:
                 for w in s.switches
             ],
             "stable_intervals_s": [list(iv) for iv in s.stable_intervals],
+            "unstable_intervals_s": unstable,
+            "stability_returns": bool(windows),
+            "configured_in_stable_interval_s": self._configured_interval(),
             "stable_for_all_delays": bool(s.stable_for_all_delays),
             "horizon_s": s.horizon_s,
             "complete": bool(s.complete),
+            "unequal_delays": unequal,
+            "unequal_delays_note": self.unequal_note,
+            "independent_delays": ("strongarm delays CONFIG --map --png MAP.png (crossing curves and the stable set "
+                                   "in the plane of the two delays)") if len(self.names) == 2 else None,
             "stable_at_configured_delays": bool(r.stable),
             "rightmost_root": [roots[0].real, roots[0].imag] if roots else None,
             "rightmost_roots": [[z.real, z.imag] for z in roots],
-            "notes": list(s.notes) + [n for n in r.notes if n not in s.notes],
+            "notes": notes,
         }
 
 
@@ -73,13 +128,38 @@ def _q(system):
     return q, names
 
 
+def _unequal(q, names, single):
+    """The largest stable square of independent delays, where a map over ``[0, d_c]^2`` is cheap."""
+    if len(names) != 2:
+        return None, ""
+    if not single.stable_at_zero:
+        return None, "not stable without delay: no stable square of independent delays"
+    dc = single.critical_delay_s
+    if dc is None:
+        return None, ("stable for every equal delay; independent delays were not examined here "
+                      "(they may still destabilise): see `delays --map`")
+    if dc > MAP_FOR_UNEQUAL_UP_TO_S:
+        return None, (f"critical delay {dc:.6g} s beyond {MAP_FOR_UNEQUAL_UP_TO_S:g} s: independent delays not mapped "
+                      "here; see `delays --map`")
+    box = dc * (1 + 1e-6)
+    try:
+        m = D.two_delay_map(q, names=tuple(names), d1_max=box, d2_max=box, points_per_curve=500, region=False)
+    except (NotSupportedError, ModelError) as e:
+        return None, f"independent delays not mapped here ({e.message}); see `delays --map`"
+    sq = D.stable_square(m)
+    return sq, ("from the crossing curves over [0, d_c]^2 (d_c the equal-delay critical delay), the nearest "
+                "crossing refined on its curve")
+
+
 def delay_study(system, horizon_s: float | None = None) -> DelayStudy:
-    """All-equal delay margin, switches, and rightmost roots at the configured delays."""
+    """All-equal delay margin, switches, stable intervals, rightmost roots at the configured delays,
+    and (two delays) the largest stable square of independent delays."""
     q, names = _q(system)
     single = D.single_delay(q, horizon_s=horizon_s)
     conf = {n: float(system.delays.get(n, 0.0)) for n in q.names}
     rm = D.rightmost_roots(q, conf)
-    return DelayStudy(names, single, rm, conf)
+    sq, note = _unequal(q, names, single)
+    return DelayStudy(tuple(names), single, rm, conf, sq, note)
 
 
 def delay_map(system, d1_max: float | None = None, d2_max: float | None = None, points: int = 500):

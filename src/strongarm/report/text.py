@@ -128,13 +128,21 @@ def format_analysis(a) -> str:
     if a.delay is not None:
         d = a.delay
         L.append("Delays (" + ", ".join(d["delays"]) + ")")
+        eq = " = ".join(d["delays"])
         if d["stable_for_all_delays"]:
-            L.append("  all equal        stable for every delay")
+            L.append(f"  all equal        stable for every delay {eq}")
         elif d["critical_delay_s"] is not None:
-            L.append(f"  critical delay   {fmt_num(d['critical_delay_s'], 6)} s (all equal) at "
+            L.append(f"  critical delay   {fmt_num(d['critical_delay_s'], 6)} s for equal delays ({eq}) at "
                      f"{fmt_num(d['crossing_frequency_rad_s'], 6)} rad/s")
         else:
             L.append("  critical delay   none (not stable without delay)")
+        if d.get("stability_returns"):
+            L.append(f"  stable, equal    {_ivs(d['stable_intervals_s'][:6])}"
+                     + (" ..." if len(d["stable_intervals_s"]) > 6 else "") + ": stability returns beyond the critical delay")
+        u = d.get("unequal_delays")
+        if u is not None and u.get("stable_square_s") is not None:
+            L.append(f"  unequal delays   stable for every {', '.join(d['delays'])} <= {fmt_num(u['stable_square_s'], 6)} s "
+                     "(see `delays --map`)")
         rr = d["rightmost_root"]
         L.append(f"  configured       {'stable' if d['stable_at_configured_delays'] else 'UNSTABLE'} at "
                  + ", ".join(f"{k} = {fmt_num(v)} s" for k, v in d["configured_delays_s"].items())
@@ -197,26 +205,58 @@ def format_summary(summ: dict, title: str = "") -> str:
     return "\n".join(L) + "\n"
 
 
+def _ivs(ivs) -> str:
+    return ", ".join(f"[{fmt_num(a, 6)}, {fmt_num(b, 6) if b is not None else 'inf'})" for a, b in ivs)
+
+
 def format_delays(d: dict, title: str = "") -> str:
-    """The ``strongarm delays`` report."""
+    """The ``strongarm delays`` report: what holds for equal delays, said as such, every stable
+    interval of the equal delay, and (two delays) the largest stable square of independent ones."""
     L = [f"strongarm delays: {title}" if title else "strongarm delays"]
-    L.append(f"  delays                   {', '.join(d['delays'])} (configured: "
+    names = d["delays"]
+    two = len(names) > 1
+    eq = " = ".join(names) + " = d" if two else names[0]
+    L.append(f"  delays                   {', '.join(names)} (configured: "
              + ", ".join(f"{k} = {fmt_num(v)} s" for k, v in d["configured_delays_s"].items()) + ")")
     L.append(f"  stable without delay     {'yes' if d['stable_at_zero_delay'] else 'NO'}")
+    if two:
+        L.append(f"  equal delays ({eq})")
+    pad = "  " if two else ""
     if d["stable_for_all_delays"]:
-        L.append("  all delays equal         stable for every delay")
+        L.append(f"  {pad}stable for every d       (no crossing of the imaginary axis)")
     elif d["critical_delay_s"] is None:
-        L.append("  critical delay (equal)   none: " + ("unstable without delay (see the stable intervals)"
-                                                        if not d["stable_at_zero_delay"] else "not found"))
+        L.append(f"  {pad}critical delay          none: " + ("unstable without delay (see the stable intervals)"
+                                                          if not d["stable_at_zero_delay"] else "not found"))
     else:
-        L.append(f"  critical delay (equal)   {fmt_num(d['critical_delay_s'], 7)} s at {fmt_num(d['crossing_frequency_rad_s'], 7)} rad/s")
+        L.append(f"  {pad}critical delay          {fmt_num(d['critical_delay_s'], 7)} s at "
+                 f"{fmt_num(d['crossing_frequency_rad_s'], 7)} rad/s (first loss of stability as d grows)")
     if d["switches"]:
-        L.append("  stability switches       " + "; ".join(
+        L.append(f"  {pad}stability switches      " + "; ".join(
             f"{fmt_num(w['delay_s'], 6)} s ({w['direction']}, {fmt_num(w['frequency_rad_s'], 5)} rad/s)" for w in d["switches"][:8])
-            + (" ..." if len(d["switches"]) > 8 else ""))
-    ivs = ", ".join(f"[{fmt_num(a, 6)}, {fmt_num(b, 6) if b is not None else 'inf'})" for a, b in d["stable_intervals_s"])
-    L.append(f"  stable intervals         {ivs or 'none'}  (examined up to {fmt_num(d['horizon_s'], 4)} s"
-             + (", complete)" if d["complete"] else ")"))
+            + (f" ... ({len(d['switches'])} in all)" if len(d["switches"]) > 8 else ""))
+    L.append(f"  {pad}stable intervals of d   {_ivs(d['stable_intervals_s']) or 'none'}  (examined up to "
+             f"{fmt_num(d['horizon_s'], 4)} s" + (", complete)" if d["complete"] else ")"))
+    if d.get("stability_returns"):
+        un = d.get("unstable_intervals_s") or []
+        L.append(f"  {pad}stability returns       yes: unstable on " + ", ".join(
+            f"[{fmt_num(a, 6)}, {fmt_num(b, 6) if b is not None else 'inf'})" for a, b, _n in un[:6])
+            + (" ..." if len(un) > 6 else "") + "; stable again between them")
+    ci = d.get("configured_in_stable_interval_s")
+    if ci is not None and d["critical_delay_s"] is not None and ci[0] > 0:
+        L.append(f"  {pad}configured delays       lie in the stable window [{fmt_num(ci[0], 6)}, "
+                 f"{fmt_num(ci[1], 6) if ci[1] is not None else 'inf'}) beyond the critical delay")
+    if two:
+        L.append(f"  independent delays ({', '.join(names)})")
+        u = d.get("unequal_delays")
+        if u is not None and u["stable_square_s"] is not None:
+            pt = ", ".join(f"{k} = {fmt_num(v, 6)}" for k, v in u["nearest_crossing_s"].items())
+            ratio = u.get("equal_over_unequal")
+            L.append(f"    stable for every       {names[0]}, {names[1]} <= {fmt_num(u['stable_square_s'], 6)} s"
+                     + (f" ({fmt_num(ratio, 3)}x below the equal-delay critical delay)" if ratio and ratio > 1 + 1e-6 else ""))
+            L.append(f"    nearest crossing       {pt} s at {fmt_num(u['frequency_rad_s'], 6)} rad/s")
+        elif d.get("unequal_delays_note"):
+            L.append(f"    not examined here      {d['unequal_delays_note']}")
+        L.append("    the whole plane        strongarm delays CONFIG --map --png MAP.png")
     rr = d["rightmost_root"]
     L.append(f"  at the configured delays {'stable' if d['stable_at_configured_delays'] else 'UNSTABLE'}, rightmost root "
              + (fmt_root(complex(rr[0], rr[1])) if rr else "none"))

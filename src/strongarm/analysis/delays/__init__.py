@@ -30,6 +30,10 @@ delays does the device stay stable":
     ``Omega = {w : |a1| + |a2| >= |a0|, ||a1| - |a2|| <= |a0|}`` by the two
     triangle solutions, with the crossing direction at every point and the
     stable region containing the origin.
+:func:`stable_square`
+    The largest square ``[0, d]^2`` of stable independent delays of a map: the
+    smallest unequal-delay loss of stability, which can lie far below the
+    equal-delay critical delay.
 :func:`rightmost_roots` / :func:`stability_grid`
     Independent spectral check (Chebyshev collocation of the infinitesimal
     generator refined by Newton on ``P``); see :mod:`._spectral`.
@@ -64,6 +68,7 @@ from ._terms import _zero_delay_state
 from .rekasius import RekasiusCrossing, RekasiusResult, rekasius_single_delay
 from .single import SingleDelayResult, Switch, single_delay
 from .sweeps import CriticalDelaySweep, TwoDelaySweep, critical_delay_sweep, two_delay_sweep
+from .unequal import StableSquare, stable_square
 from .two import MAX_MAP_POINTS, MAX_POINTS_PER_CURVE, CrossingCurve, TwoDelayMap, two_delay_map
 
 __all__ = [
@@ -76,6 +81,8 @@ __all__ = [
     "CrossingCurve",
     "TwoDelayMap",
     "two_delay_map",
+    "StableSquare",
+    "stable_square",
     "RightmostRoots",
     "rightmost_roots",
     "StabilityGrid",

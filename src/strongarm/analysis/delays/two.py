@@ -51,6 +51,14 @@ class CrossingCurve:
     interval_rad_s: tuple
     k: tuple
     closed: bool
+    _trace: tuple = field(default=(), repr=False)  # (family, k1, k2, t of each point), scaled units
+
+    def at_parameter(self, t):
+        """``(d1, d2, w)`` (s, s, rad/s) on the exact curve at branch parameters ``t``
+        (between those of neighbouring points); for refining a point of the polyline."""
+        fam, k1, k2, _tq, rho = self._trace
+        d1, d2, w = fam.point(np.asarray(t, dtype=float), k1, k2)
+        return d1 / rho, d2 / rho, w * rho
 
 
 @dataclass(frozen=True, eq=False)
@@ -553,5 +561,6 @@ def _piece(fam: _Family, polys, k1, k2, ta, tb_, D1, D2, ppc, rho, full_loop) ->
         interval_rad_s=(fam.wl * rho, fam.wr * rho),
         k=(int(k1), int(k2)),
         closed=bool(full_loop),
+        _trace=(fam, int(k1), int(k2), tq, float(rho)),
     )
 
