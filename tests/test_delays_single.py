@@ -67,7 +67,7 @@ def test_stable_for_all_delays_when_b_below_a():
     for d in (0.1, 10.0, 200.0):
         assert rightmost_roots(s + 2.0 + 1.0 * E, {"tau": d}).stable
     # a delay too long for the size budget is refused, not guessed
-    with pytest.raises(AnalysisError, match="raise max_size"):
+    with pytest.raises(AnalysisError, match=r"implausibly long for a reflex.*max_size=\d+"):
         rightmost_roots(s + 2.0 + 1.0 * E, {"tau": 1e4})
 
 

@@ -430,6 +430,28 @@ class RightmostRoots:
         return self.roots[0] if self.roots else None
 
 
+#: A delay longer than this (s) is called implausible for a human reflex in size errors (reflex
+#: latencies are tens to a few hundred milliseconds).
+PLAUSIBLE_REFLEX_S = 1.0
+
+
+def too_large(need: int, max_size: int, radius_rad_s: float, delays, tau_max_s: float, fn: str) -> AnalysisError:
+    """The error for a generator larger than ``max_size``: names the longest delay, says when it is
+    implausibly long for a reflex (a value in ms read as s), and the size a call would need."""
+    named = {k: float(v) for k, v in (delays or {}).items() if np.isfinite(float(v))}
+    name = max(named, key=named.get) if named else None
+    longest = named[name] if name else tau_max_s
+    size = (f"resolving every root with Re s >= 0 (|s| <= {radius_rad_s:.4g} rad/s) at delays up to "
+            f"{tau_max_s:.4g} s needs a spectral discretisation of size {need}, above the limit {max_size}")
+    if longest > PLAUSIBLE_REFLEX_S:
+        msg = (f"{longest:.6g} s is implausibly long for a reflex delay (delays are in seconds: 30 ms is "
+               f"0.03): {size}; give the delay in seconds, or, for a delay truly this long, call "
+               f"{fn}(..., max_size={need}) from Python (the command line keeps the limit)")
+    else:
+        msg = f"{size}; call {fn}(..., max_size={need}) from Python (the command line keeps the limit)"
+    return AnalysisError(msg, name or "delays")
+
+
 def _prepare(P: QPoly, delays: Mapping[str, float] | None, field: str = "P"):
     check_qpoly(P, field)
     coll = P.collect(delays)
@@ -560,12 +582,7 @@ def rightmost_roots(
     R_min = R  # the verdict needs at least this disc
     need = n + sum(line_size(R_min * d) for d in deltas)
     if need > max_size:
-        raise AnalysisError(
-            f"resolving every root with Re s >= 0 needs a generator of size {need} > max_size = "
-            f"{max_size} (radius {R_min * rho:.4g} rad/s, delays up to {max(taus):.4g} s); "
-            "raise max_size",
-            "max_size",
-        )
+        raise too_large(need, max_size, R_min * rho, delays, max(taus), "rightmost_roots")
     for _attempt in range(16):
         Ns = [line_size(R * d) for d in deltas]
         if n + sum(Ns) > max_size:
@@ -775,11 +792,10 @@ def stability_grid(
     # zero delays merge into p0: handle by giving that line zero length -> use polynomial part
     sizes = np.vectorize(lambda y: line_size(y) if y > 0 else 0)(R * deltas) if len(E) else np.zeros((flat1.size, 0), int)
     if sizes.size and n + int(sizes.sum(axis=1).max()) > max_size:
-        raise AnalysisError(
-            f"the largest delays need a generator of size {n + int(sizes.sum(axis=1).max())} > "
-            f"max_size = {max_size}; raise max_size",
-            "max_size",
-        )
+        worst = int(np.argmax(sizes.sum(axis=1)))
+        raise too_large(n + int(sizes.sum(axis=1).max()), max_size, R * rho,
+                        {names[0]: float(flat1[worst]), names[1]: float(flat2[worst])},
+                        float(taus[worst].max()), "stability_grid")
     max_real = np.full(flat1.size, np.nan)
     keys = {}
     for i in range(flat1.size):

@@ -266,7 +266,8 @@ class _Family:
 
     def _raw(self, t):
         t = np.asarray(t, dtype=float)
-        w = self.wl + (self.wr - self.wl) * 0.5 * (1.0 - np.cos(t))
+        # (1 - cos t)/2 written as sin^2(t/2): exact near t = 0, where 1 - cos t rounds to 0 (w = 0)
+        w = self.wl + (self.wr - self.wl) * np.sin(0.5 * t) ** 2
         sig = np.where(np.mod(t, TWO_PI) <= np.pi, 1.0, -1.0)
         s = 1j * w
         v0 = _poly.polyval(self.a0, s)
