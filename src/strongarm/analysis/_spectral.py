@@ -644,7 +644,8 @@ def rightmost_roots(
             raise AnalysisError(
                 f"the spectral method could not settle the roots near Re s = {worst * rho:.4g} 1/s "
                 "(discretisations of different sizes disagree, or a root did not refine): the stability "
-                "verdict is not established; raise max_size", "max_size")
+                f"verdict is not established at size {n + sum(Ns)} (limit max_size = {max_size}; from Python, "
+                f"rightmost_roots(..., max_size={4 * max_size}) tries larger discretisations)", "max_size")
         complete = max(complete, worst + 1e-6 * max(1.0, abs(worst)))
         notes.append(
             f"the discretisations disagree on roots near Re s = {worst * rho:.4g} 1/s: the listing is "

@@ -117,6 +117,94 @@ def _sylvester_det(q_low: np.ndarray, n: int) -> complex:
     return complex(np.linalg.det(S))
 
 
+def _real_zeros_of_resultant(C: np.ndarray) -> list[float]:
+    """Real zeros ``T`` (scaled) of the resultant of the even and odd parts of ``Q(s; T)``.
+
+    Interpolated from its values on the unit circle (FFT), the real roots polished
+    by the secant method on the exact determinant.  Returns ``(zeros, degree)``.
+    """
+    n = C.shape[0] - 1
+    N = C.shape[1] - 1
+    deg = N * (n // 2 + (n - 1) // 2)
+    K = 1
+    while K < 2 * (deg + 1):
+        K *= 2
+    radius = 1.0
+    samples = np.array([
+        _sylvester_det(_q_of_T(C, radius * np.exp(2j * np.pi * k / K)), n) for k in range(K)
+    ])
+    coef = np.fft.fft(samples) / K  # coefficient of (T/radius)^j
+    coef = coef[: deg + 1] / radius ** np.arange(deg + 1)
+    coef = coef.real
+    coef = coef[::-1]  # highest first
+    res_real = lambda T: _sylvester_det(_q_of_T(C, T), n).real  # noqa: E731
+    Ts = []
+    if np.any(coef):
+        c = _poly.trim(coef / np.max(np.abs(coef)))
+        if len(c) > 1:
+            for T in _poly.roots(c):
+                if abs(T.imag) <= 1e-6 * max(abs(T), 1e-9):
+                    Ts.append(T.real)
+    # polish on the exact determinant (secant)
+    pol = []
+    for T in Ts:
+        h = 1e-7 * max(abs(T), 1e-3)
+        x0, x1 = T - h, T + h
+        f0, f1 = res_real(x0), res_real(x1)
+        for _ in range(60):
+            if f1 == f0:
+                break
+            x2 = x1 - f1 * (x1 - x0) / (f1 - f0)
+            x0, f0, x1, f1 = x1, f1, x2, res_real(x2)
+            if abs(x1 - x0) <= 1e-15 * max(abs(x1), 1e-12):
+                break
+        pol.append(x1 if np.isfinite(x1) and abs(x1 - T) <= 1e-3 * max(abs(T), 1.0) else T)
+    return sorted(set(round(t, 14) for t in pol)), deg
+
+
+def _crossings_and_spurious(C: np.ndarray, sc, pol, rho, notes):
+    """Each real zero ``T``: an imaginary root pair ``+-jw`` (a crossing ``(T, w)``, scaled), or
+    a symmetric non-imaginary pair (spurious, physical units); ``T = inf`` checked directly."""
+    n = C.shape[0] - 1
+    crossings: list[tuple[float, float]] = []  # (T, w) scaled
+    spurious: list[tuple[float, complex]] = []
+    for T in pol:
+        if abs(T) > 1e8:
+            continue  # the leading coefficient a0_lead T^N vanishes only at T = 0; huge T: T = inf, below
+        q = _q_of_T(C, T).real[::-1]
+        q = _poly.trim(q)
+        if len(q) < 2:
+            continue
+        r = _poly.roots(q)
+        found = False
+        for z in r:
+            if z.imag > 0 and abs(z.real) <= 1e-7 * abs(z):
+                crossings.append((T, float(z.imag)))
+                found = True
+        if not found and abs(T) <= 1e-12:
+            continue  # T = 0: the formal degree drops, the resultant vanishes trivially
+        if not found:
+            # the symmetric pair that makes the resultant vanish
+            best = None
+            for i in range(len(r)):
+                for j in range(i + 1, len(r)):
+                    sdev = abs(r[i] + r[j])
+                    if best is None or sdev < best[0]:
+                        best = (sdev, r[i] if r[i].real >= 0 else r[j])
+            if best is not None:
+                spurious.append((float(T / rho), complex(best[1] * rho)))
+    # T = infinity: sum_m (-1)^m a_m(s) has an imaginary root
+    qinf = np.zeros(1)
+    for m, c in sc.items():
+        qinf = _poly.add(qinf, c * (-1.0) ** m)
+    if len(qinf) > 1:
+        for z in _poly.roots(qinf):
+            if z.imag > 0 and abs(z.real) <= 1e-7 * abs(z):
+                crossings.append((math.inf, float(z.imag)))
+                notes.append("a crossing with e^{-jwd} = -1 (T = inf)")
+    return crossings, spurious
+
+
 def rekasius_single_delay(
     P: QPoly,
     delay_map: Mapping[str, int] | None = None,
@@ -154,81 +242,8 @@ def rekasius_single_delay(
     """
     _terms, _dm, sc, rho, persistent, notes = _single_scaled(P, delay_map)
     C = _rekasius_table(sc)
-    n = C.shape[0] - 1
-    N = C.shape[1] - 1
-    deg = N * (n // 2 + (n - 1) // 2)
-    K = 1
-    while K < 2 * (deg + 1):
-        K *= 2
-    radius = 1.0
-    samples = np.array([
-        _sylvester_det(_q_of_T(C, radius * np.exp(2j * np.pi * k / K)), n) for k in range(K)
-    ])
-    coef = np.fft.fft(samples) / K  # coefficient of (T/radius)^j
-    coef = coef[: deg + 1] / radius ** np.arange(deg + 1)
-    coef = coef.real
-    coef = coef[::-1]  # highest first
-    res_real = lambda T: _sylvester_det(_q_of_T(C, T), n).real  # noqa: E731
-    Ts = []
-    if np.any(coef):
-        c = _poly.trim(coef / np.max(np.abs(coef)))
-        if len(c) > 1:
-            for T in _poly.roots(c):
-                if abs(T.imag) <= 1e-6 * max(abs(T), 1e-9):
-                    Ts.append(T.real)
-    # polish on the exact determinant (secant)
-    pol = []
-    for T in Ts:
-        h = 1e-7 * max(abs(T), 1e-3)
-        x0, x1 = T - h, T + h
-        f0, f1 = res_real(x0), res_real(x1)
-        for _ in range(60):
-            if f1 == f0:
-                break
-            x2 = x1 - f1 * (x1 - x0) / (f1 - f0)
-            x0, f0, x1, f1 = x1, f1, x2, res_real(x2)
-            if abs(x1 - x0) <= 1e-15 * max(abs(x1), 1e-12):
-                break
-        pol.append(x1 if np.isfinite(x1) and abs(x1 - T) <= 1e-3 * max(abs(T), 1.0) else T)
-    pol = sorted(set(round(t, 14) for t in pol))
-
-    crossings: list[tuple[float, float]] = []  # (T, w) scaled
-    spurious: list[tuple[float, complex]] = []
-    for T in pol:
-        if abs(T) > 1e8:
-            continue  # the leading coefficient a0_lead T^N vanishes only at T = 0; huge T: T = inf, below
-        q = _q_of_T(C, T).real[::-1]
-        q = _poly.trim(q)
-        if len(q) < 2:
-            continue
-        r = _poly.roots(q)
-        found = False
-        for z in r:
-            if z.imag > 0 and abs(z.real) <= 1e-7 * abs(z):
-                crossings.append((T, float(z.imag)))
-                found = True
-        if not found and abs(T) <= 1e-12:
-            continue  # T = 0: the formal degree drops, the resultant vanishes trivially
-        if not found:
-            # the symmetric pair that makes the resultant vanish
-            best = None
-            for i in range(len(r)):
-                for j in range(i + 1, len(r)):
-                    sdev = abs(r[i] + r[j])
-                    if best is None or sdev < best[0]:
-                        best = (sdev, r[i] if r[i].real >= 0 else r[j])
-            if best is not None:
-                spurious.append((float(T / rho), complex(best[1] * rho)))
-    # T = infinity: sum_m (-1)^m a_m(s) has an imaginary root
-    qinf = np.zeros(1)
-    for m, c in sc.items():
-        qinf = _poly.add(qinf, c * (-1.0) ** m)
-    if len(qinf) > 1:
-        for z in _poly.roots(qinf):
-            if z.imag > 0 and abs(z.real) <= 1e-7 * abs(z):
-                crossings.append((math.inf, float(z.imag)))
-                notes.append("a crossing with e^{-jwd} = -1 (T = inf)")
-
+    pol, deg = _real_zeros_of_resultant(C)
+    crossings, spurious = _crossings_and_spurious(C, sc, pol, rho, notes)
     # zero-delay stability
     zero_pinned, _r0, _tol0, n0, on_axis0 = _zero_delay_state(sc.values())
     stable0 = not persistent and not zero_pinned and n0 == 0 and not on_axis0

@@ -421,30 +421,7 @@ def two_delay_map(
     curves: list[CrossingCurve] = []
     for wl, wr in intervals:
         fam = _Family(polys, wl, wr)
-        tb = fam.t
-        wb = fam.w
-        k1s = range(int(math.ceil(np.min(-fam.al1 / TWO_PI) - 1e-12)),
-                    int(math.floor(np.max((wb * D1 - fam.al1) / TWO_PI) + 1e-12)) + 1)
-        k2s = range(int(math.ceil(np.min(-fam.al2 / TWO_PI) - 1e-12)),
-                    int(math.floor(np.max((wb * D2 - fam.al2) / TWO_PI) + 1e-12)) + 1)
-        pieces: list[tuple[int, int, int, int, bool]] = []
-        for k1 in k1s:
-            for k2 in k2s:
-                d1b = (fam.al1 + TWO_PI * k1) / wb
-                d2b = (fam.al2 + TWO_PI * k2) / wb
-                inside = (d1b >= 0) & (d1b <= D1) & (d2b >= 0) & (d2b <= D2)
-                if not np.any(inside):
-                    continue
-                runs = _runs(inside)
-                wrap = (not fam.open) and fam.m == (0, 0) and inside[0] and inside[-1] and len(runs) > 1
-                if wrap:
-                    first = runs.pop(0)
-                    last = runs.pop(-1)
-                    runs.append((last[0], first[1] + len(tb) - 1))
-                full_loop = (not fam.open) and fam.m == (0, 0) and bool(np.all(inside))
-                for i0, i1 in runs:
-                    pieces.append((k1, k2, i0, i1, full_loop))
-        for k1, k2, ta, tb_, full_loop in _clip_pieces(fam, pieces, D1, D2):
+        for k1, k2, ta, tb_, full_loop in _clip_pieces(fam, _branch_pieces(fam, D1, D2), D1, D2):
             curves.append(_piece(fam, polys, k1, k2, ta, tb_, D1, D2, ppc, rho, full_loop))
     segs = curve_segments(curves, D1p, D2p)
     counts = None
@@ -486,6 +463,34 @@ def _region_counts(n0, segs, D1, D2, columns, never_stable, stable0, notes) -> R
         notes.append(f"the origin is not stable ({n0} root{'s' if n0 != 1 else ''} in the right half-plane at d1 = d2 = 0)"
                      + ("; some regions of the box have no unstable root" if rc.stable_intervals() else ""))
     return rc
+
+
+def _branch_pieces(fam: _Family, D1, D2) -> list[tuple[int, int, int, int, bool]]:
+    """The runs of base-grid points of every branch ``(k1, k2)`` that lie in the box (scaled):
+    ``(k1, k2, i0, i1, full_loop)``; a run through the seam of a closed family is joined."""
+    tb, wb = fam.t, fam.w
+    k1s = range(int(math.ceil(np.min(-fam.al1 / TWO_PI) - 1e-12)),
+                int(math.floor(np.max((wb * D1 - fam.al1) / TWO_PI) + 1e-12)) + 1)
+    k2s = range(int(math.ceil(np.min(-fam.al2 / TWO_PI) - 1e-12)),
+                int(math.floor(np.max((wb * D2 - fam.al2) / TWO_PI) + 1e-12)) + 1)
+    pieces: list[tuple[int, int, int, int, bool]] = []
+    for k1 in k1s:
+        for k2 in k2s:
+            d1b = (fam.al1 + TWO_PI * k1) / wb
+            d2b = (fam.al2 + TWO_PI * k2) / wb
+            inside = (d1b >= 0) & (d1b <= D1) & (d2b >= 0) & (d2b <= D2)
+            if not np.any(inside):
+                continue
+            runs = _runs(inside)
+            wrap = (not fam.open) and fam.m == (0, 0) and inside[0] and inside[-1] and len(runs) > 1
+            if wrap:
+                first = runs.pop(0)
+                last = runs.pop(-1)
+                runs.append((last[0], first[1] + len(tb) - 1))
+            full_loop = (not fam.open) and fam.m == (0, 0) and bool(np.all(inside))
+            for i0, i1 in runs:
+                pieces.append((k1, k2, i0, i1, full_loop))
+    return pieces
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
