@@ -97,3 +97,18 @@ def test_text_says_equal_lists_windows_and_points_to_the_map(report):
     assert "--map" in text
     line = next(ln for ln in text.splitlines() if "stable intervals of d" in ln)
     assert line.count("[") == len(d["stable_intervals_s"])  # every window, none dropped
+
+
+def test_map_summary_gives_the_same_stable_square_and_the_shaded_share(report, cfg_path, tmp_path):
+    import contextlib
+    import io
+
+    d, _text = report
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["delays", str(cfg_path), "--map", "--json", "-o", str(tmp_path / "c.csv"),
+                     "--d1-max", "0.1", "--d2-max", "0.1"]) == 0
+    m = json.loads(out.getvalue())
+    # another box, another tracing: the same nearest crossing
+    assert m["stable_square_s"] == pytest.approx(d["unequal_delays"]["stable_square_s"], rel=1e-9)
+    assert 0.5 < m["stable_fraction_of_box"] < 1.0

@@ -337,15 +337,28 @@ def cmd_delays(args) -> int:
             from .report.figures import plot_delay_map
 
             plot_delay_map(m, png, system)
+        from .analysis.delays import stable_square
+
+        sq = stable_square(m) if m.stable_at_origin else None
+        frac = float(m.region.stable_mask(rows=400).mean()) if m.region is not None else None
         summary = {
             "curves": len(m.curves), "points": int(sum(len(c.points) for c in m.curves)),
             "crossing_set_rad_s": [list(iv) for iv in m.crossing_set_rad_s], "stable_at_origin": m.stable_at_origin,
-            "box_s": [m.d1_max, m.d2_max], "notes": list(m.notes),
+            "box_s": [m.d1_max, m.d2_max],
+            "stable_fraction_of_box": frac,
+            "stable_square_s": None if sq is None else sq.d_s,
+            "nearest_crossing_s": None if sq is None or sq.point_s is None else dict(zip(m.names, sq.point_s)),
+            "notes": list(m.notes) + ([] if sq is None else list(sq.notes)),
         }
         if args.json:
             print(json.dumps(clean(summary), indent=2))
         else:
             print(f"{summary['curves']} crossing curve(s), {summary['points']} points, box d1 <= {m.d1_max:g} s, d2 <= {m.d2_max:g} s")
+            if frac is not None:
+                print(f"stable (no root in Re s > 0) on {100 * frac:.3g} % of the box, shaded from the root counts")
+            if sq is not None and sq.d_s is not None:
+                pt = ", ".join(f"{k} = {v:.6g}" for k, v in summary["nearest_crossing_s"].items())
+                print(f"stable for every {m.names[0]}, {m.names[1]} <= {sq.d_s:.6g} s (nearest crossing {pt} s)")
             for p in (out, png):
                 if p is not None:
                     print(f"wrote {p}")
