@@ -21,6 +21,9 @@ __all__ = ["DelayStudy", "delay_study", "parse_sweep", "sweep_critical", "sweep_
 
 #: Largest equal-delay critical delay (s) up to which the ``delays`` report also maps unequal delays.
 MAP_FOR_UNEQUAL_UP_TO_S = 10.0
+#: ... and the largest number of periods of the fastest crossing frequency the box may span (the
+#: number of crossing-curve branches grows like its square).
+MAP_PERIODS_MAX = 20.0
 
 
 @dataclass(frozen=True)
@@ -141,12 +144,16 @@ def _unequal(q, names, single):
     if dc > MAP_FOR_UNEQUAL_UP_TO_S:
         return None, (f"critical delay {dc:.6g} s beyond {MAP_FOR_UNEQUAL_UP_TO_S:g} s: independent delays not mapped "
                       "here; see `delays --map`")
+    periods = max(single.crossing_frequencies_rad_s) * dc / (2 * math.pi)
+    if periods > MAP_PERIODS_MAX:
+        return None, (f"the box [0, d_c]^2 spans {periods:.3g} periods of the fastest crossing: too many crossing "
+                      "curves to trace here; see `delays --map` with a smaller box")
     box = dc * (1 + 1e-6)
     try:
         m = D.two_delay_map(q, names=tuple(names), d1_max=box, d2_max=box, points_per_curve=500, region=False)
-    except (NotSupportedError, ModelError) as e:
+        sq = D.stable_square(m)
+    except (NotSupportedError, ModelError, AnalysisError) as e:
         return None, f"independent delays not mapped here ({e.message}); see `delays --map`"
-    sq = D.stable_square(m)
     return sq, ("from the crossing curves over [0, d_c]^2 (d_c the equal-delay critical delay), the nearest "
                 "crossing refined on its curve")
 
