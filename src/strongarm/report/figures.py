@@ -277,6 +277,15 @@ def draw_delay_map(ax, m, points=None, title: str = "") -> None:
         ax.figure.colorbar(sc, ax=ax, label="crossing frequency (rad/s)")
         handles.append(Line2D([], [], ls="", marker="o", ms=3, color=matplotlib.colormaps["plasma"](0.5),
                               label="crossing curves (roots on the imaginary axis)"))
+    if m.stable_at_origin and m.curves:
+        from ..analysis.delays import stable_square
+
+        sq = stable_square(m)
+        if sq.d_s is not None:
+            d = sq.d_s
+            (ln,) = ax.plot([0, d, d, 0], [d, d, 0, 0], "k--", lw=0.8,
+                            label=f"stable for every {m.names[0]}, {m.names[1]} <= {d:.4g} s")
+            handles.append(ln)
     if points:
         for name, (a, b) in points.items():
             ok = bool(m.stable(a, b))
