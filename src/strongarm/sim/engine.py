@@ -32,6 +32,7 @@ import numpy as np
 
 from ..errors import InputError, ModelError, NotSupportedError
 from .digital import DiscreteController
+from .equilibrium import equilibrium
 from .inputs import Signal
 from .model import SimModel
 
@@ -216,61 +217,11 @@ class _Plant:
 
 
 def _equilibrium(pl: _Plant, Rk0: np.ndarray, digital):
-    """Static balance for the inputs at t = 0 (batched Newton, pseudo-inverse steps).
-
-    Unknowns: plant state ``x``, continuous-controller state ``xc``, digital
-    controller state ``xd`` and the delayed channels ``Sd``.  Equations:
-    ``x' = 0``, ``xc' = 0``, ``xd = Ad xd + Bd m`` (the controller's fixed
-    point) and ``Sd = S[delayed channels]`` (a constant history).  A singular
-    direction (a position integrator) takes the minimum-norm step.  Returns
-    ``(x, xc, xd, Sd, u)``.
-    """
-    N, n, nc = pl.N, pl.n, pl.nc
-    nd = digital.Ad.shape[0] if digital is not None else 0
-    nD = len(pl.cidx)
-    nz = n + nc + nd + nD
-    Rk = np.broadcast_to(Rk0, (N, len(Rk0))) if Rk0.size else None
-    u0 = np.zeros((N, 1)) if pl.i_u else None
-
-    def split(z):
-        return z[:, :n], z[:, n : n + nc], z[:, n + nc : n + nc + nd], z[:, n + nc + nd :]
-
-    def resid(z):
-        x, xc, xd, Sd = split(z)
-        u = u0
-        parts = []
-        if digital is not None:
-            S0, _, _, _ = pl.evaluate(x, xc, Sd, Rk, u0)
-            meas = S0[:, pl.meas_idx]
-            u = pl.limit(xd @ digital.Cd.T + meas @ digital.Dd.T, None, 0.0)
-            rdig = xd @ (digital.Ad - np.eye(nd)).T + meas @ digital.Bd.T if nd else np.zeros((N, 0))
-        S, xdot, xcdot, _ = pl.evaluate(x, xc, Sd, Rk, u)
-        parts.append(xdot)
-        if nc:
-            parts.append(xcdot)
-        if digital is not None:
-            parts.append(rdig)
-        if nD:
-            parts.append(Sd - S[:, pl.cidx])
-        return np.concatenate(parts, axis=1), u
-
-    z = np.zeros((N, nz))
-    for _ in range(40):
-        f, _ = resid(z)
-        zs = max(1.0, float(np.max(np.abs(z))))
-        J = np.empty((N, nz, nz))
-        h = 1e-7 * zs
-        for j in range(nz):
-            dz = np.zeros((N, nz))
-            dz[:, j] = h
-            J[:, :, j] = (resid(z + dz)[0] - f) / h
-        step = np.einsum("nab,nb->na", np.linalg.pinv(J, rcond=1e-12), f)
-        z = z - step
-        if np.max(np.abs(step)) <= 1e-13 * max(1.0, float(np.max(np.abs(z)))):
-            break
-    f, u = resid(z)
-    x, xc, xd, Sd = split(z)
-    return x, xc, xd, Sd, u
+    """Static balance for the inputs at t = 0 (:func:`strongarm.sim.equilibrium.equilibrium`),
+    on the branch nearest the operating point (a lifted mass's ``y0``, else 0)."""
+    nl = pl.nl
+    target = float(nl.get("y0", 0.0)) if nl is not None else 0.0
+    return equilibrium(pl, Rk0, digital, target)
 
 
 #: Largest number of output steps in one run (its time grid is 8 bytes a step).
@@ -376,15 +327,18 @@ def simulate(
         record_every *= n_sub
     Rk0 = pl.known_inputs(0.0)
     if initial == "equilibrium":
-        x, xc, xdig, Sd0, u_eq = _equilibrium(pl, Rk0, dig)
+        eq = _equilibrium(pl, Rk0, dig)
+        x, xc, xdig, Sd0, u_eq = eq.x, eq.xc, eq.xd, eq.Sd, eq.u
+        eq_notes = eq.notes
     else:  # rest
+        eq_notes = []
         x = np.zeros((N, pl.n))
         xc = np.zeros((N, pl.nc))
         xdig = np.zeros((N, dig.Ad.shape[0] if dig is not None else 0))
         Sd0 = np.zeros((N, len(pl.cidx)))
         u_eq = np.zeros((N, 1)) if pl.i_u else None
     prob = _prepare(pl, model, human, load, taus, steps, dt, ratio, record_every, x, xc, xdig, Sd0, u_eq)
-    notes = list(model.notes)
+    notes = list(model.notes) + eq_notes
     if n_sub > 1:
         notes.append(
             f"stiff model (fastest mode {lam:.4g} rad/s): RK4 ran {n_sub} internal steps of {dt:.3g} s per "
@@ -607,7 +561,8 @@ def _simulate_adaptive(model, human, load, duration, dt, initial) -> SimResult:
     Rk0 = pl.known_inputs(0.0)
     u = np.zeros((1, 1)) if pl.i_u else None
     if initial == "equilibrium":
-        x, xc, xdig, _, u_eq = _equilibrium(pl, Rk0, dig)
+        eq = _equilibrium(pl, Rk0, dig)
+        x, xc, xdig, u_eq = eq.x, eq.xc, eq.xd, eq.u
         if u_eq is not None:
             u = u_eq.copy()
     else:

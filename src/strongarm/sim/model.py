@@ -146,7 +146,7 @@ def _environment(system: CoupledSystem):
     p = env.params
     if kind == "lifted_mass":
         # inertia linear, gravity nonlinear: E_n(y) = m l^2 y'' + m g l cos(y)
-        return TF([p["m"] * p["l"] ** 2, 0.0, 0.0]), {"kind": "gravity", "mgl": p["m"] * p["g"] * p["l"]}
+        return TF([p["m"] * p["l"] ** 2, 0.0, 0.0]), {"kind": "gravity", "mgl": p["m"] * p["g"] * p["l"], "y0": p["y0"]}
     if kind == "contact":
         return as_tf(0.0), {"kind": "contact", "K": p["K"], "C": p["C"], "y_c": p["y_c"]}
     return (env.E_n if not isinstance(env.E_n, TFMatrix) else env.E_n[0, 0]), None
