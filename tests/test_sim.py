@@ -134,9 +134,10 @@ def test_digital_controller_converges_to_continuous():
 
 
 def test_sampling_changes_stability_near_the_boundary():
-    """K_h just below the continuous boundary: a slow computer destabilises it."""
+    """K_h just below the continuous boundary: a slow computer destabilises it.  (Rightmost root
+    -0.122 /s: a run shows it bounded once its window holds 3 time constants, 40 s here.)"""
     cfg = load_example("kazerooni_part2").with_value("compensator.Kh", 115.0)
-    assert simulate_config(cfg, duration=20.0).summary["bounded"]
+    assert simulate_config(cfg, duration=40.0).summary["bounded"]
     assert not simulate_config(cfg, duration=20.0, Ts=0.01).summary["bounded"]
 
 

@@ -179,7 +179,17 @@ def format_summary(summ: dict, title: str = "") -> str:
     if summ.get("load"):
         L.append(f"  load         {summ['load']}")
     L.append(f"  run          {fmt_num(summ['duration_s'])} s, dt = {fmt_num(summ['dt_s'])} s, {summ['method']}")
-    L.append(f"  bounded      {'yes' if summ['bounded'] else ('undetermined' if summ['bounded'] is None else 'NO')}")
+    L.append(f"  bounded      {'yes' if summ['bounded'] else ('undetermined' if summ['bounded'] is None else 'NO')}"
+             + (" (by the run)" if summ.get("cross_check") else ""))
+    if summ['bounded'] is None and summ.get("bounded_reason"):
+        L.extend(textwrap.wrap(summ["bounded_reason"], width=96, initial_indent="               ",
+                               subsequent_indent="               "))
+    rr = summ.get("rightmost_root")
+    if rr is not None:
+        cc = summ["cross_check"]
+        L.append(f"  root         rightmost {rr['re']:+.5g} +- {rr['im']:.5g}j: {'stable' if rr['stable'] else 'UNSTABLE'}"
+                 f" ({cc['time_constants_in_window']:.2g} time constants in the {fmt_num(cc['window_s'], 4)} s window)")
+        L.append(f"  verdict      {'bounded' if summ['verdict'] else 'NOT bounded'}, from {summ['verdict_from']}")
     g = summ.get("growth_rate_per_s")
     w = summ.get("oscillation_frequency_rad_s")
     L.append(f"  growth rate  {fmt_num(g, 4)} 1/s" + (f"  (oscillating at {fmt_num(w, 4)} rad/s)" if w else ""))

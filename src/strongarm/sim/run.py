@@ -19,7 +19,7 @@ from ..errors import ConfigError, InputError
 from .engine import SimResult, simulate
 from .inputs import Signal, from_mapping, parse_spec
 from .model import Limits, SimModel, build_sim_model
-from .summary import summarize
+from .summary import Reference, summarize
 
 __all__ = ["SimRun", "simulate_config", "write_csv", "settings", "config_model", "config_input", "config_load", "dividing_step"]
 
@@ -113,7 +113,10 @@ def simulate_config(
     dt = st["dt"] if dt is None else _number(dt, "--dt")
     Ts = st["Ts"] if Ts is None else (None if _number(Ts, "--Ts") == 0 else float(Ts))
     method = method or st["method"]
-    model = config_model(cfg, Ts, replay=replay is not None)
+    from ..config import build_system
+
+    system = build_system(cfg)
+    model = config_model(cfg, Ts, system=system, replay=replay is not None)
     if replay is not None:
         if input_spec is not None:
             raise InputError("give either --input or --replay, not both", "--replay")
@@ -138,13 +141,48 @@ def simulate_config(
                           record_every=record_every)
     except InputError as e:
         raise _config_field(e, {"--duration": duration_given or replay is not None, "--dt": dt_given}) from None
-    summary = summarize(result)
+    ref, why = reference(system, model, st)
+    summary = summarize(result, reference=ref, no_reference=why)
     summary["input"] = {"signal": model.human_input, "spec": human.describe()}
     summary["load"] = load.describe() if load is not None else None
     summary["notes"] = summary.get("notes", []) + [n for n in result.notes if n not in summary.get("notes", [])]
     if replay is not None:
         summary["notes"].append(f"replay: the recorded {replay_column} drives the extender; the human model is bypassed")
     return SimRun(model, result, summary, human, load)
+
+
+def reference(system, model: SimModel, st: dict) -> tuple[Reference | None, str | None]:
+    """The rightmost root of the loop a run simulates, from the analyses, to cross-check the run's
+    verdict (:mod:`strongarm.sim.summary`): ``(Reference, None)``, or ``(None, why not)``.
+
+    Exact roots (delay-free) or the spectral method (delays) of
+    :func:`strongarm.analysis.exact.stability`; for a digital controller the sampled loop's
+    eigenvalues (:func:`strongarm.analysis.sampled.sampled_stability`, delay-free only).  Only a
+    linear run is the analysed loop: a recorded force (replay), a nonlinear load or command
+    limits have no such root."""
+    from ..analysis.exact import has_active_delays, stability
+    from ..analysis.sampled import sampled_stability
+    from ..errors import StrongarmError
+
+    if model.human_input == "f_eh_recorded":
+        return None, "a replay drives the device by a recorded force: the analysed loop (with the person) is not simulated"
+    if model.nonlinear is not None:
+        return None, f"the {model.nonlinear['kind']} load makes the simulated model nonlinear"
+    if model.limits.active:
+        return None, "the command limits make the simulated model nonlinear"
+    try:
+        if model.digital is not None:
+            if has_active_delays(system):
+                return None, "no analysis of a sampled loop with delays (the sampled-loop analysis is delay-free)"
+            r = sampled_stability(system, model.Ts, st["discretization"], st["prewarp_rad_s"], st["computation_delay"])
+            return Reference(complex(r.rightmost_root), bool(r.stable),
+                             f"sampled-loop eigenvalues at Ts = {model.Ts:g} s (equivalent s = log(z) / Ts)"), None
+        r = stability(system)
+    except StrongarmError as e:
+        return None, f"the analysis failed ({e})"
+    if not math.isfinite(r.rightmost_root.real):
+        return None, "the loop has no roots"
+    return Reference(complex(r.rightmost_root), bool(r.stable), r.method), None
 
 
 def _number(v, field: str) -> float:

@@ -16,15 +16,59 @@ spacings are even (within 15 %: one mode dominates) and at least 4 recorded
 samples apart (no alias).  For a linear
 system whose rightmost pair dominates, the estimates converge to its real and
 imaginary parts (tests check 2 % agreement).
+
+How long is long enough.  A growth-based verdict needs the envelope to have
+changed by at least ``e^K_TC`` (``K_TC = 3``, about 20x) over the window: the
+window must last ``K_TC`` time constants ``1/|r|`` of the estimated rate ``r``;
+a shorter run says ``bounded: null`` and why (``bounded_reason``).  A run that
+settles to constants (no dynamic signal) or diverges (non-finite, or 1000x
+growth) needs no such margin.
+
+Cross-check with the rightmost root (single runs of a linear model: no
+nonlinear load, no command limits).  The caller passes the rightmost root of the
+simulated loop from the analyses (exact roots without delays, the spectral method
+with delays, the sampled-loop eigenvalues for a digital controller); the summary
+reports it next to the run's verdict (``cross_check``).  The run *decides* only
+when its window lasts ``K_TC`` time constants ``1/|Re s|`` of that root and, for a
+growth-based verdict, its growth estimate is within ``GROWTH_RTOL`` (10 %) of
+``Re s`` (otherwise the fit is still dominated by other modes); else ``bounded``
+is null with the reason.  ``verdict`` is the run's verdict where it decides and
+agrees with the root, the root's where the run cannot decide, and *not bounded*
+where they disagree (flagged in the notes: a disagreement is a defect to report).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["summarize", "growth", "summarize_batch"]
+__all__ = ["summarize", "growth", "summarize_batch", "Reference", "K_TC", "GROWTH_RTOL"]
+
+#: Time constants (e-folds of the envelope) a window must hold for a growth-based verdict.
+K_TC = 3.0
+#: Largest relative difference between the run's growth estimate and ``Re`` of the rightmost root
+#: for which the run is taken to have seen that root.
+GROWTH_RTOL = 0.10
+
+
+@dataclass(frozen=True)
+class Reference:
+    """The rightmost root of the simulated loop, from an analysis (1/s, rad/s).
+
+    Attributes
+    ----------
+    root : complex
+    stable : bool
+        The analysis' verdict (every root in the open left half-plane).
+    method : str
+        How the root was found.
+    """
+
+    root: complex
+    stable: bool
+    method: str
 
 GROWTH_SIGNALS = ("f_eh", "f_en", "v_e")
 #: Largest spread (standard deviation over mean) of the spacings of the derivative's sign
@@ -143,36 +187,53 @@ def _diverges(t, v) -> bool:
     return a > 0 and b > 1e3 * a
 
 
+def window_span(t: np.ndarray, settle: float) -> float:
+    """Length (s) of the window the growth rate is fitted on (after the inputs settle)."""
+    tw = t[_window(t, settle)]
+    return float(tw[-1] - tw[0]) if tw.size > 1 else 0.0
+
+
 def _verdict(t, signals, settle, rates, bound_growth, period=None):
-    """``(bounded, growth_rate, signal, how, floor)``.
+    """``(bounded, growth_rate, signal, how, floor, reason)``.
 
     Constant signals (the weight on a force augmenting device) carry no evidence
     and are ignored.  ``how`` is ``"growth"`` (free response after the inputs
     settle), ``"forced"`` (inputs still active in the last fifth of the run: the
-    envelope of the forced response is compared), or ``"divergence"``.
+    envelope of the forced response is compared), ``"divergence"`` or ``"settled"``
+    (every signal constant).  A growth-based verdict needs ``|r| * window >= K_TC``
+    (module docstring); ``reason`` says why ``bounded`` is None.
     """
     finite = all(bool(np.all(np.isfinite(v))) for v in signals.values())
     if not finite:
-        return False, None, None, "growth", math.inf
+        return False, None, None, "divergence", math.inf, None
     dynamic = {k: r for k, r in rates.items() if not (r is not None and r == -math.inf)}
     for k in dynamic:
         if _diverges(t, signals[k]):
-            return False, None, None, "divergence", math.inf
+            return False, None, None, "divergence", math.inf, None
     if not dynamic:
-        return True, None, None, "growth", math.inf
+        return True, None, None, "settled", math.inf, None
     forced = math.isfinite(settle) is False or settle > 0.8 * t[-1]
     if forced:
         v, floor = _forced_verdict(t, {k: signals[k] for k in dynamic}, period)
-        return v, None, None, "forced", floor
+        why = None if v is not None else (
+            "the inputs are still changing near the end and are not periodic, and the response does not clearly grow")
+        return v, None, None, "forced", floor, why
     known = {k: r for k, r in dynamic.items() if r is not None and math.isfinite(r)}
-    if any(r >= bound_growth for r in known.values()):
-        best = max(known, key=known.get)
-        return False, known[best], best, "growth", math.inf
-    if len(known) == len(dynamic):
-        best = max(known, key=known.get)
-        return True, known[best], best, "growth", math.inf
-    best = max(known, key=known.get) if known else None
-    return None, (known[best] if best else None), best, "growth", math.inf
+    span = window_span(t, settle)
+    if not known:
+        return None, None, None, "growth", math.inf, (
+            "too few oscillation periods after the inputs settle to estimate a growth rate")
+    best = max(known, key=known.get)
+    r = known[best]
+    if r >= bound_growth or len(known) == len(dynamic):
+        if abs(r) * span >= K_TC:
+            return r < bound_growth, r, best, "growth", math.inf, None
+        return None, r, best, "growth", math.inf, (
+            f"too short: the {span:.3g} s window after the inputs settle holds {abs(r) * span:.2g} time constants "
+            f"1/|r| of the estimated growth rate r = {r:.3g} 1/s (the envelope changed by a factor "
+            f"{math.exp(r * span):.3g}); {K_TC:g} are needed, a run of about {K_TC / max(abs(r), 1e-300) + t[-1] - span:.3g} s")
+    return None, r, best, "growth", math.inf, (
+        "the growth rate of some signals could not be estimated (too few oscillation periods after the inputs settle)")
 
 
 def _forced_verdict(t, signals, period) -> tuple[bool | None, float]:
@@ -224,11 +285,16 @@ def _steady_ratio(t, feh, fen):
     return np.where(tiny | ~np.isfinite(r), np.nan, r)
 
 
-def summarize(result, bound_growth: float = 1e-3) -> dict:
+def summarize(result, bound_growth: float = 1e-3, reference: Reference | None = None,
+              no_reference: str | None = None) -> dict:
     """The JSON summary of one run (``strongarm simulate --json``).
 
     ``bounded`` is true when every recorded value is finite and the growth rate
-    of the force and velocity envelopes is below ``bound_growth`` (1/s).
+    of the force and velocity envelopes is below ``bound_growth`` (1/s) over a
+    window long enough to show it (module docstring), null when the run cannot
+    decide (``bounded_reason`` says why).  With a ``reference`` (the rightmost root
+    of the simulated loop, from an analysis) the verdict is cross-checked
+    (``cross_check``, ``verdict``); ``no_reference`` says why there is none.
     """
     t = result.t
     out = {"duration_s": float(t[-1]), "dt_s": result.dt, "method": result.method, "signals": {}}
@@ -247,12 +313,13 @@ def summarize(result, bound_growth: float = 1e-3) -> dict:
         if name in result.signals and np.any(result.signals[name]):
             r, f = growth(t, result.signals[name], result.settle_time)
             rates[name], freqs[name] = r, f
-    verdict, rate, best, how, floor = _verdict(t, result.signals, result.settle_time, rates, bound_growth,
-                                               getattr(result, "input_period", None))
+    verdict, rate, best, how, floor, why = _verdict(t, result.signals, result.settle_time, rates, bound_growth,
+                                                    getattr(result, "input_period", None))
     out["growth_rate_per_s"] = rate
     out["growth_rate_by_signal"] = {k: (v if v is not None and math.isfinite(v) else None) for k, v in rates.items()}
     out["oscillation_frequency_rad_s"] = freqs.get(best) if best else None
     out["bounded"] = verdict
+    out["bounded_reason"] = why
     out["notes"] = []
     if not finite:
         out["notes"].append("the run diverged (non-finite values)")
@@ -271,10 +338,7 @@ def summarize(result, bound_growth: float = 1e-3) -> dict:
     elif how == "divergence":
         out["notes"].append("the response grows by more than 1000x over the run: not bounded")
     elif verdict is None:
-        out["notes"].append(
-            "boundedness could not be decided (too few oscillation periods after the inputs settle): run "
-            "longer; it is not claimed"
-        )
+        out["notes"].append(f"boundedness is not claimed: {why}; run longer")
     if rate is not None and math.isfinite(rate) and best and freqs.get(best) is None and _oscillates(
             t, result.signals[best], result.settle_time):
         out["notes"].append(
@@ -285,12 +349,81 @@ def summarize(result, bound_growth: float = 1e-3) -> dict:
         r = float(_steady_ratio(t, result.signals["f_eh"], result.signals["f_en"]))
         out["steady_ratio_f_en_f_eh"] = None if math.isnan(r) else r
     out["settle_time_s"] = result.settle_time if math.isfinite(result.settle_time) else None
+    _cross_check(out, window_span(t, result.settle_time), how, reference, no_reference)
     return out
+
+
+def _cross_check(out: dict, span: float, how: str, ref: Reference | None, no_ref: str | None) -> None:
+    """The run's verdict against the rightmost root (module docstring); fills ``rightmost_root``,
+    ``cross_check``, ``verdict`` and ``verdict_from`` of the summary ``out``."""
+    run = out["bounded"]
+    if ref is None:
+        out["rightmost_root"] = None
+        out["cross_check"] = None
+        out["verdict"] = run
+        out["verdict_from"] = "the run alone" + (f" (not cross-checked: {no_ref})" if no_ref else "")
+        if no_ref:
+            out["notes"].append(f"the run's verdict is not cross-checked with the rightmost root: {no_ref}")
+        return
+    sigma = float(ref.root.real)
+    out["rightmost_root"] = {"re": sigma, "im": abs(float(ref.root.imag)), "stable": bool(ref.stable),
+                             "method": ref.method}
+    n_tc = span * abs(sigma)
+    long_enough = n_tc >= K_TC
+    rate = out["growth_rate_per_s"]
+    rel = abs(rate - sigma) / abs(sigma) if rate is not None and math.isfinite(rate) and sigma != 0 else None
+    rate_ok = None if rel is None else rel <= GROWTH_RTOL
+    tc = 1.0 / abs(sigma) if sigma != 0 else math.inf
+    reason = None
+    if run is not None and how in ("growth", "forced") and not long_enough:
+        reason = (f"too short for the rightmost root {sigma:+.4g}{abs(ref.root.imag):+.4g}j: the {span:.3g} s window "
+                  f"after the inputs settle holds {n_tc:.2g} of the {K_TC:g} time constants 1/|Re s| = {tc:.3g} s "
+                  f"needed (a run of about {K_TC * tc + out['duration_s'] - span:.3g} s)")
+    elif run is not None and how == "growth" and rate_ok is False:
+        reason = (f"the growth estimate {rate:.4g} 1/s differs from Re s = {sigma:.4g} 1/s of the rightmost root by "
+                  f"{100 * rel:.0f} % (more than {100 * GROWTH_RTOL:g} %): the run does not yet show that root")
+    if reason is not None:
+        out["bounded"] = None
+        out["bounded_reason"] = reason
+        out["notes"].append(f"boundedness is not claimed by the run: {reason}")
+    decided = out["bounded"]
+    agree = None if run is None else (run == bool(ref.stable))
+    if decided is None:
+        verdict, source = bool(ref.stable), "the rightmost root (the run cannot decide)"
+    elif decided == bool(ref.stable):
+        verdict, source = decided, "the run and the rightmost root (they agree)"
+    else:
+        verdict, source = False, "DISAGREEMENT between the run and the rightmost root: not bounded is taken"
+    if agree is False:
+        out["notes"].append(
+            f"DISAGREEMENT: the run says {'bounded' if run else 'not bounded'} but the rightmost root "
+            f"{sigma:+.4g}{abs(ref.root.imag):+.4g}j ({ref.method}) says {'stable' if ref.stable else 'unstable'}; "
+            "the verdict is 'not bounded'. Check dt (integration error) and whether that mode is excited; please report")
+    if rate_ok is False:
+        out["notes"].append(
+            f"the run's growth estimate {rate:.4g} 1/s is {100 * rel:.0f} % from Re s = {sigma:.4g} 1/s of the rightmost "
+            f"root (tolerance {100 * GROWTH_RTOL:g} %): the fit still sees other modes; a longer run converges to the root")
+    out["cross_check"] = {
+        "run_verdict": run,
+        "root_stable": bool(ref.stable),
+        "agree": agree,
+        "window_s": span,
+        "time_constant_s": tc if math.isfinite(tc) else None,
+        "time_constants_in_window": n_tc,
+        "long_enough": long_enough,
+        "growth_rate_run_per_s": rate,
+        "growth_rate_root_per_s": sigma,
+        "growth_relative_error": rel,
+        "growth_agrees": rate_ok,
+    }
+    out["verdict"] = verdict
+    out["verdict_from"] = source
 
 
 def summarize_batch(result, bound_growth: float = 1e-3) -> dict:
     """Columns of per-sample summaries for a batch (arrays of length N); each sample is
-    judged exactly as a single run would be (``bounded`` is 1, 0, or NaN when undecided)."""
+    judged by its run exactly as a single run is before the cross-check with the rightmost
+    root (``bounded`` is 1, 0, or NaN when undecided); batches are not cross-checked."""
     t = result.t
     cols: dict[str, np.ndarray] = {}
     N = next(iter(result.signals.values())).shape[1]
@@ -309,8 +442,8 @@ def summarize_batch(result, bound_growth: float = 1e-3) -> dict:
     for j in range(N):
         sig = {k: v[:, j] for k, v in result.signals.items()}
         rates = {k: (None if np.isnan(per[k][0][j]) else float(per[k][0][j])) for k in per if np.any(sig[k])}
-        verdict, r, best, _, _ = _verdict(t, sig, result.settle_time, rates, bound_growth,
-                                          getattr(result, "input_period", None))
+        verdict, r, best, _, _, _ = _verdict(t, sig, result.settle_time, rates, bound_growth,
+                                             getattr(result, "input_period", None))
         bounded[j] = np.nan if verdict is None else float(verdict)
         if r is not None:
             rate[j] = r
