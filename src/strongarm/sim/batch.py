@@ -113,6 +113,7 @@ def run_batch(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None,
     t0 = time.perf_counter()
     st = settings(cfg)
     duration = st["duration"] if duration is None else _number(duration, "--duration")
+    dt_given = dt is not None
     dt = st["dt"] if dt is None else _number(dt, "--dt")
     Ts = st["Ts"] if Ts is None else (None if _number(Ts, "--Ts") == 0 else float(Ts))
     parsed = [parse_spread(s, cfg) for s in spreads]
@@ -122,12 +123,15 @@ def run_batch(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None,
             raise ConfigError("given more than once", f"--spread {path}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ConfigError(f"must be a non-negative integer, got {seed!r}", "--seed")
+    dt_field = "--dt" if dt_given else "simulation.dt"
+    for p, lo, hi in parsed:
+        _check_delay_range(cfg, p, lo, hi, dt, dt_field)
     rng = np.random.default_rng(seed)
     params = {p: rng.uniform(lo, hi, samples) for p, lo, hi in parsed}
     human, load = config_input(cfg, input_spec), config_load(cfg)
     cols: dict[str, list] = {}
     job = dict(cfg=cfg, params=params, Ts=Ts, st=st, human=human, load=load,
-               duration=duration, dt=dt, record_every=record_every)
+               duration=duration, dt=dt, record_every=record_every, dt_field=dt_field)
     bounds = [(a, min(samples, a + chunk)) for a in range(0, samples, chunk)]
     workers = max(1, min(len(bounds), os.cpu_count() or 1))
     if workers == 1:
@@ -179,6 +183,39 @@ def run_batch(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None,
     return BatchResult(params, columns, summary)
 
 
+def _check_delay_range(cfg, path: str, lo: float, hi: float, dt: float, dt_field: str) -> None:
+    """Refuse a spread whose range reaches a delay the step cannot resolve, before any sample runs.
+
+    RK4 reads a delayed signal from the stored history (:mod:`strongarm.sim.engine`), so every
+    positive delay must be at least ``dt``; a delay of exactly 0 is no delay (a different model
+    structure, which the samples must share).  The delays are taken from the system built at both
+    ends of the range (the other parameters at their configured values)."""
+    from ..config import build_system
+
+    ends = {}
+    for v in (lo, hi):
+        try:
+            ends[v] = build_system(cfg.with_value(path, float(v))).delays
+        except ConfigError:
+            raise
+        except Exception:  # noqa: BLE001 - the end itself is refused later with its own message
+            return
+    base = build_system(cfg).delays
+    for name in base:
+        vals = [ends[lo].get(name, 0.0), ends[hi].get(name, 0.0)]
+        if vals[0] == base[name] and vals[1] == base[name]:
+            continue  # this spread does not move this delay
+        short = [v for v in vals if 0.0 <= v < dt * (1 - 1e-12)]
+        if short:
+            unit = "s" if path.split(".")[-1] == name else f"s of the delay {name}"
+            raise ConfigError(
+                f"the range [{lo:g}, {hi:g}] reaches delays shorter than the integration step dt = {dt:g} s "
+                f"({dt_field}): RK4 reads a delayed signal from its stored history, so a positive delay must be at "
+                f"least one step ({name} = {min(short):g} {unit} at the range's end; {name} = 0 is no delay, a "
+                f"different model); start the range at {dt:g} or above, or lower dt",
+                f"--spread {path}")
+
+
 def _chunk(job: dict, a: int, b: int, threads):
     """Build, run and summarise samples [a, b) (runs in a worker process)."""
     from .run import config_model
@@ -197,8 +234,16 @@ def _chunk(job: dict, a: int, b: int, threads):
             raise ModelError("the samples do not share one model structure (a parameter changes the "
                              "model's order); narrow the spread", "--spread")
     stack = lambda name: np.stack([getattr(m.plant, name) for m in models])
-    batch = Batch(len(models), stack("Lx"), stack("Ld"), stack("Lr"), stack("Ax"), stack("Bd"), stack("Br"),
-                  np.stack([m.plant.delay_seconds(m.delays) for m in models]))
+    taus = np.stack([m.plant.delay_seconds(m.delays) for m in models])
+    pos = taus[taus > 0]
+    if pos.size and float(np.min(pos)) < job["dt"] * (1 - 1e-12):
+        # a spread that reaches delays shorter than the step (the range ends were checked up front)
+        i = a + int(np.argmin(np.where(taus > 0, taus, np.inf)) // max(taus.shape[1], 1))
+        raise ConfigError(
+            f"sample {i} ({', '.join(f'{p} = {params[p][i]:.6g}' for p in params)}) has a delay of "
+            f"{float(np.min(pos)):.3g} s, shorter than the integration step dt = {job['dt']:g} s "
+            f"({job['dt_field']}); narrow the spread or lower dt", "--spread " + ", ".join(params))
+    batch = Batch(len(models), stack("Lx"), stack("Ld"), stack("Lr"), stack("Ax"), stack("Bd"), stack("Br"), taus)
     res = simulate(ref, job["human"], job["load"], duration=job["duration"], dt=job["dt"], initial=st["initial"],
                    batch=batch, record_every=job["record_every"], threads=threads)
     return summarize_batch(res)
