@@ -272,7 +272,10 @@ def test_batch_runs_and_matches_single_runs():
         single = simulate_config(c, duration=6.0).summary
         assert res.columns["f_eh_final"][i] == pytest.approx(single["signals"]["f_eh"]["final"], rel=1e-10)
         assert res.columns["growth_rate_per_s"][i] == pytest.approx(single["growth_rate_per_s"], rel=1e-6)
-        assert res.columns["bounded"][i] == {True: 1.0, False: 0.0}[single["bounded"]]
+        # a batch judges by the runs' own evidence, as a single run does before its root cross-check
+        own = single["cross_check"]["run_verdict"] if single["cross_check"] else single["bounded"]
+        b = res.columns["bounded"][i]
+        assert (math.isnan(b) and own is None) or b == {True: 1.0, False: 0.0}.get(own)
 
 
 @pytest.mark.parametrize("Ts", [None, 2e-3])

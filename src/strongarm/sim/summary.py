@@ -29,10 +29,10 @@ nonlinear load, no command limits).  The caller passes the rightmost root of the
 simulated loop from the analyses (exact roots without delays, the spectral method
 with delays, the sampled-loop eigenvalues for a digital controller); the summary
 reports it next to the run's verdict (``cross_check``).  The run *decides* only
-when its window lasts ``K_TC`` time constants ``1/|Re s|`` of that root and, for a
-growth-based verdict, its growth estimate is within ``GROWTH_RTOL`` (10 %) of
-``Re s`` (otherwise the fit is still dominated by other modes); else ``bounded``
-is null with the reason.  ``verdict`` is the run's verdict where it decides and
+when its window lasts ``K_TC`` time constants ``1/|Re s|`` of that root; else
+``bounded`` is null with the reason.  A growth estimate more than ``GROWTH_RTOL``
+(10 %) from ``Re s`` is flagged in the notes (the fit still sees other modes;
+``growth_agrees: false``).  ``verdict`` is the run's verdict where it decides and
 agrees with the root, the root's where the run cannot decide, and *not bounded*
 where they disagree (flagged in the notes: a disagreement is a defect to report).
 """
@@ -379,9 +379,6 @@ def _cross_check(out: dict, span: float, how: str, ref: Reference | None, no_ref
         reason = (f"too short for the rightmost root {sigma:+.4g}{abs(ref.root.imag):+.4g}j: the {span:.3g} s window "
                   f"after the inputs settle holds {n_tc:.2g} of the {K_TC:g} time constants 1/|Re s| = {tc:.3g} s "
                   f"needed (a run of about {K_TC * tc + out['duration_s'] - span:.3g} s)")
-    elif run is not None and how == "growth" and rate_ok is False:
-        reason = (f"the growth estimate {rate:.4g} 1/s differs from Re s = {sigma:.4g} 1/s of the rightmost root by "
-                  f"{100 * rel:.0f} % (more than {100 * GROWTH_RTOL:g} %): the run does not yet show that root")
     if reason is not None:
         out["bounded"] = None
         out["bounded_reason"] = reason
