@@ -58,6 +58,8 @@ class BatchResult:
             r = s["steady_ratio_f_en_f_eh"]
             lines.append(f"  |f_en/f_eh| at the end   min {r['min']:.4g}  median {r['median']:.4g}  max {r['max']:.4g}")
         lines.append(f"  run time                 {s['wall_time_s']:.2f} s")
+        for n in s.get("notes", []):
+            lines.append(f"  note: {n}")
         return "\n".join(lines) + "\n"
 
 
@@ -174,6 +176,8 @@ def run_batch(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None,
         duration_s=duration,
         dt_s=dt,
         wall_time_s=time.perf_counter() - t0,
+        notes=["each sample is judged by its run's own evidence (3 time constants of its growth rate in the "
+               "window); batches are not cross-checked with the rightmost roots (a single run is)"],
     )
     if "steady_ratio_f_en_f_eh" in columns:
         r = columns["steady_ratio_f_en_f_eh"]
