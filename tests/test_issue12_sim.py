@@ -170,6 +170,22 @@ def test_initial_state_is_a_balance_on_the_examples(name, sets, Ts):
     assert abs(run.result.signals["v_e"][0]) < 1e-9
 
 
+@pytest.mark.parametrize("limits", [{"command_max": 235.0, "rate_max": 400.0}, {"command_max": 50.0}])
+def test_start_with_command_limits_is_at_rest(limits):
+    """Gadi with command limits (the input starts at 1 s): the old start held the command at 0.4
+    (one rate-limited step from 0) and the device moved at 1.9 m/s at once.  A balance that needs
+    more than the limit starts at the limit (the weight then moves the device only if it must)."""
+    cfg = load_example("gadi2013").with_value("simulation.limits", limits)
+    run = simulate_config(cfg, duration=1.5)
+    u = run.result.signals["F_A"]
+    assert u[0] <= limits["command_max"] + 1e-12
+    if u[0] < limits["command_max"]:
+        v, dy = _still(run, until=0.95)
+        assert v < 1e-9 and dy < 1e-9
+    else:
+        assert any("beyond its limit" in n for n in run.summary["notes"])
+
+
 # ------------------------------------------------------------------ item 5: verdicts of short runs
 def test_p4_short_run_is_undecided_and_the_verdict_follows_the_root():
     """Gadi's p4 (rightmost root +0.0893 /s): a 20 s run used to say bounded (growth -0.022)."""
