@@ -342,7 +342,7 @@ def design_from_config(cfg, rate_hz: float = 1000.0, overrides: dict | None = No
     from .config import build_system
     from .sim.engine import simulate
     from .sim.run import config_input, config_load, config_model, dividing_step, settings
-    from .sim.summary import summarize
+    from .sim.summary import Reference, summarize
 
     cfg = _load(cfg)
     rate = _rate(rate_hz)
@@ -434,6 +434,7 @@ def design_from_config(cfg, rate_hz: float = 1000.0, overrides: dict | None = No
     from .analysis.exact import has_active_delays
     from .analysis.sampled import sampled_stability
 
+    sres = None
     if not has_active_delays(system):
         sres = sampled_stability(system, Ts, st["discretization"], st["prewarp_rad_s"], st["computation_delay"])
         if not sres.stable:
@@ -444,7 +445,11 @@ def design_from_config(cfg, rate_hz: float = 1000.0, overrides: dict | None = No
     # the config's own manoeuvre at this rate, on the model above (what simulate --Ts runs)
     result = simulate(model, config_input(cfg), config_load(cfg), duration=dur, dt=dividing_step(Ts, st["dt"]),
                       initial=st["initial"])
-    bounded = summarize(result).get("bounded")
+    # the run's verdict, cross-checked with the sampled loop's eigenvalues where they exist (a run too
+    # short to show a slow decay then follows them; with delays the run alone decides)
+    linear = model.nonlinear is None and not model.limits.active
+    ref = None if (sres is None or not linear) else Reference(complex(sres.rightmost_root), bool(sres.stable), "sampled-loop eigenvalues")
+    bounded = summarize(result, reference=ref).get("verdict")
     if bounded is not True:
         why = "diverges" if bounded is False else "could not be shown bounded"
         raise ModelError(f"the sampled closed loop {why} on the config's own manoeuvre at {rate:g} Hz; "
