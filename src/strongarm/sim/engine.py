@@ -257,7 +257,10 @@ def simulate(
     method : str
         ``"rk4"`` or ``"adaptive"``.
     initial : str
-        ``"equilibrium"`` (static balance with the inputs at t = 0) or ``"rest"`` (zero state).
+        ``"equilibrium"`` (static balance with the inputs at t = 0, the one with ``y_e`` nearest the
+        operating point, residual checked: :mod:`strongarm.sim.equilibrium`; a
+        :class:`~strongarm.errors.ModelError` on ``simulation.initial`` when there is none) or
+        ``"rest"`` (zero state).
     batch : Batch, optional
         Per-sample matrices for N parameter sets.
     record_every : int

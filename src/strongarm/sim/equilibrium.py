@@ -93,7 +93,7 @@ class _Affine:
         self.nD = len(pl.cidx)
         self.nz = self.n + self.nc + self.nd + self.nD
         self.nu = 1 if pl.i_u else 0
-        self.nphi = 1 if pl.Lr_nl is not None else 0
+        self.nphi = 1 if (pl.Lr_nl is not None and pl.nl is not None) else 0
         self.nw = self.nz + self.nu + self.nphi
 
     def split(self, w):
