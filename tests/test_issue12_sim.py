@@ -279,3 +279,40 @@ def test_delay_spread_below_dt_is_refused_up_front_naming_the_spread(spread):
                         "--spread", spread], capture_output=True, text=True)
     lines = [x for x in p.stderr.splitlines() if x.strip()]
     assert p.returncode == 2 and len(lines) == 1 and "--spread human.d1" in lines[0] and "--dt:" not in lines[0]
+
+
+def _nearest_root_dense(h, target, half_width=60.0, n=600_001):
+    """Independent: sign changes of h on a dense grid around the target, refined by brentq."""
+    from scipy.optimize import brentq
+
+    y = np.linspace(target - half_width, target + half_width, n)
+    v = h(y)
+    idx = np.flatnonzero(np.sign(v[1:]) * np.sign(v[:-1]) < 0)
+    roots = [brentq(lambda a: float(h(a)), y[i], y[i + 1], xtol=1e-15) for i in idx]
+    return min(roots, key=lambda r: abs(r - target)) if roots else None
+
+
+@pytest.mark.parametrize("alpha,beta,target", [
+    (2.0, 0.0, 0.0), (-5.0, 0.0, 6 * math.pi + 0.05), (1.0, 0.3, 3.0), (-2.0, -1.7, -7.0),
+    (0.5, 0.05, 20.0), (3.0, 9.0, 0.0), (-4.0, 0.01, -40.0),
+])
+def test_gravity_balance_roots_against_a_dense_scan(alpha, beta, target):
+    """alpha + beta y = -m g l cos y: the nearest solution to the operating point, against a dense
+    scan refined by Brent (a different search: no monotone pieces)."""
+    from strongarm.sim.equilibrium import _solve_on_line
+
+    nl = {"kind": "gravity", "mgl": MGL}
+    y = _solve_on_line(nl, alpha, beta, target)
+    ref = _nearest_root_dense(lambda a: alpha + beta * a + MGL * np.cos(a), target)
+    assert y == pytest.approx(ref, abs=1e-9)
+
+
+def test_gravity_balance_without_solution_and_contact_pieces():
+    from strongarm.sim.equilibrium import _solve_on_line
+
+    assert _solve_on_line({"kind": "gravity", "mgl": MGL}, 1.01 * MGL, 0.0, 0.0) is None
+    c = {"kind": "contact", "K": 2000.0, "C": 10.0, "y_c": 0.01}
+    # free side: alpha + beta y = 0 at y = 0.005 (< y_c); pressed: alpha + beta y = -K (y - y_c)
+    assert _solve_on_line(c, -0.5, 100.0, 0.0) == pytest.approx(0.005)
+    y = _solve_on_line(c, -5.0, 100.0, 0.0)  # -alpha/beta = 0.05 > y_c: only the pressed piece
+    assert y > 0.01 and -5.0 + 100.0 * y == pytest.approx(-2000.0 * (y - 0.01))
