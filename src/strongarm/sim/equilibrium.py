@@ -162,18 +162,22 @@ class _Affine:
 
 
 def _scaled_svd(A):
-    """Row and column scaling (powers of two) of ``A``, and its SVD: ``(Dr, Dc, U, s, Vt)``."""
-    Dr = np.ones(A.shape[0])
-    Dc = np.ones(A.shape[1])
+    """Row and column scaling (powers of two) of each ``A[n]`` (shape (N, m, k)), and the SVD of
+    the scaled matrices: ``(Dr, Dc, U, s, Vt)``, all stacked over the samples."""
+    N, m, k = A.shape
+    Dr = np.ones((N, m))
+    Dc = np.ones((N, k))
     B = A.copy()
+
+    def pow2(v):
+        return np.where(v > 0, 2.0 ** -np.round(np.log2(np.where(v > 0, v, 1.0))), 1.0)
+
     for _ in range(3):
-        r = np.max(np.abs(B), axis=1)
-        r = np.where(r > 0, 2.0 ** -np.round(np.log2(np.where(r > 0, r, 1.0))), 1.0)
-        B = B * r[:, None]
+        r = pow2(np.max(np.abs(B), axis=2))
+        B = B * r[:, :, None]
         Dr = Dr * r
-        c = np.max(np.abs(B), axis=0)
-        c = np.where(c > 0, 2.0 ** -np.round(np.log2(np.where(c > 0, c, 1.0))), 1.0)
-        B = B * c[None, :]
+        c = pow2(np.max(np.abs(B), axis=1))
+        B = B * c[:, None, :]
         Dc = Dc * c
     U, s, Vt = np.linalg.svd(B)
     return Dr, Dc, U, s, Vt
@@ -269,10 +273,11 @@ def _nullspace(s, Vt, tol=_RANK_RTOL):
     return r, Vt[r:].T
 
 
-def _solve_sample(F0, J, y0c, gy, iphi, nl, target):
-    """One sample: ``(w, column scale)``, or ``(None, why)`` when there is no balance."""
-    A, b = J, -F0
-    Dr, Dc, U, s, Vt = _scaled_svd(A)
+def _solve_sample(F0, svd, y0c, gy, iphi, nl, target):
+    """One sample (``svd``: its scaled SVD of the balance matrix): ``(w, column scale)``, or
+    ``(None, why)`` when there is no balance."""
+    b = -F0
+    Dr, Dc, U, s, Vt = svd
     r, Nsp = _nullspace(s, Vt)
     # particular (minimum-norm in the scaled unknowns) solution
     Ub = (U.T @ (Dr * b))[:r]
@@ -391,8 +396,9 @@ def equilibrium(pl, Rk0: np.ndarray, digital, target: float = 0.0) -> Equilibriu
             # the command row is now u - u_fixed: drop the dependence on ucmd
             todo = over
             notes.append("the balance at t = 0 needs a command beyond its limit: the command starts at the limit")
+        svd = _scaled_svd(J)
         for j in todo:
-            w, dc = _solve_sample(F0[j], J[j], y0c[j], gy[j], iphi, nl, target)
+            w, dc = _solve_sample(F0[j], tuple(a[j] for a in svd), y0c[j], gy[j], iphi, nl, target)
             if w is None:
                 raise ModelError(dc + (f" (sample {j})" if N > 1 else ""), "simulation.initial")
             W[j], Dcs[j] = w, dc
