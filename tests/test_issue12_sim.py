@@ -234,6 +234,14 @@ def test_a_disagreement_is_flagged_and_not_bounded_is_taken():
     assert any(n.startswith("DISAGREEMENT") for n in s["notes"])
 
 
+def test_a_run_that_never_moves_shows_nothing_about_stability():
+    """Part II at K_h = 200 (unstable) with no input stays at its balance: it was called bounded."""
+    cfg = load_example("kazerooni_part2").with_value("compensator.Kh", 200.0)
+    s = simulate_config(cfg, duration=5.0, input_spec="constant:value=0").summary
+    assert s["bounded"] is None and "nothing moves" in s["bounded_reason"]
+    assert s["verdict"] is False
+
+
 def test_nonlinear_and_replay_runs_say_they_are_not_cross_checked(elbow):
     s = simulate_config(elbow(), duration=1.0, input_spec=STEP_LATE).summary
     assert s["rightmost_root"] is None and s["cross_check"] is None

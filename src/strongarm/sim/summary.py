@@ -376,7 +376,9 @@ def _cross_check(out: dict, span: float, how: str, ref: Reference | None, no_ref
     rate_ok = None if rel is None else rel <= GROWTH_RTOL
     tc = 1.0 / abs(sigma) if sigma != 0 else math.inf
     reason = None
-    if run is not None and how in ("growth", "forced") and not long_enough:
+    if how == "settled":
+        reason = "nothing moves after t = 0 (every signal constant): the run excites no mode and shows nothing about stability"
+    elif run is not None and how in ("growth", "forced") and not long_enough:
         reason = (f"too short for the rightmost root {sigma:+.4g}{abs(ref.root.imag):+.4g}j: the {span:.3g} s window "
                   f"after the inputs settle holds {n_tc:.2g} of the {K_TC:g} time constants 1/|Re s| = {tc:.3g} s "
                   f"needed (a run of about {K_TC * tc + out['duration_s'] - span:.3g} s)")
@@ -385,7 +387,7 @@ def _cross_check(out: dict, span: float, how: str, ref: Reference | None, no_ref
         out["bounded_reason"] = reason
         out["notes"].append(f"boundedness is not claimed by the run: {reason}")
     decided = out["bounded"]
-    agree = None if run is None else (run == bool(ref.stable))
+    agree = None if (run is None or how == "settled") else (run == bool(ref.stable))
     if decided is None:
         verdict, source = bool(ref.stable), "the rightmost root (the run cannot decide)"
     elif decided == bool(ref.stable):
