@@ -341,7 +341,7 @@ def _no_solution(nl, alpha, beta):
 
 
 def _full_residual(pl, Rk, digital, z, nd):
-    """The balance with the real load ``f_nl`` and the limited command: ``(rows, scale, u)``."""
+    """The balance with the real load ``f_nl`` and the limited command: ``(rows, u)``."""
     N, n, nc = pl.N, pl.n, pl.nc
     x, xc, xd, Sd = z[:, :n], z[:, n : n + nc], z[:, n + nc : n + nc + nd], z[:, n + nc + nd :]
     u0 = np.zeros((N, 1)) if pl.i_u else None
