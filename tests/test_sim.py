@@ -134,9 +134,10 @@ def test_digital_controller_converges_to_continuous():
 
 
 def test_sampling_changes_stability_near_the_boundary():
-    """K_h just below the continuous boundary: a slow computer destabilises it."""
+    """K_h just below the continuous boundary: a slow computer destabilises it.  (Rightmost root
+    -0.122 /s: a run shows it bounded once its window holds 3 time constants, 40 s here.)"""
     cfg = load_example("kazerooni_part2").with_value("compensator.Kh", 115.0)
-    assert simulate_config(cfg, duration=20.0).summary["bounded"]
+    assert simulate_config(cfg, duration=40.0).summary["bounded"]
     assert not simulate_config(cfg, duration=20.0, Ts=0.01).summary["bounded"]
 
 
@@ -271,7 +272,10 @@ def test_batch_runs_and_matches_single_runs():
         single = simulate_config(c, duration=6.0).summary
         assert res.columns["f_eh_final"][i] == pytest.approx(single["signals"]["f_eh"]["final"], rel=1e-10)
         assert res.columns["growth_rate_per_s"][i] == pytest.approx(single["growth_rate_per_s"], rel=1e-6)
-        assert res.columns["bounded"][i] == {True: 1.0, False: 0.0}[single["bounded"]]
+        # a batch judges by the runs' own evidence, as a single run does before its root cross-check
+        own = single["cross_check"]["run_verdict"] if single["cross_check"] else single["bounded"]
+        b = res.columns["bounded"][i]
+        assert (math.isnan(b) and own is None) or b == {True: 1.0, False: 0.0}.get(own)
 
 
 @pytest.mark.parametrize("Ts", [None, 2e-3])
