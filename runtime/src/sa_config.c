@@ -2,6 +2,7 @@
 #include "strongarm_rt/sa_controller.h"
 #include "sa_internal.h"
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 
 int sa_config_init(sa_config_t *cfg)
@@ -80,6 +81,106 @@ int sa_config_init(sa_config_t *cfg)
     return SA_OK;
 }
 
+/* Every double field of sa_config_t with the code that names it.  Checked
+ * for finiteness FIRST and unconditionally: a NaN or an infinity is refused in
+ * a field the configuration at hand does not use too (f_lp_cutoff_hz with the
+ * filter off, the load fields without load_check, the f_en fields without a
+ * load cell, k_a..f_ff with another law, ...).  No field takes infinity as
+ * "no limit".  The count is asserted against the struct layout below. */
+typedef struct {
+    size_t offset;
+    int code;
+} sa_double_field_t;
+
+static const sa_double_field_t sa_double_fields[] = {
+    {offsetof(sa_config_t, dt_s), SA_ERR_CFG_DT},
+    {offsetof(sa_config_t, deadline_tol_s), SA_ERR_CFG_DEADLINE_TOL},
+    {offsetof(sa_config_t, watchdog_timeout_s), SA_ERR_CFG_WATCHDOG_TIMEOUT},
+    {offsetof(sa_config_t, f_lp_cutoff_hz), SA_ERR_CFG_F_LP_CUTOFF},
+    {offsetof(sa_config_t, v_est_cutoff_hz), SA_ERR_CFG_V_EST_CUTOFF},
+    {offsetof(sa_config_t, tare_v_max), SA_ERR_CFG_TARE_V_MAX},
+    {offsetof(sa_config_t, f_eh_bias), SA_ERR_CFG_F_EH_BIAS},
+    {offsetof(sa_config_t, f_en_bias), SA_ERR_CFG_F_EN_BIAS},
+    {offsetof(sa_config_t, grav_c0), SA_ERR_CFG_GRAV_C0},
+    {offsetof(sa_config_t, grav_ccos), SA_ERR_CFG_GRAV_CCOS},
+    {offsetof(sa_config_t, k_a), SA_ERR_CFG_K_A},
+    {offsetof(sa_config_t, k_d), SA_ERR_CFG_K_D},
+    {offsetof(sa_config_t, k_p), SA_ERR_CFG_K_P},
+    {offsetof(sa_config_t, f_ff), SA_ERR_CFG_F_FF},
+    {offsetof(sa_config_t, law_state_max), SA_ERR_CFG_LAW_STATE_MAX},
+    {offsetof(sa_config_t, u_min), SA_ERR_CFG_U_MIN},
+    {offsetof(sa_config_t, u_max), SA_ERR_CFG_U_MAX},
+    {offsetof(sa_config_t, u_rate_max), SA_ERR_CFG_U_RATE_MAX},
+    {offsetof(sa_config_t, sat_time_s), SA_ERR_CFG_SAT_TIME},
+    {offsetof(sa_config_t, safe_c0), SA_ERR_CFG_SAFE_C0},
+    {offsetof(sa_config_t, safe_cy), SA_ERR_CFG_SAFE_CY},
+    {offsetof(sa_config_t, safe_cv), SA_ERR_CFG_SAFE_CV},
+    {offsetof(sa_config_t, safe_cen), SA_ERR_CFG_SAFE_CEN},
+    {offsetof(sa_config_t, safe_ramp_s), SA_ERR_CFG_SAFE_RAMP},
+    {offsetof(sa_config_t, engage_ramp_s), SA_ERR_CFG_ENGAGE_RAMP},
+    {offsetof(sa_config_t, release_force), SA_ERR_CFG_RELEASE_FORCE},
+    {offsetof(sa_config_t, release_time_s), SA_ERR_CFG_RELEASE_TIME},
+    {offsetof(sa_config_t, engage_force), SA_ERR_CFG_ENGAGE_FORCE},
+    {offsetof(sa_config_t, engage_time_s), SA_ERR_CFG_ENGAGE_TIME},
+    {offsetof(sa_config_t, load_on_force), SA_ERR_CFG_LOAD_ON_FORCE},
+    {offsetof(sa_config_t, load_on_time_s), SA_ERR_CFG_LOAD_ON_TIME},
+    {offsetof(sa_config_t, load_lost_force), SA_ERR_CFG_LOAD_LOST_FORCE},
+    {offsetof(sa_config_t, load_drop_time_s), SA_ERR_CFG_LOAD_DROP_TIME},
+    {offsetof(sa_config_t, f_eh_limit), SA_ERR_CFG_F_EH_LIMIT},
+    {offsetof(sa_config_t, f_en_limit), SA_ERR_CFG_F_EN_LIMIT},
+    {offsetof(sa_config_t, y_min), SA_ERR_CFG_Y_LIMITS},
+    {offsetof(sa_config_t, y_max), SA_ERR_CFG_Y_LIMITS},
+    {offsetof(sa_config_t, v_limit), SA_ERR_CFG_V_LIMIT},
+    {offsetof(sa_config_t, f_eh_raw_min), SA_ERR_CFG_F_EH_RANGE},
+    {offsetof(sa_config_t, f_eh_raw_max), SA_ERR_CFG_F_EH_RANGE},
+    {offsetof(sa_config_t, f_en_raw_min), SA_ERR_CFG_F_EN_RANGE},
+    {offsetof(sa_config_t, f_en_raw_max), SA_ERR_CFG_F_EN_RANGE},
+    {offsetof(sa_config_t, y_raw_min), SA_ERR_CFG_Y_RANGE},
+    {offsetof(sa_config_t, y_raw_max), SA_ERR_CFG_Y_RANGE},
+    {offsetof(sa_config_t, v_raw_min), SA_ERR_CFG_V_RANGE},
+    {offsetof(sa_config_t, v_raw_max), SA_ERR_CFG_V_RANGE},
+    {offsetof(sa_config_t, f_eh_spike), SA_ERR_CFG_F_EH_SPIKE},
+    {offsetof(sa_config_t, f_en_spike), SA_ERR_CFG_F_EN_SPIKE},
+    {offsetof(sa_config_t, y_spike), SA_ERR_CFG_Y_SPIKE},
+    {offsetof(sa_config_t, v_spike), SA_ERR_CFG_V_SPIKE},
+    {offsetof(sa_config_t, stuck_v_min), SA_ERR_CFG_STUCK_V_MIN},
+    {offsetof(sa_config_t, enc_v_min), SA_ERR_CFG_ENC_V_MIN},
+};
+#define SA_N_DOUBLE_FIELDS (sizeof sa_double_fields / sizeof sa_double_fields[0])
+/* the doubles are the leading block of sa_config_t, dt_s .. enc_v_min: a new
+ * double field that is not in the table fails to compile */
+SA_STATIC_ASSERT(offsetof(sa_config_t, law) == SA_N_DOUBLE_FIELDS * sizeof(double), every_double_field_listed);
+SA_STATIC_ASSERT(offsetof(sa_config_t, dt_s) == 0, doubles_lead_the_config);
+
+static int all_finite(const double *x, size_t n)
+{
+    size_t i;
+    for (i = 0; i < n; ++i)
+        if (!isfinite(x[i])) return 0;
+    return 1;
+}
+
+/* The first non-finite field: its code, or SA_OK.  The law blocks are checked
+ * whole (also the entries beyond n_sections / the used dimensions, which the
+ * step ignores): SA_ERR_CFG_H1, SA_ERR_CFG_H2, SA_ERR_CFG_SS. */
+static int first_nonfinite(const sa_config_t *c)
+{
+    size_t i;
+    for (i = 0; i < SA_N_DOUBLE_FIELDS; ++i) {
+        double x;
+        memcpy(&x, (const char *)c + sa_double_fields[i].offset, sizeof x);
+        if (!isfinite(x)) return sa_double_fields[i].code;
+    }
+    if (!all_finite(&c->h1.sos[0][0], sizeof c->h1.sos / sizeof(double))) return SA_ERR_CFG_H1;
+    if (!all_finite(&c->h2.sos[0][0], sizeof c->h2.sos / sizeof(double))) return SA_ERR_CFG_H2;
+    if (!all_finite(&c->ss.a[0][0], sizeof c->ss.a / sizeof(double)) ||
+        !all_finite(&c->ss.b[0][0], sizeof c->ss.b / sizeof(double)) ||
+        !all_finite(&c->ss.c[0][0], sizeof c->ss.c / sizeof(double)) ||
+        !all_finite(&c->ss.d[0][0], sizeof c->ss.d / sizeof(double)))
+        return SA_ERR_CFG_SS;
+    return SA_OK;
+}
+
 static int fin(double x) { return isfinite(x) != 0; }
 static int pos(double x) { return isfinite(x) && x > 0.0; }
 /* a duration: finite, at least one tick, at most tmax */
@@ -91,8 +192,10 @@ int sa_config_validate(const sa_config_t *c)
 {
     const double dt = c ? c->dt_s : 0.0;
     const int fen = c ? (c->f_en_sensor == SA_SENSOR_PRESENT) : 0;
-    int observable;
+    int observable, rc;
     if (!c) return SA_ERR_NULL;
+    rc = first_nonfinite(c);
+    if (rc != SA_OK) return rc;
     /* timing */
     if (!fin(dt) || dt < 1e-5 || dt > 1.0) return SA_ERR_CFG_DT;
     if (!dur(c->watchdog_timeout_s, 2.0 * dt, 10.0)) return SA_ERR_CFG_WATCHDOG_TIMEOUT;

@@ -173,6 +173,144 @@ MUT(m_ss_inputs, c->ss.n_inputs = 3)
 MUT(m_ss_fen, c->ss.d[0][SA_U_FEN] = 1.0)
 MUT(m_ss_fen_b, c->ss.b[0][SA_U_FEN] = 1.0)
 
+
+/* ---- item 16: a NaN or an infinity is refused in EVERY double field, used or not ----
+ * The list is this test's own (not the library's table); the static check
+ * below fails to compile when sa_config_t gains a double that is not listed. */
+typedef struct {
+    const char *name;
+    size_t offset;
+} field_t;
+#define F(n) {#n, offsetof(sa_config_t, n)}
+static const field_t doubles[] = {
+    F(dt_s),
+    F(deadline_tol_s),
+    F(watchdog_timeout_s),
+    F(f_lp_cutoff_hz),
+    F(v_est_cutoff_hz),
+    F(tare_v_max),
+    F(f_eh_bias),
+    F(f_en_bias),
+    F(grav_c0),
+    F(grav_ccos),
+    F(k_a),
+    F(k_d),
+    F(k_p),
+    F(f_ff),
+    F(law_state_max),
+    F(u_min),
+    F(u_max),
+    F(u_rate_max),
+    F(sat_time_s),
+    F(safe_c0),
+    F(safe_cy),
+    F(safe_cv),
+    F(safe_cen),
+    F(safe_ramp_s),
+    F(engage_ramp_s),
+    F(release_force),
+    F(release_time_s),
+    F(engage_force),
+    F(engage_time_s),
+    F(load_on_force),
+    F(load_on_time_s),
+    F(load_lost_force),
+    F(load_drop_time_s),
+    F(f_eh_limit),
+    F(f_en_limit),
+    F(y_min),
+    F(y_max),
+    F(v_limit),
+    F(f_eh_raw_min),
+    F(f_eh_raw_max),
+    F(f_en_raw_min),
+    F(f_en_raw_max),
+    F(y_raw_min),
+    F(y_raw_max),
+    F(v_raw_min),
+    F(v_raw_max),
+    F(f_eh_spike),
+    F(f_en_spike),
+    F(y_spike),
+    F(v_spike),
+    F(stuck_v_min),
+    F(enc_v_min),
+};
+#undef F
+#define N_DOUBLES (sizeof doubles / sizeof doubles[0])
+typedef char every_double_listed[(offsetof(sa_config_t, law) == N_DOUBLES * sizeof(double)) ? 1 : -1];
+
+/* an extender with the filter off, no load cell, no load check, estimated
+ * velocity: f_lp_cutoff_hz, k_a..f_ff, load_*, f_en_limit/raw/spike, v_raw/spike
+ * and ss are unused */
+static void base_unused(sa_config_t *c)
+{
+    base_ext(c);
+    c->f_lp_order = 0;
+}
+/* a position device with an unobservable encoder: enc_v_min unused too */
+static void base_unused_pos(sa_config_t *c)
+{
+    base_unused(c);
+    c->cmd_kind = SA_CMD_POSITION;
+    c->safe_cy = 1.0;
+    c->enc_frozen_samples = 0;
+}
+
+/* the message names the field ("config y_min/y_max", "config f_eh_raw_min/max") */
+static int names_field(const char *msg, const char *name)
+{
+    char pair[64];
+    const size_t n = strlen(name);
+    if (strstr(msg, name) != NULL) return 1;
+    if (n > 4 && strcmp(name + n - 4, "_max") == 0) {
+        snprintf(pair, sizeof pair, "%.*s_min/max", (int)(n - 4), name);
+        return strstr(msg, pair) != NULL;
+    }
+    return 0;
+}
+
+static void check_nonfinite_refused(base_fn base, const char *base_name)
+{
+    const double bad[3] = {nan(""), INFINITY, -INFINITY};
+    size_t i, j;
+    sa_config_t c;
+    base(&c);
+    CHECK_EQ_INT(sa_config_validate(&c), SA_OK);
+    for (i = 0; i < N_DOUBLES; ++i) {
+        for (j = 0; j < 3; ++j) {
+            int rc;
+            base(&c);
+            memcpy((char *)&c + doubles[i].offset, &bad[j], sizeof(double));
+            rc = sa_config_validate(&c);
+            sa_test_checks++;
+            if (rc == SA_OK || !names_field(sa_error_message(rc), doubles[i].name)) {
+                sa_test_failures++;
+                fprintf(stderr, "%s: %s = %g: got %s (%s)\n", base_name, doubles[i].name, bad[j], sa_error_name(rc),
+                        sa_error_message(rc));
+            }
+            CHECK_EQ_INT(sa_configure(&ctrl, &c), rc);
+            CHECK_EQ_INT(sa_activate(&ctrl, 0.0), rc == SA_OK ? SA_OK : SA_ERR_NOT_CONFIGURED);
+            if (rc == SA_OK) sa_deactivate(&ctrl);
+        }
+    }
+    /* the law blocks: an entry the step never reads is refused as well */
+    for (j = 0; j < 3; ++j) {
+        base(&c);
+        c.h1.sos[SA_MAX_SOS - 1][2] = bad[j]; /* beyond n_sections */
+        CHECK_EQ_INT(sa_config_validate(&c), SA_ERR_CFG_H1);
+        base(&c);
+        c.h2.sos[0][0] = bad[j]; /* h2 absent (or beyond its sections) */
+        CHECK_EQ_INT(sa_config_validate(&c), SA_ERR_CFG_H2);
+        base(&c);
+        c.ss.a[SA_MAX_STATES - 1][SA_MAX_STATES - 1] = bad[j]; /* beyond n_states, or another law */
+        CHECK_EQ_INT(sa_config_validate(&c), SA_ERR_CFG_SS);
+        base(&c);
+        c.ss.d[SA_MAX_OUTPUTS - 1][SA_MAX_INPUTS - 1] = bad[j];
+        CHECK_EQ_INT(sa_config_validate(&c), SA_ERR_CFG_SS);
+    }
+}
+
 #define E(base, code, m) expect(base, code, m, #m, __LINE__)
 
 int main(void)
@@ -196,7 +334,7 @@ int main(void)
     E(base_fad, SA_ERR_CFG_F_LP_CUTOFF, m_lp_nyq);
     E(base_fad, SA_ERR_CFG_F_LP_CUTOFF, m_lp_zero);
     E(base_fad, SA_ERR_CFG_F_LP_CUTOFF, m_lp_inf);
-    E(base_fad, SA_OK, m_lp_off);
+    E(base_fad, SA_ERR_CFG_F_LP_CUTOFF, m_lp_off); /* NaN is refused with the filter off too */
     E(base_fad, SA_ERR_CFG_V_SOURCE, m_vsrc);
     E(base_fad, SA_ERR_CFG_V_EST_CUTOFF, m_vest);
     E(base_fad, SA_ERR_CFG_F_EN_SENSOR, m_fen_sensor);
@@ -287,6 +425,11 @@ int main(void)
         pc.enc_frozen_samples = 0; /* estimated velocity, position command: unobservable */
         CHECK_EQ_INT(sa_config_validate(&pc), SA_OK);
     }
+    check_nonfinite_refused(base_fad, "force augmenting device");
+    check_nonfinite_refused(base_ext, "extender");
+    check_nonfinite_refused(base_ss, "state space");
+    check_nonfinite_refused(base_unused, "extender, filter off, no load cell");
+    check_nonfinite_refused(base_unused_pos, "position device, unobservable encoder");
     /* sa_config_init leaves the device-specific fields unset (NaN): refused */
     sa_config_init(&c);
     CHECK(sa_config_validate(&c) != SA_OK);

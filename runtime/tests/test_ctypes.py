@@ -83,7 +83,9 @@ def main(path):
     lib.sa_error_message.restype = C.c_char_p
     lib.sa_fault_name.restype = C.c_char_p
     lib.sa_fault_name.argtypes = [C.c_uint32]
-    if lib.sa_error_message(102) != b"config f_lp_cutoff_hz: must be finite, > 0 and below Nyquist":
+    if lib.sa_error_message(102) != (b"config f_lp_cutoff_hz: must be finite (also with the filter off) and, with the "
+                                     b"filter on, > 0 and below Nyquist"):
+        print("unexpected message of code 102:", lib.sa_error_message(102))
         fails += 1
     if lib.sa_fault_name(1) != b"NONFINITE":
         fails += 1

@@ -30,6 +30,7 @@ from __future__ import annotations
 import ctypes as C
 import functools
 import math
+import numbers
 from typing import Iterable
 
 from .errors import NotSupportedError, StrongarmError
@@ -346,9 +347,20 @@ def config_to_dict(cfg: Config) -> dict:
     return d
 
 
+def _rows(rows, field: str) -> list[list[float]]:
+    """Nested sequences as lists of finite floats, or a :class:`StrongarmError` naming ``field``."""
+    try:
+        out = [[float(x) for x in r] for r in rows]
+    except (TypeError, ValueError, OverflowError):
+        raise StrongarmError("must be rows of numbers", field) from None
+    if not all(math.isfinite(x) for r in out for x in r):
+        raise StrongarmError("must be finite (NaN is never valid)", field)
+    return out
+
+
 def sos_from_rows(rows: Iterable[Iterable[float]], field: str = "sos") -> Sos:
     """An :class:`Sos` from rows ``b0 b1 b2 a0 a1 a2`` (refuses more than 8 sections)."""
-    rows = [list(map(float, r)) for r in rows]
+    rows = _rows(rows, field)
     if len(rows) > MAX_SOS:
         raise NotSupportedError(f"{len(rows)} sections; the runtime holds at most {MAX_SOS}", field)
     s = Sos()
@@ -363,10 +375,7 @@ def sos_from_rows(rows: Iterable[Iterable[float]], field: str = "sos") -> Sos:
 
 def ss_from_matrices(A, B, Cm, D, field: str = "ss") -> Ss:
     """An :class:`Ss` from nested sequences / arrays (``B`` and ``D`` with 4 columns for a law)."""
-    A = [list(map(float, r)) for r in A]
-    B = [list(map(float, r)) for r in B]
-    Cm = [list(map(float, r)) for r in Cm]
-    D = [list(map(float, r)) for r in D]
+    A, B, Cm, D = (_rows(M, f"{field}.{nm}") for M, nm in ((A, "a"), (B, "b"), (Cm, "c"), (D, "d")))
     if not A and not B and not Cm and not D:
         return Ss()  # the unused block of a law that is not state space
     n = len(A)
@@ -396,11 +405,48 @@ def ss_from_matrices(A, B, Cm, D, field: str = "ss") -> Ss:
     return ss
 
 
+_INT_RANGE = {n: ((0, 2**32 - 1) if t is C.c_uint32 else (-2**31, 2**31 - 1)) for n, t in CONFIG_INTS}
+
+
+def _scalar(name: str, v):
+    """A scalar config value checked for its C type, or a :class:`StrongarmError` naming the field.
+
+    Doubles: a finite real number (NaN is never a valid setting and no field
+    takes infinity as "no limit", see ``sa_controller.h``).  Integers: a whole
+    number within the C type's range (ctypes would wrap it silently).
+    """
+    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+        raise StrongarmError(f"must be a number, got {v!r}", name)
+    if name in CONFIG_DOUBLES:
+        try:
+            x = float(v)
+        except OverflowError:
+            x = math.inf
+        if not math.isfinite(x):
+            raise StrongarmError(f"must be finite, got {v!r} (NaN is never valid and no field takes infinity "
+                                 "as 'no limit', also when the configuration does not use it)", name)
+        return x
+    if isinstance(v, numbers.Integral):
+        iv = int(v)
+    else:
+        x = float(v)
+        if not math.isfinite(x) or not x.is_integer():
+            raise StrongarmError(f"must be an integer, got {v!r}", name)
+        iv = int(x)
+    lo, hi = _INT_RANGE[name]
+    if not lo <= iv <= hi:
+        raise StrongarmError(f"must be an integer in [{lo}, {hi}] (the C field's range), got {v!r}", name)
+    return iv
+
+
 def config_from_dict(values: dict, base: Config | None = None) -> Config:
     """A copy of ``base`` (default :func:`config_defaults`) with ``values`` set.
 
     Scalars by field name; ``h1``/``h2`` as lists of section rows; ``ss`` as
-    ``{"a", "b", "c", "d"}`` matrices.  An unknown field is refused by name.
+    ``{"a", "b", "c", "d"}`` matrices.  An unknown field, a value that is not a
+    number, a non-finite double and an integer that is not whole or does not
+    fit its C type are refused as :class:`~strongarm.errors.StrongarmError`
+    naming the field (the library validates the rest at configure).
     """
     cfg = Config()
     C.memmove(C.byref(cfg), C.byref(base if base is not None else config_defaults()), C.sizeof(Config))
@@ -410,12 +456,7 @@ def config_from_dict(values: dict, base: Config | None = None) -> Config:
         elif k == "ss":
             setattr(cfg, k, v if isinstance(v, Ss) else ss_from_matrices(v["a"], v["b"], v["c"], v["d"], k))
         elif k in _SCALARS:
-            if k in CONFIG_DOUBLES:
-                setattr(cfg, k, float(v))
-            else:
-                if isinstance(v, bool) or int(v) != v:
-                    raise StrongarmError(f"must be an integer, got {v!r}", k)
-                setattr(cfg, k, int(v))
+            setattr(cfg, k, _scalar(k, v))
         else:
             raise StrongarmError(f"unknown runtime config field; known: {', '.join(sorted(_SCALARS | {'h1', 'h2', 'ss'}))}", k)
     return cfg

@@ -36,7 +36,17 @@ extern "C" {
 /* Configuration.  sa_config_init fills generic defaults and sets every
  * device-specific field to NaN, so sa_configure refuses until it is set.
  * Times are in seconds and are converted to whole ticks by rounding UP
- * (n = ceil(t/dt - 1e-9)). */
+ * (n = ceil(t/dt - 1e-9)).
+ * FINITENESS: every double field, and every entry of h1, h2 and ss (also the
+ * entries beyond n_sections or the used dimensions), must be finite, also in
+ * a field the configuration at hand does not use (f_lp_cutoff_hz with
+ * f_lp_order 0; load_* with load_check 0; f_en_limit, f_en_raw_*, f_en_spike
+ * without an f_en sensor; v_raw_*, v_spike with estimated velocity; enc_v_min
+ * when a frozen encoder is unobservable; k_a, k_d, k_p, f_ff with another law):
+ * set such a field to any finite value (0 is fine where unused).  NaN is never
+ * a valid setting, and no field takes infinity as "no limit": every limit,
+ * range and time is a finite number.  The first non-finite field is refused
+ * with its own SA_ERR_CFG_* code before any other check. */
 typedef struct {
     /* timing */
     double dt_s;               /* sample period (1e-3 at 1 kHz) */

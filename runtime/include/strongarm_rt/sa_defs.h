@@ -68,7 +68,7 @@ extern "C" {
     X(SA_ERR_LP_CUTOFF, 28, "low-pass design: cutoff must be finite, > 0 and below Nyquist (0.5/dt)") \
     X(SA_ERR_CFG_DT, 100, "config dt_s: must be finite, in [1e-5, 1] s") \
     X(SA_ERR_CFG_F_LP_ORDER, 101, "config f_lp_order: must be 0 (off), 1 or 2") \
-    X(SA_ERR_CFG_F_LP_CUTOFF, 102, "config f_lp_cutoff_hz: must be finite, > 0 and below Nyquist") \
+    X(SA_ERR_CFG_F_LP_CUTOFF, 102, "config f_lp_cutoff_hz: must be finite (also with the filter off) and, with the filter on, > 0 and below Nyquist") \
     X(SA_ERR_CFG_V_SOURCE, 103, "config v_source: must be SA_VSRC_MEASURED or SA_VSRC_ESTIMATED") \
     X(SA_ERR_CFG_V_EST_CUTOFF, 104, "config v_est_cutoff_hz: must be finite, > 0 and below Nyquist") \
     X(SA_ERR_CFG_F_EN_SENSOR, 105, "config f_en_sensor: must be SA_SENSOR_ABSENT or SA_SENSOR_PRESENT") \
@@ -81,14 +81,14 @@ extern "C" {
     X(SA_ERR_CFG_GRAV_CCOS, 112, "config grav_ccos: must be finite") \
     X(SA_ERR_CFG_LAW, 120, "config law: unknown control law") \
     X(SA_ERR_CFG_CMD_KIND, 121, "config cmd_kind: must be SA_CMD_VELOCITY, SA_CMD_POSITION or SA_CMD_FORCE") \
-    X(SA_ERR_CFG_H1, 122, "config h1: invalid SOS cascade (see sa_sos_validate)") \
-    X(SA_ERR_CFG_H2, 123, "config h2: invalid SOS cascade (0 sections = no H2)") \
+    X(SA_ERR_CFG_H1, 122, "config h1: invalid SOS cascade (see sa_sos_validate; every entry finite, also unused ones)") \
+    X(SA_ERR_CFG_H2, 123, "config h2: invalid SOS cascade (0 sections = no H2; every entry finite, also unused ones)") \
     X(SA_ERR_CFG_H2_WITHOUT_FEN, 124, "config h2: H2 needs f_en but f_en_sensor is absent") \
-    X(SA_ERR_CFG_K_A, 125, "config k_a: must be finite, in [1, 1000]") \
-    X(SA_ERR_CFG_K_D, 126, "config k_d: must be finite and >= 0") \
-    X(SA_ERR_CFG_K_P, 127, "config k_p: must be finite and >= 0") \
-    X(SA_ERR_CFG_F_FF, 128, "config f_ff: must be finite") \
-    X(SA_ERR_CFG_SS, 129, "config ss: invalid state-space block (see sa_ss_validate)") \
+    X(SA_ERR_CFG_K_A, 125, "config k_a: must be finite (also with another law), in [1, 1000] for the force augmenting law") \
+    X(SA_ERR_CFG_K_D, 126, "config k_d: must be finite (also with another law), >= 0 for the force augmenting law") \
+    X(SA_ERR_CFG_K_P, 127, "config k_p: must be finite (also with another law), >= 0 for the force augmenting law") \
+    X(SA_ERR_CFG_F_FF, 128, "config f_ff: must be finite (also with another law)") \
+    X(SA_ERR_CFG_SS, 129, "config ss: invalid state-space block (see sa_ss_validate; every entry finite, also unused ones and with another law)") \
     X(SA_ERR_CFG_SS_INPUTS, 130, "config ss: n_inputs must be SA_LAW_INPUTS (4: f_eh, f_en, y, v)") \
     X(SA_ERR_CFG_SS_FEN_WITHOUT_SENSOR, 131, "config ss: B or D use f_en (column 1) but f_en_sensor is absent") \
     X(SA_ERR_CFG_LAW_STATE_MAX, 132, "config law_state_max: must be finite and > 0") \
@@ -109,26 +109,26 @@ extern "C" {
     X(SA_ERR_CFG_ENGAGE_FORCE, 162, "config engage_force: must be finite and > release_force (hysteresis)") \
     X(SA_ERR_CFG_ENGAGE_TIME, 163, "config engage_time_s: must be finite, >= dt and <= 10 s") \
     X(SA_ERR_CFG_LOAD_CHECK, 170, "config load_check: must be 0 or 1, and 1 needs an f_en sensor") \
-    X(SA_ERR_CFG_LOAD_ON_FORCE, 171, "config load_on_force: must be finite, > load_lost_force and < f_en_limit") \
-    X(SA_ERR_CFG_LOAD_ON_TIME, 172, "config load_on_time_s: must be finite, >= dt and <= 10 s") \
-    X(SA_ERR_CFG_LOAD_LOST_FORCE, 173, "config load_lost_force: must be finite and > 0") \
-    X(SA_ERR_CFG_LOAD_DROP_TIME, 174, "config load_drop_time_s: must be finite, >= dt and <= 10 s") \
+    X(SA_ERR_CFG_LOAD_ON_FORCE, 171, "config load_on_force: must be finite (also with load_check 0), > load_lost_force and < f_en_limit") \
+    X(SA_ERR_CFG_LOAD_ON_TIME, 172, "config load_on_time_s: must be finite (also with load_check 0), >= dt and <= 10 s") \
+    X(SA_ERR_CFG_LOAD_LOST_FORCE, 173, "config load_lost_force: must be finite (also with load_check 0) and > 0") \
+    X(SA_ERR_CFG_LOAD_DROP_TIME, 174, "config load_drop_time_s: must be finite (also with load_check 0), >= dt and <= 10 s") \
     X(SA_ERR_CFG_F_EH_LIMIT, 180, "config f_eh_limit: must be finite and > engage_force") \
-    X(SA_ERR_CFG_F_EN_LIMIT, 181, "config f_en_limit: must be finite and > 0") \
+    X(SA_ERR_CFG_F_EN_LIMIT, 181, "config f_en_limit: must be finite (also without an f_en sensor) and > 0") \
     X(SA_ERR_CFG_Y_LIMITS, 182, "config y_min/y_max: must be finite with y_min < y_max") \
     X(SA_ERR_CFG_V_LIMIT, 183, "config v_limit: must be finite and > 0") \
     X(SA_ERR_CFG_F_EH_RANGE, 184, "config f_eh_raw_min/max: must be finite, ordered, and contain +-f_eh_limit") \
-    X(SA_ERR_CFG_F_EN_RANGE, 185, "config f_en_raw_min/max: must be finite, ordered, and contain +-f_en_limit") \
+    X(SA_ERR_CFG_F_EN_RANGE, 185, "config f_en_raw_min/max: must be finite (also without an f_en sensor), ordered, and contain +-f_en_limit") \
     X(SA_ERR_CFG_Y_RANGE, 186, "config y_raw_min/max: must be finite, ordered, and contain [y_min, y_max]") \
-    X(SA_ERR_CFG_V_RANGE, 187, "config v_raw_min/max: must be finite, ordered, and contain +-v_limit") \
+    X(SA_ERR_CFG_V_RANGE, 187, "config v_raw_min/max: must be finite (also with estimated velocity), ordered, and contain +-v_limit") \
     X(SA_ERR_CFG_F_EH_SPIKE, 188, "config f_eh_spike: must be finite and > 0") \
-    X(SA_ERR_CFG_F_EN_SPIKE, 189, "config f_en_spike: must be finite and > 0") \
+    X(SA_ERR_CFG_F_EN_SPIKE, 189, "config f_en_spike: must be finite (also without an f_en sensor) and > 0") \
     X(SA_ERR_CFG_Y_SPIKE, 190, "config y_spike: must be finite and > 0") \
-    X(SA_ERR_CFG_V_SPIKE, 191, "config v_spike: must be finite and > 0") \
+    X(SA_ERR_CFG_V_SPIKE, 191, "config v_spike: must be finite (also with estimated velocity) and > 0") \
     X(SA_ERR_CFG_STUCK_SAMPLES, 192, "config stuck_samples: must be in [2, 1000000]") \
     X(SA_ERR_CFG_STUCK_V_MIN, 193, "config stuck_v_min: must be finite and > 0") \
     X(SA_ERR_CFG_ENC_FROZEN_SAMPLES, 194, "config enc_frozen_samples: must be in [2, 1000000] when observable") \
-    X(SA_ERR_CFG_ENC_V_MIN, 195, "config enc_v_min: must be finite and > 0") \
+    X(SA_ERR_CFG_ENC_V_MIN, 195, "config enc_v_min: must be finite (also when unobservable) and > 0") \
     X(SA_ERR_CFG_ENC_FROZEN_UNOBSERVABLE, 196, "config enc_frozen_samples: a frozen encoder is unobservable (estimated velocity and no velocity command): set 0") \
     X(SA_ERR_CFG_DEADLINE_TOL, 200, "config deadline_tol_s: must be finite, > 0 and < watchdog_timeout_s - dt") \
     X(SA_ERR_CFG_STALE_MAX, 201, "config stale_max: must be in [0, 1000]") \
