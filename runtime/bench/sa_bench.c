@@ -19,11 +19,8 @@ static int cmp_i64(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
-static int64_t q_of(int64_t *v, size_t n, double q)
-{
-    size_t i = (size_t)(q * (double)(n - 1) + 0.5);
-    return v[i < n ? i : n - 1];
-}
+/* the nearest-rank quantile of sorted v (sa_quantile_rank: the harness's one definition) */
+static int64_t q_of(int64_t *v, size_t n, double q) { return v[sa_quantile_rank(n, q) - 1]; }
 
 int main(int argc, char **argv)
 {

@@ -130,13 +130,14 @@ static int cmp_double(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
-/* Sorts v[0..n-1] in place (n > 0): the median v[n/2], the 99.9th percentile
- * v[floor((n-1) * 0.999)] and the maximum (max may be NULL). */
+/* Sorts v[0..n-1] in place (n > 0): the nearest-rank median and 99.9th
+ * percentile (sa_quantile_rank, the definition of every reported quantile) and
+ * the maximum (max may be NULL). */
 static void percentiles(double *v, size_t n, double *p50, double *p999, double *max)
 {
     qsort(v, n, sizeof *v, cmp_double);
-    *p50 = v[n / 2];
-    *p999 = v[(size_t)((double)(n - 1) * 0.999)];
+    *p50 = v[sa_quantile_rank(n, 0.5) - 1];
+    *p999 = v[sa_quantile_rank(n, 0.999) - 1];
     if (max) *max = v[n - 1];
 }
 

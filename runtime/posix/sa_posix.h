@@ -27,10 +27,26 @@ typedef struct {
     uint32_t hist[SA_STATS_BINS + 1]; /* last bin: overflow */
 } sa_loop_stats_t;
 
+/* THE quantile of every statistic the POSIX side reports (loop periods, step
+ * cost, round trip, bench): the nearest-rank quantile, i.e. the k-th smallest
+ * of n values with k = sa_quantile_rank(n, q) = max(1, ceil(q n)) (q taken to
+ * 1e-6, computed in integers).  So p50 <= p99 <= p99.9 <= max always holds, and
+ * at least a fraction q of the values are <= the q-quantile.  n = 0 gives 0. */
+uint64_t sa_quantile_rank(uint64_t n, double q);
+
 void sa_loop_stats_init(sa_loop_stats_t *s, int64_t nominal_ns);
 void sa_loop_stats_add(sa_loop_stats_t *s, int64_t period_ns);
-/* q in [0, 1]: quantile of |period - nominal| in microseconds (bin upper edge). */
+/* q in [0, 1]: the nearest-rank quantile of |period - nominal| in microseconds,
+ * rounded UP to the histogram's 1 us grid and never above the exact maximum:
+ * min((i + 1) us, max) where bin i = [i, i+1) us holds the k-th smallest
+ * deviation (the overflow bin, > 20 ms, gives the maximum).  It is an upper
+ * bound of the exact quantile, off by less than 1 us, and
+ * p50 <= p99 <= p99.9 <= max by construction. */
 double sa_loop_stats_quantile_us(const sa_loop_stats_t *s, double q);
+/* The maximum |period - nominal| in microseconds (exact, ns resolution). */
+double sa_loop_stats_max_us(const sa_loop_stats_t *s);
+/* Prints the quantiles and the maximum to 0.001 us, i.e. exactly: the printed
+ * figures keep the order of the values. */
 void sa_loop_stats_print(const sa_loop_stats_t *s, const char *name, FILE *f);
 
 int64_t sa_now_ns(void); /* CLOCK_MONOTONIC */

@@ -3,6 +3,7 @@
 #define _DEFAULT_SOURCE
 #include "sa_posix.h"
 #include <errno.h>
+#include <math.h>
 #include <sched.h>
 #include <string.h>
 #include <sys/mman.h>
@@ -35,29 +36,44 @@ void sa_loop_stats_add(sa_loop_stats_t *s, int64_t period_ns)
     s->hist[bin]++;
 }
 
+uint64_t sa_quantile_rank(uint64_t n, double q)
+{
+    uint64_t qm, k;
+    if (n == 0) return 0;
+    if (!(q > 0.0)) return 1; /* also NaN */
+    if (q >= 1.0) return n;
+    qm = (uint64_t)llround(q * 1e6); /* parts per million: ceil in integers, no rounding surprise */
+    /* ceil(qm * n / 1e6) without overflow for n < 2^44 */
+    k = (qm * n + 999999u) / 1000000u;
+    if (k < 1) k = 1;
+    if (k > n) k = n;
+    return k;
+}
+
+double sa_loop_stats_max_us(const sa_loop_stats_t *s) { return (double)s->max_dev_ns * 1e-3; }
+
 double sa_loop_stats_quantile_us(const sa_loop_stats_t *s, double q)
 {
-    uint64_t need, acc = 0;
+    const uint64_t need = sa_quantile_rank(s->n, q);
+    const double max_us = sa_loop_stats_max_us(s);
+    uint64_t acc = 0;
     int i;
     if (s->n == 0) return 0.0;
-    need = (uint64_t)(q * (double)s->n + 0.5);
-    if (need < 1) need = 1;
-    if (need > s->n) need = s->n;
-    for (i = 0; i <= SA_STATS_BINS; ++i) {
+    for (i = 0; i < SA_STATS_BINS; ++i) {
         acc += s->hist[i];
-        if (acc >= need) return (double)(i + 1);
+        if (acc >= need) return (double)(i + 1) < max_us ? (double)(i + 1) : max_us;
     }
-    return (double)(SA_STATS_BINS + 1);
+    return max_us; /* the overflow bin: above 20 ms, bounded by the maximum */
 }
 
 void sa_loop_stats_print(const sa_loop_stats_t *s, const char *name, FILE *f)
 {
     fprintf(f,
-            "%s: %llu periods, %.3f %% within 100 us of %.3f ms; |dev| p50 %.0f us, p99 %.0f us, p99.9 %.0f us, "
-            "max %.0f us; missed %llu\n",
+            "%s: %llu periods, %.3f %% within 100 us of %.3f ms; |dev| p50 %.3f us, p99 %.3f us, p99.9 %.3f us, "
+            "max %.3f us; missed %llu\n",
             name, (unsigned long long)s->n, s->n ? 100.0 * (double)s->within_100us / (double)s->n : 0.0,
             (double)s->nominal_ns * 1e-6, sa_loop_stats_quantile_us(s, 0.5), sa_loop_stats_quantile_us(s, 0.99),
-            sa_loop_stats_quantile_us(s, 0.999), (double)s->max_dev_ns * 1e-3, (unsigned long long)s->missed);
+            sa_loop_stats_quantile_us(s, 0.999), sa_loop_stats_max_us(s), (unsigned long long)s->missed);
 }
 
 int sa_rt_setup(int prio)

@@ -27,6 +27,12 @@ add_test(NAME fault_table COMMAND sa_fault_table)
 set_tests_properties(fault_table PROPERTIES PASS_REGULAR_EXPRESSION "11 of 11 rows pass" FAIL_REGULAR_EXPRESSION "FAIL")
 
 if(SA_BUILD_POSIX)
+  # the harness's timing statistics: one quantile definition, never above the maximum
+  add_executable(test_loop_stats test_loop_stats.c)
+  target_compile_options(test_loop_stats PRIVATE ${SA_WARN})
+  target_link_libraries(test_loop_stats PRIVATE strongarm_posix)
+  add_test(NAME test_loop_stats COMMAND test_loop_stats)
+  set_tests_properties(test_loop_stats PROPERTIES TIMEOUT 60)
   # HIL smoke test: two processes, 2 s at 1 kHz, CSV log checked afterwards.
   # Lenient timing tolerances: CI shares 2 cores with the other tests.
   add_test(NAME hil_smoke COMMAND ${CMAKE_COMMAND} -DHIL=$<TARGET_FILE:sa_hil>

@@ -214,6 +214,15 @@ _CTRL = re.compile(r"controller: reached ACTIVE (yes|no), final mode (\w+), faul
 def parse_hil_stats(text: str) -> dict:
     """The figures ``sa_hil`` prints, as numbers.
 
+    Every quantile is the harness's one definition (``sa_quantile_rank`` in
+    ``runtime/posix/sa_posix.h``): the nearest-rank quantile, the k-th smallest
+    of n values with ``k = max(1, ceil(q n))``.  The loop deviations
+    (``p50_us, p99_us, p999_us``) come from a 1 us histogram: the quantile
+    rounded up to the 1 us grid and never above the exact maximum ``max_us``
+    (printed to 0.001 us), so ``p50_us <= p99_us <= p999_us <= max_us`` holds
+    for every run, loaded host or not; the step cost and round trip quantiles
+    are exact order statistics of the same definition.
+
     Keys: ``plant`` and ``controller`` (each ``periods, within_100us_pct,
     nominal_ms, p50_us, p99_us, p999_us, max_us, missed``), ``samples_sent,
     commands_received, late_commands, watchdog_commands, steps``,
