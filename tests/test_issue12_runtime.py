@@ -157,3 +157,60 @@ def test_fuzzed_single_field_corruptions_never_give_a_nonfinite_command(gadi_cfg
         cmds = _drive(ctrl, cfg)
         assert all(math.isfinite(u) and cfg.u_min <= u <= cfg.u_max for u in cmds), (name, value)
     assert accepted > 0  # the property is exercised on runs, not only on refusals
+
+
+# ---- item 18 (part 2): cosim.py and export.py imported each other -------------------------------
+def _import_graph():
+    """``{module: modules it imports}`` over the package's sources, imports inside functions included."""
+    import ast
+    from pathlib import Path
+
+    import strongarm
+
+    root = Path(strongarm.__file__).resolve().parent
+    files = {}
+    for p in root.rglob("*.py"):
+        parts = ("strongarm",) + p.relative_to(root).with_suffix("").parts
+        files[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = p
+    graph = {}
+    for mod, p in files.items():
+        pkg = mod if p.name == "__init__.py" else mod.rsplit(".", 1)[0]
+        deps = set()
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = pkg.split(".")[: len(pkg.split(".")) - (node.level - 1)]
+                    target = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    target = node.module or ""
+                for a in node.names:
+                    deps.add(f"{target}.{a.name}" if f"{target}.{a.name}" in files else target)
+            elif isinstance(node, ast.Import):
+                deps.update(a.name for a in node.names)
+        graph[mod] = {d for d in deps if d in files and d != mod}
+    return graph
+
+
+def test_the_package_has_no_import_cycle():
+    graph = _import_graph()
+    assert {"strongarm.cosim", "strongarm.export", "strongarm.safety"} <= set(graph)
+    # depth-first search for a back edge; the cycle found is reported
+    state, stack = {}, []
+
+    def visit(m):
+        state[m] = 1
+        stack.append(m)
+        for d in sorted(graph[m]):
+            if state.get(d) == 1:
+                raise AssertionError("import cycle: " + " -> ".join(stack[stack.index(d):] + [d]))
+            if d not in state:
+                visit(d)
+        stack.pop()
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m)
+    # the direction: the report of both imports cosim, cosim imports export, export neither
+    assert "strongarm.export" in graph["strongarm.cosim"] and "strongarm.cosim" in graph["strongarm.safety"]
+    assert not graph["strongarm.export"] & {"strongarm.cosim", "strongarm.safety"}

@@ -1,4 +1,4 @@
-"""docs/safety.md is what strongarm.export.safety_markdown() produces today (the runtime's fault table
+"""docs/safety.md is what strongarm.safety.safety_markdown() produces today (the runtime's fault table
 and the faults injected into the exported example designs, ~30 s), and every row of both tables passes."""
 
 import re
@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from strongarm import hil
-from strongarm.export import safety_markdown
+from strongarm.safety import safety_markdown
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "safety.md"
 needs_cc = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="no C compiler")
@@ -22,8 +22,8 @@ def text():
 @needs_cc
 def test_safety_markdown_is_current(text):
     committed = DOC.read_text()
-    assert text == committed, ("docs/safety.md is stale: python3 -c \"import strongarm.export as e; "
-                               "open('docs/safety.md', 'w').write(e.safety_markdown())\"")
+    assert text == committed, ("docs/safety.md is stale: python3 -c \"import strongarm.safety as s; "
+                               "open('docs/safety.md', 'w').write(s.safety_markdown())\"")
 
 
 def _rows(doc, first):

@@ -45,6 +45,7 @@ import numpy as np
 
 from . import runtime as rt
 from .errors import NotSupportedError
+from .export import design_from_config
 from .sim.digital import DiscreteController
 from .sim.inputs import Signal
 
@@ -478,7 +479,6 @@ def _held(sig: Signal, t_hold: float) -> HeldSignal:
 def _fault_setup(name: str, rate_hz: float):
     """The exported design of an example, its run, the nominal velocity and the injection sample."""
     from .config import load_example
-    from .export import design_from_config
 
     cfg = load_example(name)
     rc = design_from_config(cfg, rate_hz).runtime_config()
