@@ -213,13 +213,14 @@ def test_the_run_figure_puts_each_force_on_its_own_axis(tmp_path, gadi):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from strongarm.report.figures import draw_run
+    from strongarm.report.figures import draw_run, signal_units
     from strongarm.sim.run import simulate_config
 
     run = simulate_config(gadi, duration=1.0)
-    fig, axes = plt.subplots(3, 1)
-    draw_run(axes, run, "t", force_unit="N")
-    assert [a.get_ylabel() for a in axes] == ["f_eh, person (N)", "f_en, environment (N)", "y_e, position"]
+    fig, axes = plt.subplots(5, 1)
+    draw_run(axes, run, "t", signal_units(gadi))
+    assert [a.get_ylabel() for a in axes] == ["theta_vd, input (rad)", "f_eh, person (N)", "f_en, environment (N)",
+                                              "y_e, position (m)", "F_A, command (N)"]
     plt.close(fig)
 
 

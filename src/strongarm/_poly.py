@@ -147,6 +147,8 @@ def from_roots(r, k: float = 1.0) -> np.ndarray:
 
 
 def to_str(c: np.ndarray, var: str = "s", fmt: str = ".6g") -> str:
+    """``"0.18 s^2 - 5.886 s + 1"``: zero terms (also ``-0.0``) left out, each sign written once
+    (never ``"+ -"`` or ``"-0"``); the zero polynomial is ``"0"``."""
     c = trim(np.asarray(c))
     n = len(c) - 1
     parts = []

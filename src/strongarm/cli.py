@@ -110,15 +110,6 @@ def _label(cfg) -> str:
     return cfg.label
 
 
-_FORCE_UNITS = {"N", "kN", "lbf", "kgf"}
-
-
-def _force_unit(cfg) -> str:
-    """The force unit of the config's ``units`` line when it names one first ("lbf, in, rad, s")."""
-    first = (getattr(cfg.model, "units", "") or "").split(",")[0].strip()
-    return first if first in _FORCE_UNITS else ""
-
-
 def _load(args):
     from .config import load_config
 
@@ -271,9 +262,9 @@ def cmd_simulate(args) -> int:
     if out is not None:
         write_csv(run, out)
     if png is not None:
-        from .report.figures import config_label, plot_run
+        from .report.figures import config_label, plot_run, signal_units
 
-        plot_run(run, png, config_label(cfg), force_unit=_force_unit(cfg))
+        plot_run(run, png, config_label(cfg), units=signal_units(cfg))
     if args.json:
         print(json.dumps(clean(run.summary), indent=2))
     else:

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import _poly
 from ..errors import ModelError
 from ..lti import TF, as_tf
 
@@ -108,12 +109,13 @@ def lifted_mass(m: float, l: float, g: float = 9.81, y0: float = 0.0) -> Environ
     if not np.isfinite(y0):
         raise ModelError(f"must be finite, got {y0}", "environment.y0")
     k_lin = -m * g * l * np.sin(y0)
+    E_n = [m * l * l, 0.0, k_lin]
     note = (
-        f"lifted mass linearised about y0 = {y0:g} rad: E_n = {m * l * l:g} s^2 "
-        f"{k_lin:+g}; constant load m g l cos(y0) = {m * g * l * np.cos(y0):g} enters as f_ext"
+        f"lifted mass linearised about y0 = {y0 + 0.0:g} rad: E_n = {_poly.to_str(E_n, fmt='g')}; "
+        f"constant load m g l cos(y0) = {m * g * l * np.cos(y0):g} enters as f_ext"
     )
     return Environment(
-        E_n=TF([m * l * l, 0.0, k_lin]),
+        E_n=TF(E_n),
         f_ext0=-m * g * l * np.cos(y0),
         kind="lifted_mass",
         params=dict(m=m, l=l, g=g, y0=y0),

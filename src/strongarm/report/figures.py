@@ -13,13 +13,15 @@ makes a file.  Numbers come from :mod:`strongarm.analysis`.
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ConfigError
 
-__all__ = ["config_label", "plot", "plot_run", "plot_delay_map", "draw_delay_map", "plot_critical_sweep", "draw_critical_sweep", "plot_map_sweep", "draw_map_sweep", "draw_run", "draw_bound", "draw_rootlocus", "draw_amplification", "new_figure", "save"]
+__all__ = ["config_label", "plot", "plot_run", "plot_delay_map", "draw_delay_map", "plot_critical_sweep", "draw_critical_sweep", "plot_map_sweep", "draw_map_sweep", "draw_run", "draw_bound", "draw_rootlocus", "draw_amplification", "new_figure", "save",
+           "signal_units", "high_frequency_note"]
 
 
 def _mpl():
@@ -62,6 +64,19 @@ def _gain(cfg, gain):
     return g
 
 
+# one (colour, dash) per variant, none of them the base case's solid black or |H1|'s C0
+_VARIANT_STYLES = (("C1", "--"), ("C2", "-."), ("C4", (0, (5, 1.5, 1, 1.5, 1, 1.5))), ("C5", ":"), ("C6", "--"),
+                   ("C7", "-."), ("C8", ":"), ("C9", "--"))
+
+
+def _case_label(variant, system, what: str) -> str:
+    """``"bound, base config (environment: free)"`` / ``"bound, variant constrained (environment:
+    spring_damper)"``: which case a curve is, then what its environment is."""
+    env = getattr(getattr(system, "environment", None), "kind", None)
+    case = f"variant {variant}" if variant else "base config"
+    return f"{what}, {case}" + (f" (environment: {env})" if env else "")
+
+
 def draw_bound(ax, cfg, gain: str | None = None) -> None:
     """|H1| against its small-gain bound, or both sides of Part I ineq. 34."""
     from ..analysis.small_gain import h1_bound, small_gain, small_gain_interval
@@ -74,11 +89,12 @@ def draw_bound(ax, cfg, gain: str | None = None) -> None:
     g = _gain(cfg, gain) if (gain or cfg.model.analysis.gain) else None
     if H2zero:
         h1, b = h1_bound(system, w)
-        ax.loglog(w, b, "k-", lw=1.6, label=f"bound ({cfg.variant or system.environment.kind})")
-        for name in cfg.variants() if cfg.variant is None else []:
+        ax.loglog(w, b, "k-", lw=1.6, label=_case_label(cfg.variant, system, "bound"))
+        for i, name in enumerate(cfg.variants() if cfg.variant is None else []):
             vs = build_system(cfg.with_variant(name))
             _, bv = h1_bound(vs, w)
-            ax.loglog(w, bv, "k--", lw=1.2, label=f"bound ({name})")
+            color, dash = _VARIANT_STYLES[i % len(_VARIANT_STYLES)]
+            ax.loglog(w, bv, color=color, ls=dash, lw=1.3, label=_case_label(name, vs, "bound"))
         label = f"|H1| ({g} = {cfg.raw_value(g):g})" if g else "|H1|"
         ax.loglog(w, h1, "C0-", lw=1.4, label=label)
         if g:
@@ -189,11 +205,63 @@ def draw_amplification(axes, cfg, gain: str | None = None) -> None:
     ax0.legend(fontsize=8)
     if len(axes) > 1:
         ax1 = axes[1]
-        ax1.loglog(amp.omega, np.maximum(amp.ratio, 1e-300), "C0-")
+        system = build_system(cfg)
+        exc = amp.excitation
+        ax1.loglog(amp.omega, np.maximum(amp.ratio, 1e-300), "C0-", label="|f_en / f_eh|")
+        if np.any(amp.ratio):
+            eh = np.abs(system.closed_loop("f_eh", exc).freqresp(amp.omega, system.delays))
+            en = np.abs(system.closed_loop("f_en", exc).freqresp(amp.omega, system.delays))
+            ax1.loglog(amp.omega, np.maximum(eh, 1e-300), "C1--", lw=0.9, label=f"|f_eh / {exc}|")
+            ax1.loglog(amp.omega, np.maximum(en, 1e-300), "C3:", lw=1.1, label=f"|f_en / {exc}|")
+            note = high_frequency_note(amp.omega, amp.ratio, eh, en, exc, amp.static)
+            if note:  # under the axes, so that it hides no curve
+                ax1.text(0.0, -0.2, "\n".join(textwrap.wrap("Note: " + note, 78)), transform=ax1.transAxes,
+                         fontsize=7, va="top", ha="left")
         ax1.set_xlabel("frequency (rad/s)")
-        ax1.set_ylabel("|f_en / f_eh|")
+        ax1.set_ylabel(f"magnitude (force / force; driven by {exc})")
         ax1.set_title(f"Amplification over frequency ({g} = {p0:g})")
         ax1.grid(True, which="both", alpha=0.3)
+        ax1.legend(fontsize=7, loc="upper left")
+
+
+def _loglog_slope(w, y) -> float:
+    """Least-squares slope of ``log10 y`` against ``log10 w`` (the power of ``w``)."""
+    return float(np.polyfit(np.log10(w), np.log10(y), 1)[0])
+
+
+def high_frequency_note(omega, ratio, f_eh, f_en, excitation: str, static: float) -> str:
+    """Why ``|f_en / f_eh|`` climbs at the top of the frequency grid, or ``""`` when it does not.
+
+    ``f_en / f_eh`` is the ratio of the two closed-loop maps from the same input
+    (the characteristic function cancels).  When the ratio over the last decade
+    of ``omega`` rises (log-log slope > 0.5) to more than 10 times its static
+    value, it is because ``|f_eh / input|`` falls off faster than ``|f_en /
+    input|``: the person feels almost nothing of a fast excitation, so the
+    ratio of two forces one of which vanishes grows without any amplified force
+    behind it.  The slopes are measured on the drawn curves (powers of ``w``).
+    """
+    omega, ratio, f_eh, f_en = (np.asarray(x, float) for x in (omega, ratio, f_eh, f_en))
+    top = omega >= omega[-1] / 10.0
+    ok = top & (ratio > 0) & (f_eh > 0) & (f_en > 0) & np.isfinite(ratio)
+    if ok.sum() < 3:
+        return ""
+    k = _loglog_slope(omega[ok], ratio[ok])
+    ref = static if static and math.isfinite(static) else float(np.min(ratio[ratio > 0]))
+    if not (k > 0.5 and ratio[-1] > 10.0 * ref):
+        return ""
+    a = _loglog_slope(omega[ok], f_eh[ok])
+    b = _loglog_slope(omega[ok], f_en[ok])
+    return (f"above {omega[ok][0]:.3g} rad/s |f_en/f_eh| {_trend(k)}: |f_eh/{excitation}| {_trend(a)}, "
+            f"|f_en/{excitation}| {_trend(b)} (f_eh -> 0 faster than f_en). At {omega[-1]:.3g} rad/s "
+            f"|f_eh/{excitation}| = {f_eh[-1]:.2g}: a ratio of vanishing forces, not a usable amplification")
+
+
+def _trend(p: float) -> str:
+    """A log-log slope in words: ``"falls as w^-2"``, ``"rises as w^1.5"``, ``"is flat"``."""
+    q = round(float(p), 1)
+    if q == 0:
+        return "is flat"
+    return f"{'rises' if q > 0 else 'falls'} as w^{q:g}"
 
 
 def plot(cfg, what: str, path: Path, gain: str | None = None) -> None:
@@ -213,40 +281,113 @@ def plot(cfg, what: str, path: Path, gain: str | None = None) -> None:
     save(fig, path)
 
 
-def draw_run(axes, run, title: str = "", force_unit: str = "") -> None:
-    """Forces and motion of a simulated run (Part II Figs 7-10, Gadi et al. Figs 6-8).
+_FORCE_UNITS = ("N", "kN", "lbf", "kgf")
+_LENGTH_UNITS = ("m", "mm", "cm", "in", "ft")
+_ANGLE_UNITS = ("rad", "deg")
 
-    ``axes`` holds three axes: ``f_eh`` (the person's force), ``f_en`` (the
-    load's force; often a hundred times larger, hence its own axis) and the
-    extender's motion ``y_e``, ``v_e``.
+
+def signal_units(cfg) -> dict:
+    """The unit of each simulated signal from the config's ``units`` line ("lbf, in, rad, s").
+
+    Force: the first force unit listed (``N, kN, lbf, kgf``); time: ``s``.
+    The position ``y_e`` is an angle for the hydraulic extenders of Part I/II
+    (``velocity_pd``, ``position_pd``: a rotary actuator, ``models.extender``),
+    a length for the force augmenting device (a ball screw, ``y`` in the
+    length unit); for an extender given by transfer functions it is the only
+    length or angle unit listed, else unknown.  ``v_e`` is that per second.
+    The command ``u_e``: the computer number of Part II (``velocity_pd``), the
+    angle of Part I (``position_pd``, after ``K_o``), the force ``F_A`` of the
+    force augmenting device, unknown for transfer functions.  ``theta_vd`` and
+    ``human.theta_h`` (the servo-reflex arm) are angles.  Unknown units are
+    ``""``; the figures then say the config does not state them.
     """
+    m = cfg.model
+    toks = [t.strip() for t in (getattr(m, "units", "") or "").split(",") if t.strip()]
+    first = lambda opts: next((t for t in toks if t in opts), "")  # noqa: E731
+    force, length, angle = first(_FORCE_UNITS), first(_LENGTH_UNITS), first(_ANGLE_UNITS)
+    kind = getattr(getattr(m, "extender", None), "type", None)
+    if m.model == "fad":
+        pos, cmd = length, force
+    elif kind in ("velocity_pd", "position_pd"):
+        pos, cmd = angle, ("number" if kind == "velocity_pd" else angle)
+    else:
+        pos = length if (length and not angle) else (angle if (angle and not length) else "")
+        cmd = ""
+    vel = f"{pos}/s" if pos else ""
+    return {"f_eh": force, "f_en": force, "u_h": force, "f_ext": force, "f_eh_recorded": force, "load": force,
+            "F_A": force, "u_e": cmd, "y_e": pos, "v_e": vel, "theta_vd": angle or "rad",
+            "human.theta_h": angle or "rad", "t": "s"}
+
+
+def _unit(units: dict, name: str) -> str:
+    u = units.get(name, "")
+    return f" ({u})" if u else " (unit not stated in the config)"
+
+
+def draw_run(axes, run, title: str = "", units: dict | None = None) -> None:
+    """Input, forces, motion and command of a simulated run (Part II Figs 7-10, Gadi et al. Figs 6-8).
+
+    ``axes`` holds five axes, top to bottom: the input that drives the run
+    (``u_h``, ``theta_vd`` with the arm angle, or a replayed force; with a
+    load ``f_ext``), ``f_eh`` (the person's force), ``f_en`` (the load's force,
+    often a hundred times larger, hence its own axis), the extender's motion
+    ``y_e`` and ``v_e``, and the command (``u_e`` or ``F_A``).  ``units``:
+    :func:`signal_units` of the config (labels say when a unit is unknown).
+    """
+    units = units or {}
     r = run.result
-    ax_h, ax_n, ax_y = axes
-    unit = f" ({force_unit})" if force_unit else ""
+    ax_in, ax_h, ax_n, ax_y, ax_u = axes
+    t = np.asarray(r.t)
+    name_in = run.summary.get("input", {}).get("signal", "input")
+    ax_in.plot(t, run.input(t), "C4-", lw=1.0, label=f"{name_in} (input)")
+    if "human.theta_h" in r.signals and units.get(name_in) == units.get("human.theta_h"):
+        ax_in.plot(t, r.signals["human.theta_h"], "C7--", lw=0.9, label="human.theta_h (arm angle)")
+    ylab = f"{name_in}, input{_unit(units, name_in)}"
+    if run.load is not None:
+        if units.get("load") == units.get(name_in):
+            ax_in.plot(t, run.load(t), "C1-", lw=0.9, label="f_ext (load input)")
+            ylab = f"inputs{_unit(units, name_in)}"
+        else:
+            ax_l = ax_in.twinx()
+            ax_l.plot(t, run.load(t), "C1-", lw=0.9, label="f_ext (load input)")
+            ax_l.set_ylabel(f"f_ext, load{_unit(units, 'load')}", color="C1", fontsize=8)
+    ax_in.set_ylabel(ylab, fontsize=8)
+    ax_in.legend(fontsize=7, loc="upper right")
+    ax_in.grid(True, alpha=0.3)
     for ax, name, style, what in ((ax_h, "f_eh", "C0-", "person"), (ax_n, "f_en", "C3-", "environment")):
         if name in r.signals:
-            ax.plot(r.t, r.signals[name], style, lw=1.0, label=name)
+            ax.plot(t, r.signals[name], style, lw=1.0, label=name)
             ax.legend(fontsize=8, loc="upper right")
         else:
             ax.text(0.5, 0.5, f"{name} is not an output of this model", transform=ax.transAxes,
                     ha="center", va="center", fontsize=8)
-        ax.set_ylabel(f"{name}, {what}{unit}", fontsize=8)
+        ax.set_ylabel(f"{name}, {what}{_unit(units, name)}", fontsize=8)
         ax.grid(True, alpha=0.3)
     if title:
-        ax_h.set_title(title, fontsize=10)
-    ax_y.plot(r.t, r.signals["y_e"], "k-", lw=1.0, label="y_e")
+        ax_in.set_title(title, fontsize=10)
+    ax_y.plot(t, r.signals["y_e"], "k-", lw=1.0, label="y_e")
     ax_v = ax_y.twinx()
-    ax_v.plot(r.t, r.signals["v_e"], "C2-", lw=0.8, label="v_e")
-    ax_y.set_xlabel("time (s)")
-    ax_y.set_ylabel("y_e, position", fontsize=8)
-    ax_v.set_ylabel("v_e, velocity", color="C2", fontsize=8)
+    ax_v.plot(t, r.signals["v_e"], "C2-", lw=0.8, label="v_e")
+    ax_y.set_ylabel(f"y_e, position{_unit(units, 'y_e')}", fontsize=8)
+    ax_v.set_ylabel(f"v_e, velocity{_unit(units, 'v_e')}", color="C2", fontsize=8)
     ax_y.grid(True, alpha=0.3)
+    cmd = run.model.command
+    if cmd in r.signals:
+        ax_u.plot(t, r.signals[cmd], "C5-", lw=1.0, label=cmd)
+        ax_u.legend(fontsize=8, loc="upper right")
+    else:
+        ax_u.text(0.5, 0.5, f"{cmd} is not recorded by this run", transform=ax_u.transAxes, ha="center",
+                  va="center", fontsize=8)
+    ax_u.set_ylabel(f"{cmd}, command{_unit(units, cmd)}", fontsize=8)
+    ax_u.set_xlabel("time (s)")
+    ax_u.grid(True, alpha=0.3)
 
 
-def plot_run(run, path: Path, title: str = "", force_unit: str = "") -> None:
+def plot_run(run, path: Path, title: str = "", units: dict | None = None) -> None:
+    """The figure of :func:`draw_run` into ``path``."""
     plt = _mpl()
-    fig, axes = plt.subplots(3, 1, figsize=(7.0, 6.6), sharex=True)
-    draw_run(axes, run, title, force_unit)
+    fig, axes = plt.subplots(5, 1, figsize=(7.0, 9.4), sharex=True)
+    draw_run(axes, run, title, units)
     save(fig, path)
 
 

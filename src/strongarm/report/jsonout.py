@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..analysis.amplification import AFFINE_TOL
+from .text import unique_notes
 
 __all__ = ["analysis_to_json", "clean", "cplx"]
 
@@ -148,7 +149,7 @@ def analysis_to_json(a) -> dict:
             }
             for k, v in a.variants.items()
         },
-        "notes": list(a.notes),
+        "notes": unique_notes(a.notes, (a.gain,)),  # repeats left out, first order kept
     }
     if sg.worst_frequency_rad_s is not None and math.isinf(sg.worst_frequency_rad_s):
         out["notes"].append("small_gain.worst_frequency_rad_s is null: the supremum is the limit w -> inf")

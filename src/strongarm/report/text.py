@@ -5,15 +5,75 @@ from __future__ import annotations
 import math
 import textwrap
 
-__all__ = ["format_analysis", "format_summary", "format_delays", "fmt_root", "fmt_range"]
+__all__ = ["format_analysis", "format_summary", "format_delays", "fmt_root", "fmt_range", "fmt_num", "unique_notes",
+           "bounded_text", "growth_text"]
 
 
 def fmt_num(x, digits: int = 6) -> str:
+    """``x`` to ``digits`` significant digits; ``-`` for None, ``inf``, and never ``-0`` (a negative
+    zero, or a negative number that rounds to zero, is ``0``)."""
     if x is None:
         return "-"
     if isinstance(x, float) and math.isinf(x):
         return "inf" if x > 0 else "-inf"
-    return f"{x:.{digits}g}"
+    text = f"{x:.{digits}g}"
+    return "0" if text in ("-0", "-0.0") else text
+
+
+def unique_notes(notes, prefixes=()) -> list:
+    """The notes without repeats, in their first order.
+
+    A note repeated word for word is kept once; so is a note that only adds
+    one of ``prefixes`` (the analysed parameter: ``"controller.KA: with delays,
+    ..."`` repeats ``"with delays, ..."``).  Other prefixes stay distinct
+    (``"H1: ..."`` and ``"H2: ..."`` are two notes).
+    """
+    seen, out = set(), []
+    for n in notes:
+        text = str(n).strip()
+        key = text
+        for p in prefixes:
+            if p and key.startswith(f"{p}: "):
+                key = key[len(p) + 2:]
+                break
+        if key in seen:
+            continue
+        seen.add(key)
+        out.append(text)
+    return out
+
+
+def _notes_block(L: list, notes, prefixes=()) -> None:
+    notes = unique_notes(notes, prefixes)
+    if notes:
+        L.append("Notes")
+        for n in notes:
+            L.extend(textwrap.wrap(n, width=96, initial_indent="  - ", subsequent_indent="    "))
+
+
+def bounded_text(summ: dict) -> str:
+    """The ``bounded`` line of a run: ``yes``, ``NO`` or, when the run cannot decide, what is known."""
+    b = summ.get("bounded")
+    if b is True:
+        return "yes"
+    if b is False:
+        return "NO"
+    g = summ.get("growth_rate_per_s")
+    seen = ""
+    if g is not None and math.isfinite(g):
+        seen = (f"; the fitted envelope decays at {fmt_num(g, 3)} 1/s" if g < 0
+                else f"; the fitted envelope grows at {fmt_num(g, 3)} 1/s")
+    return f"not decided by this run{seen} (the notes say why and what would decide it)"
+
+
+def growth_text(summ: dict) -> str:
+    """The ``growth rate`` line: the estimate with its sense, or that none was made."""
+    g = summ.get("growth_rate_per_s")
+    w = summ.get("oscillation_frequency_rad_s")
+    if g is None or not math.isfinite(g):
+        return "not estimated by this run (see the notes)"
+    sense = "decaying" if g < 0 else ("growing" if g > 0 else "neither growing nor decaying")
+    return f"{fmt_num(g, 4)} 1/s ({sense}" + (f", oscillating at {fmt_num(w, 4)} rad/s)" if w else ")")
 
 
 def fmt_root(z, digits: int = 5) -> str:
@@ -165,10 +225,7 @@ def format_analysis(a) -> str:
                    else "n/a" + (" (unstable)" if not v['stable'] else ""))
             )
         L.append("")
-    if a.notes:
-        L.append("Notes")
-        for n in a.notes:
-            L.extend(textwrap.wrap(n, width=96, initial_indent="  - ", subsequent_indent="    "))
+    _notes_block(L, a.notes, (a.gain,))
     return "\n".join(L).rstrip() + "\n"
 
 
@@ -179,10 +236,8 @@ def format_summary(summ: dict, title: str = "") -> str:
     if summ.get("load"):
         L.append(f"  load         {summ['load']}")
     L.append(f"  run          {fmt_num(summ['duration_s'])} s, dt = {fmt_num(summ['dt_s'])} s, {summ['method']}")
-    L.append(f"  bounded      {'yes' if summ['bounded'] else ('undetermined' if summ['bounded'] is None else 'NO')}")
-    g = summ.get("growth_rate_per_s")
-    w = summ.get("oscillation_frequency_rad_s")
-    L.append(f"  growth rate  {fmt_num(g, 4)} 1/s" + (f"  (oscillating at {fmt_num(w, 4)} rad/s)" if w else ""))
+    L.append(f"  bounded      {bounded_text(summ)}")
+    L.append(f"  growth rate  {growth_text(summ)}")
     if summ.get("steady_ratio_f_en_f_eh") is not None:
         L.append(f"  |f_en/f_eh|  {fmt_num(summ['steady_ratio_f_en_f_eh'], 5)} at the end")
     L.append("")
@@ -191,9 +246,7 @@ def format_summary(summ: dict, title: str = "") -> str:
         L.append(f"  {name:<16}{fmt_num(v['peak'], 6):>14}{fmt_num(v['peak_time_s'], 4):>10}{fmt_num(v['final'], 6):>14}")
     if summ.get("notes"):
         L.append("")
-        L.append("Notes")
-        for n in summ["notes"]:
-            L.extend(textwrap.wrap(n, width=96, initial_indent="  - ", subsequent_indent="    "))
+        _notes_block(L, summ["notes"])
     return "\n".join(L) + "\n"
 
 
@@ -222,7 +275,5 @@ def format_delays(d: dict, title: str = "") -> str:
              + (fmt_root(complex(rr[0], rr[1])) if rr else "none"))
     if d["notes"]:
         L.append("")
-        L.append("Notes")
-        for n in d["notes"]:
-            L.extend(textwrap.wrap(n, width=96, initial_indent="  - ", subsequent_indent="    "))
+        _notes_block(L, d["notes"])
     return "\n".join(L) + "\n"
