@@ -30,6 +30,8 @@ def test_hil_runs_two_processes_and_reports_loop_timing(run):
         st = s[loop]
         assert st["nominal_ms"] == 1.0 and st["periods"] >= 1900
         assert 0.0 <= st["within_100us_pct"] <= 100.0
+        # one quantile definition (nearest rank; the histogram's never above the exact maximum): the order
+        # holds on any host, loaded or not; no timing figure is asserted here (see benchmarks/, sa_bench)
         assert st["p50_us"] <= st["p99_us"] <= st["p999_us"] <= st["max_us"]
         assert st["missed"] >= 0
     assert s["samples_sent"] >= 1900 and s["commands_received"] >= 0.9 * s["samples_sent"]

@@ -4,7 +4,10 @@
   each variant) or, when ``H2 != 0``, Part I Fig. 12 (both sides of ineq. 34).
 * ``rootlocus`` — Part II Fig. 11: force-loop poles as the gain varies.
 * ``amplification`` — Part II Fig. 12: static ``|f_en/f_eh|`` against the
-  gain, and ``|f_en/f_eh|`` over frequency.
+  gain, and ``|f_en/f_eh|`` over frequency with the two maps it is the ratio
+  of (and a note when it climbs at high frequency: :func:`high_frequency_note`).
+* ``run`` — a simulated run: input, forces, motion and command, with the
+  units of the config (:func:`signal_units`).
 
 Each function draws on the axes it is given and returns nothing; :func:`plot`
 makes a file.  Numbers come from :mod:`strongarm.analysis`.
@@ -186,7 +189,8 @@ def draw_amplification(axes, cfg, gain: str | None = None) -> None:
     vals = stable_range_values(p0, iv, 40)
     sl = static_slope(cfg, g, vals)
     # over frequency: drawn on the second axes, and it tells a zero static ratio from free space
-    amp = amplification(build_system(cfg)) if len(axes) > 1 or not np.any(sl.static) else None
+    system = build_system(cfg) if len(axes) > 1 or not np.any(sl.static) else None
+    amp = amplification(system) if system is not None else None
     if not np.any(sl.static):
         if not np.any(amp.ratio):
             raise ConfigError(
@@ -205,7 +209,6 @@ def draw_amplification(axes, cfg, gain: str | None = None) -> None:
     ax0.legend(fontsize=8)
     if len(axes) > 1:
         ax1 = axes[1]
-        system = build_system(cfg)
         exc = amp.excitation
         ax1.loglog(amp.omega, np.maximum(amp.ratio, 1e-300), "C0-", label="|f_en / f_eh|")
         if np.any(amp.ratio):
