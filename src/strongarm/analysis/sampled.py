@@ -8,11 +8,24 @@ same discretisation the simulator and the C runtime use
 computation delay adds the held previous command as a state.  The discrete
 closed loop's eigenvalues ``z`` are reported as equivalent continuous roots
 ``s = log(z) / Ts`` next to the continuous closed loop's roots, together with
-the gain margin at the command (the factor on the command at which the loop
-loses stability, found by bisection to 1e-9 relative).
+the stable range of a factor on the command (lower and upper gain margins,
+:mod:`strongarm.analysis.gain_range`).
 
-A plant with non-zero reflex delays is refused (it is not finite-dimensional
-between samples); its sampled behaviour is available by simulation (``--Ts``).  A position integrator that no force sees
+Each sample measures before its command is applied (as the simulator and the C
+runtime do): a measured signal that responds instantly to the command (the
+arm's inertia on a velocity-controlled extender's acceleration, ``S_h = I s^2 +
+...``) sees the command held from the previous sample, ``m[k] = Cm x[k] + Dm
+u[k-1]``, so the sampled loop has no algebraic loop whatever the controller's
+feed-through (it adds the held command as a state).  The continuous loop
+with the command scaled by ``k`` does have one, ``u = k (cC xc + cD (Cm x + Dm
+u))``; it is solved, ``u = k (...) / (1 - k cD Dm)``, and is ill-posed only at
+``k cD Dm = 1`` (counted as unstable).
+
+A plant with reflex delays is lifted over one sample period
+(:mod:`strongarm.analysis.sampled_delay`: a delay line of sub-steps, the
+fractional part of each delay interpolated, the plant integrated exactly over
+each sub-step for a history linear in between; accuracy stated from the
+result at two sub-steps).  A position integrator that no force sees
 (``z = 1`` exactly, the continuous analysis' hidden integrator) is removed and
 reported, as in the continuous analysis.
 """
@@ -25,7 +38,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import expm
 
-from ..errors import AnalysisError, NotSupportedError
+from ..errors import AnalysisError
+from .gain_range import factor_range
 
 __all__ = ["SampledResult", "sampled_stability"]
 
@@ -37,19 +51,32 @@ class SampledResult:
     Attributes
     ----------
     Ts : float
+        Sample time, s.
     method : str
     computation_delay : bool
     stable : bool
     spectral_radius : float
         Largest ``|z|`` (hidden integrators removed).
     rightmost_root : complex
-        ``log(z)/Ts`` of the eigenvalue with the largest ``|z|``.
+        ``log(z)/Ts`` of the eigenvalue with the largest ``|z|``, 1/s.
     continuous_rightmost_root : complex
     gain_margin : float or None
-        Factor on the command at which the sampled loop changes stability: above 1
-        for a stable loop (``None``: stable up to 1e6), below 1 for an unstable one
-        (stable below it; ``None``: unstable down to 1e-6).
+        Upper gain margin: the factor above 1 on the command at which the stable sampled loop
+        turns unstable (``None``: stable up to the search bound, or unstable at 1).
     continuous_gain_margin : float or None
+        The same for the continuous loop (``None`` also when not computed: delays).
+    gain_margin_lower : float or None
+        Lower gain margin: the factor below 1 under which the stable sampled loop turns unstable
+        (``0.0``: stable down to a zero command; ``None``: unstable at 1).
+    continuous_gain_margin_lower : float or None
+    stable_factors : tuple of (float, float or None)
+        Every interval of the factor on which the sampled loop is stable (upper end ``None``:
+        stable up to the search bound), within the searched range.
+    continuous_stable_factors : tuple or None
+        The same for the continuous loop (``None``: not computed).
+    spectral_radius_error : float
+        Estimated error of ``spectral_radius`` (0 for a delay-free plant, exact up to round-off;
+        with delays the change from half the sub-steps).
     notes : list of str
     """
 
@@ -62,50 +89,90 @@ class SampledResult:
     continuous_rightmost_root: complex
     gain_margin: float | None
     continuous_gain_margin: float | None
+    gain_margin_lower: float | None = None
+    continuous_gain_margin_lower: float | None = None
+    stable_factors: tuple = ()
+    continuous_stable_factors: tuple | None = None
+    spectral_radius_error: float = 0.0
     notes: list = field(default_factory=list)
 
 
+def _feedthrough(P, ui: int, meas: list) -> np.ndarray:
+    """``Dm``: the measured signals' instantaneous response to the command (zero where the
+    algebraic-loop inverse left only round-off)."""
+    from ..sim.model import _couples
+
+    Dm = np.array([P.Lr[m, ui] for m in meas], float)
+    for a, m in enumerate(meas):
+        if not _couples(P, P.signals[m].src, ui):
+            Dm[a] = 0.0
+    return Dm
+
+
+def _close(Fz, Fu, Em, Dm, dig, computation_delay: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``(A0, A1)``: the discrete closed loop is ``A0 + k A1`` with the command scaled by ``k``,
+    for the plant ``z+ = Fz z + Fu u``, measurement ``m = Em z + Dm u_held``."""
+    n = Fz.shape[0]
+    nd = dig.Ad.shape[0]
+    Dd, Cd, Ad, Bd = dig.Dd[0], (dig.Cd[0] if nd else np.zeros(0)), dig.Ad, dig.Bd
+    held = computation_delay or bool(np.any(Dm))
+    N = n + nd + (1 if held else 0)
+    w = N - 1  # the held command's state (when there is one)
+    A0, A1 = np.zeros((N, N)), np.zeros((N, N))
+    A0[:n, :n] = Fz
+    if nd:
+        A0[n:n + nd, :n] = Bd @ Em
+        A0[n:n + nd, n:n + nd] = Ad
+        if held:
+            A0[n:n + nd, w] = Bd @ Dm
+    if not computation_delay:
+        # u[k] = k (Cd xc + Dd m[k]) is applied at once; m[k] sees u[k-1] (state w)
+        A1[:n, :n] = np.outer(Fu, Dd @ Em)
+        if nd:
+            A1[:n, n:n + nd] = np.outer(Fu, Cd)
+        if held:
+            A1[:n, w] = Fu * float(Dd @ Dm)
+            A1[w, :n] = Dd @ Em
+            if nd:
+                A1[w, n:n + nd] = Cd
+            A1[w, w] = float(Dd @ Dm)
+    else:
+        # u applied at k is the command computed at k-1 (state w)
+        A0[:n, w] = Fu
+        A1[w, :n] = Dd @ Em
+        if nd:
+            A1[w, n:n + nd] = Cd
+        A1[w, w] = float(Dd @ Dm)
+    return A0, A1
+
+
 def _loop_parts(model) -> tuple[np.ndarray, np.ndarray]:
-    """``(A0, A1)``: the discrete closed-loop state matrix is ``A0 + k A1`` with the command
-    scaled by ``k`` (the plant's ZOH transition, one ``expm``, does not depend on ``k``)."""
+    """``(A0, A1)`` of the delay-free sampled loop (the plant's ZOH transition is one ``expm``)."""
     P = model.plant
-    dig = model.digital
-    Ts = dig.Ts
+    Ts = model.digital.Ts
     n = P.n
     ui = P.input_index(model.command)
     meas = [P.index(s) for s in model.meas]
-    if P.delayed:
-        raise NotSupportedError(
-            "the sampled-loop analysis does not handle reflex delays (the plant is then not finite-"
-            "dimensional between samples); simulate with --Ts instead", "Ts"
-        )
     Bu = P.Br[:, ui]
     M = np.zeros((n + 1, n + 1))
     M[:n, :n] = P.Ax * Ts
     M[:n, n] = Bu * Ts
     E = expm(M)
-    Phi, Gam = E[:n, :n], E[:n, n]
-    nd = dig.Ad.shape[0]
-    Cm = P.Lx[meas]
-    Dd, Cd, Ad, Bd = dig.Dd[0], dig.Cd[0] if nd else np.zeros(0), dig.Ad, dig.Bd
-    cd = 1 if model.computation_delay else 0
-    N = n + nd + cd
-    A0, A1 = np.zeros((N, N)), np.zeros((N, N))
-    A0[:n, :n] = Phi
-    if nd:
-        A0[n:n + nd, :n] = Bd @ Cm
-        A0[n:n + nd, n:n + nd] = Ad
-    if not cd:
-        A1[:n, :n] = np.outer(Gam, Dd @ Cm)
-        if nd:
-            A1[:n, n:] = np.outer(Gam, Cd)
-    else:
-        # u applied at k is the command computed at k-1 (state q)
-        A0[:n, N - 1] = Gam
-        if nd:
-            A1[N - 1, n:n + nd] = Cd
-        A1[N - 1, :n] = Dd @ Cm
-    return A0, A1
+    return _close(E[:n, :n], E[:n, n], P.Lx[meas], _feedthrough(P, ui, meas), model.digital, model.computation_delay)
+
+
+def _lifted_parts(model, q: int):
+    """``(A0, A1, lifted)`` of the sampled loop of a delayed plant, ``q`` sub-steps a sample."""
+    from .sampled_delay import lift_delayed_plant
+
+    P = model.plant
+    ui = P.input_index(model.command)
+    meas = [P.index(s) for s in model.meas]
+    taus = P.delay_seconds(model.delays)
+    L = lift_delayed_plant(P, ui, meas, taus, model.digital.Ts, q)
+    # the line stores the measured signals' left limits: they already contain the held command
+    A0, A1 = _close(L.F, L.Fu, L.Em, np.zeros(len(meas)), model.digital, model.computation_delay)
+    return A0, A1, L
 
 
 def _eig_hidden(A, hidden: int) -> np.ndarray:
@@ -117,43 +184,16 @@ def _eig_hidden(A, hidden: int) -> np.ndarray:
     return z
 
 
-def _bisect(fun, a, b):
-    """``fun(a) < 0 <= fun(b)`` (or the reverse): the switch point, to 1e-10 relative."""
-    side_b = fun(b) >= 0
-    for _ in range(120):
-        mid = math.sqrt(a * b)
-        if (fun(mid) >= 0) == side_b:
-            b = mid
-        else:
-            a = mid
-        if abs(b / a - 1) < 1e-10:
-            break
-    return b
+def _radius(A, hidden) -> tuple[float, complex]:
+    z = _eig_hidden(A, hidden)
+    if not z.size:
+        return 0.0, 0j
+    i = int(np.argmax(np.abs(z)))
+    return float(np.abs(z[i])), complex(z[i])
 
 
-def _margin(fun, lo=1.0, hi=1e6):
-    """The factor on the command at which the loop's stability changes.
-
-    Stable at 1: the smallest factor > 1 at which ``fun(k)`` (a margin, < 0 stable)
-    turns >= 0 (``None`` when it stays stable up to ``hi``).  Unstable at 1: the
-    largest factor < 1 below which it is stable (a value < 1 says so), or ``None``
-    when it is unstable down to 1e-6 (the plant itself).
-    """
-    if fun(lo) >= 0:
-        k = lo
-        while k > 1e-6:
-            k2 = k / 2.0
-            if fun(k2) < 0:
-                return _bisect(fun, k2, k)
-            k = k2
-        return None
-    k = lo
-    while k < hi:
-        k2 = k * 2.0
-        if fun(k2) >= 0:
-            return _bisect(fun, k, k2)
-        k = k2
-    return None
+#: The lifted loop's error estimate must stay below this for a verdict (|z| units).
+LIFT_TOL = 1e-4
 
 
 def sampled_stability(system, Ts: float, method: str = "zoh", prewarp_rad_s=None, computation_delay: bool = False) -> SampledResult:
@@ -169,36 +209,68 @@ def sampled_stability(system, Ts: float, method: str = "zoh", prewarp_rad_s=None
     notes = []
     if hidden:
         notes.append(f"{hidden} eigenvalue(s) at z = 1 removed: the position integrator no force sees")
-    A0, A1 = _loop_parts(model)
-    z = _eig_hidden(A0 + A1, hidden)
-    i = int(np.argmax(np.abs(z)))
-    rho = float(np.abs(z[i]))
-    s_eq = complex(np.log(complex(z[i])) / Ts)
+    Dm = _feedthrough(model.plant, model.plant.input_index(model.command), [model.plant.index(s) for s in model.meas])
+    if np.any(Dm):
+        notes.append(
+            "the measured " + ", ".join(s for s, d in zip(model.meas, Dm) if d) + f" responds instantly to "
+            f"{model.command}: each sample measures before its command is applied (it sees the command held "
+            "from the previous sample), so the sampled loop has no algebraic loop"
+        )
+    err = 0.0
+    if model.plant.delayed:
+        from .sampled_delay import substeps
+
+        q = substeps(model.plant.delay_seconds(model.delays), Ts)
+        A0c, A1c, _ = _lifted_parts(model, q)
+        A0, A1, L = _lifted_parts(model, 2 * q)
+        rho_c, _ = _radius(A0c + A1c, hidden)
+        rho, zi = _radius(A0 + A1, hidden)
+        err = abs(rho - rho_c) / 3.0  # second order: the finer result is off by about a third of the change
+        notes.append(
+            f"reflex delays ({', '.join(f'{t:g} s' for t in L.taps)}): the sampled loop is lifted over one sample "
+            f"with a delay line of {L.q} sub-steps of {L.h:.3g} s a sample (whole sub-steps exact taps, fractional "
+            f"parts interpolated; the history between sub-steps taken linear, the plant integrated exactly over "
+            f"each); |z| = {rho:.8g} with {L.q} sub-steps, {rho_c:.8g} with {q}: estimated error {err:.1g}"
+        )
+    else:
+        A0, A1 = _loop_parts(model)
+        rho, zi = _radius(A0 + A1, hidden)
+    s_eq = complex(np.log(zi) / Ts) if zi != 0 else complex(-math.inf, 0.0)
+    stable = rho < 1.0 - 1e-12 - err
+    if err and abs(rho - 1.0) <= err:
+        notes.append(f"the spectral radius {rho:.8g} is within its error estimate {err:.1g} of 1: the verdict "
+                     "'unstable' is not certain (raise the rate or check by simulation)")
     cont = stability(system)
 
     def sampled_margin(k):
         zz = _eig_hidden(A0 + k * A1, hidden)
-        return float(np.max(np.abs(zz))) - 1.0 + 1e-12
+        return float(np.max(np.abs(zz))) - 1.0 + 1e-12 + err if zz.size else -1.0
 
-    gm = _margin(sampled_margin)
-    # continuous loop gain margin: scale the command in the continuous cut loop
-    contm = build_sim_model(system, Ts=None, limits=_no_limits(), linear=True, force_cut=True)
+    per = 8 if A0.shape[0] <= 200 else 3
+    kmax = 1e16 if A0.shape[0] <= 200 else 1e8
+    fr = factor_range(sampled_margin, k_min=1.0 / kmax, k_max=kmax, per_decade=per, what="the sampled command")
+    notes += [f"sampled loop: {n}" for n in fr.notes]
+    cfr = None
+    if not model.plant.delayed:
+        # continuous loop: scale the command in the continuous cut loop
+        contm = build_sim_model(system, Ts=None, limits=_no_limits(), linear=True, force_cut=True)
+        cloop = _continuous_loop(contm)
 
-    C0, C1 = _continuous_parts(contm)
+        def cont_margin(k):
+            ev = _eig_hidden_cont(cloop(k), hidden)
+            return float(np.max(ev.real + 1e-9 * np.maximum(1.0, np.abs(ev)))) if ev.size else -1.0
 
-    def cont_margin(k):
-        ev = _eig_hidden_cont(C0 + k * C1, hidden)
-        return float(np.max(ev.real + 1e-9 * np.maximum(1.0, np.abs(ev))))
-
-    cgm = _margin(cont_margin)
-    notes.append(
-        "gain margin: the factor on the command (u_e or F_A) at which the loop loses stability; "
-        "bisection to 1e-10 relative, searched up to 1e6"
-    )
+        cfr = factor_range(cont_margin, what="the continuous command")
+        notes += [f"continuous loop: {n}" for n in cfr.notes]
+    else:
+        notes.append("continuous gain margins not computed with delays (see `strongarm delays` and --gain)")
     return SampledResult(
-        Ts=Ts, method=method, computation_delay=computation_delay, stable=rho < 1.0 - 1e-12,
+        Ts=Ts, method=method, computation_delay=computation_delay, stable=stable,
         spectral_radius=rho, rightmost_root=s_eq, continuous_rightmost_root=cont.rightmost_root,
-        gain_margin=gm, continuous_gain_margin=cgm, notes=notes,
+        gain_margin=fr.upper, continuous_gain_margin=cfr.upper if cfr else None,
+        gain_margin_lower=fr.lower, continuous_gain_margin_lower=cfr.lower if cfr else None,
+        stable_factors=fr.intervals, continuous_stable_factors=cfr.intervals if cfr else None,
+        spectral_radius_error=err, notes=notes,
     )
 
 
@@ -208,8 +280,12 @@ def _no_limits():
     return Limits()
 
 
-def _continuous_parts(model) -> tuple[np.ndarray, np.ndarray]:
-    """``(A0, A1)``: the continuous cut loop's state matrix is ``A0 + k A1`` with the command scaled by ``k``."""
+def _continuous_loop(model):
+    """``k -> A(k)``: the continuous cut loop's state matrix with the command scaled by ``k``.
+
+    With a measured signal responding instantly to the command (``Dm``) the loop is algebraic:
+    ``u = k (cC xc + cD (Cm x + Dm u))`` is solved as ``u = k (cC xc + cD Cm x) / (1 - k cD Dm)``;
+    at ``k cD Dm = 1`` it is ill-posed (raises ``ZeroDivisionError``, counted as unstable)."""
     P, C = model.plant, model.controller
     ui = P.input_index(model.command)
     meas = [P.index(s) for s in model.meas]
@@ -218,16 +294,27 @@ def _continuous_parts(model) -> tuple[np.ndarray, np.ndarray]:
     cA, cB = C.Ax, C.Br[:, order]
     cC, cD = C.Lx[oi], C.Lr[oi, order]
     Cm = P.Lx[meas]
+    Dm = _feedthrough(P, ui, meas)
+    b = float(cD @ Dm)
     Bu = P.Br[:, ui]
     n, nc = P.n, C.n
-    A0, A1 = np.zeros((n + nc, n + nc)), np.zeros((n + nc, n + nc))
+    # u = g(k) (cD Cm x + cC xc) with g = k / (1 - k b)
+    K = np.concatenate([cD @ Cm, cC]) if nc else cD @ Cm
+    Bfull = np.concatenate([Bu, cB @ Dm]) if nc else Bu
+    A0 = np.zeros((n + nc, n + nc))
     A0[:n, :n] = P.Ax
-    A1[:n, :n] = np.outer(Bu, cD @ Cm)
     if nc:
-        A1[:n, n:] = np.outer(Bu, cC)
         A0[n:, :n] = cB @ Cm
         A0[n:, n:] = cA
-    return A0, A1
+    R = np.outer(Bfull, K)
+
+    def A(k):
+        den = 1.0 - k * b
+        if abs(den) < 1e-12:
+            raise ZeroDivisionError("ill-posed loop")
+        return A0 + (k / den) * R
+
+    return A
 
 
 def _eig_hidden_cont(A, hidden):

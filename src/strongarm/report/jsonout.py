@@ -138,6 +138,12 @@ def analysis_to_json(a) -> dict:
             "continuous_rightmost_root": cplx(a.sampled.continuous_rightmost_root),
             "gain_margin": a.sampled.gain_margin,
             "continuous_gain_margin": a.sampled.continuous_gain_margin,
+            "gain_margin_lower": a.sampled.gain_margin_lower,
+            "continuous_gain_margin_lower": a.sampled.continuous_gain_margin_lower,
+            "stable_factors": [list(i) for i in a.sampled.stable_factors],
+            "continuous_stable_factors": (None if a.sampled.continuous_stable_factors is None
+                                          else [list(i) for i in a.sampled.continuous_stable_factors]),
+            "spectral_radius_error": a.sampled.spectral_radius_error,
         },
         "variants": {
             k: {

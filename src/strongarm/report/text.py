@@ -146,14 +146,11 @@ def format_analysis(a) -> str:
                  + (", one-sample computation delay" if r.computation_delay else "") + f"): {'STABLE' if r.stable else 'UNSTABLE'}")
         L.append(f"  rightmost root   {fmt_root(r.rightmost_root)} (equivalent, log(z)/Ts; |z| = {r.spectral_radius:.6f})"
                  f"   continuous: {fmt_root(r.continuous_rightmost_root)}")
-        def gm(v, stable):
-            if v is None:
-                return "> 1e6" if stable else "none (unstable at any gain)"
-            return fmt_num(v, 5) + ("" if v >= 1 else " (< 1: stable only below this factor)")
-
-        cstable = r.continuous_rightmost_root.real < 0
-        L.append(f"  gain margin      {gm(r.gain_margin, r.stable)} at the command "
-                 f"(continuous: {gm(r.continuous_gain_margin, cstable)})")
+        L.append(f"  gain margins     {gain_range_text(r.gain_margin_lower, r.gain_margin, r.stable_factors, r.stable)}"
+                 " (factor on the command)")
+        if r.continuous_stable_factors is not None:
+            cstable = r.continuous_rightmost_root.real < 0
+            L.append(f"  continuous       {gain_range_text(r.continuous_gain_margin_lower, r.continuous_gain_margin, r.continuous_stable_factors, cstable)}")
         L.append("")
     if a.variants:
         L.append("Variants")
@@ -170,6 +167,25 @@ def format_analysis(a) -> str:
         for n in a.notes:
             L.extend(textwrap.wrap(n, width=96, initial_indent="  - ", subsequent_indent="    "))
     return "\n".join(L).rstrip() + "\n"
+
+
+def gain_range_text(lower, upper, intervals, stable: bool) -> str:
+    """The lower and upper gain margins of a loop and its stable range of the factor ``k`` on the
+    command (:mod:`strongarm.analysis.gain_range`), in words."""
+    def iv(a, b):
+        return f"{fmt_num(a, 5)} < k < " + (fmt_num(b, 5) if b is not None else "the search bound")
+
+    if stable:
+        lo = "down to 0" if lower == 0.0 else f"lower {fmt_num(lower, 5)}"
+        hi = "up to the search bound" if upper is None else f"upper {fmt_num(upper, 5)}"
+        txt = f"{lo}, {hi}"
+        others = [(a, b) for a, b in intervals if not (a <= 1.0 and (b is None or b >= 1.0))]
+        if others:
+            txt += "; also stable for " + ", ".join(iv(a, b) for a, b in others)
+        return txt
+    if not intervals:
+        return "none: unstable at every factor searched"
+    return "unstable at k = 1; stable for " + ", ".join(iv(a, b) for a, b in intervals)
 
 
 def format_summary(summ: dict, title: str = "") -> str:

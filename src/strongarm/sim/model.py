@@ -229,12 +229,22 @@ def build_sim_model(
         if controller.delayed:
             raise NotSupportedError("a controller with delays cannot be sampled here", "simulation")
         ci = plant.input_index(command)
-        for m in meas:
-            if _couples(plant, m, ci):
-                raise ModelError(
-                    f"the measured signal {m} responds instantly to the command {command}: the loop cannot be "
-                    "cut for sampling or limits", "simulation",
-                )
+        coupled = [m for m in meas if _couples(plant, m, ci)]
+        if coupled and Ts is None and not force_cut:
+            # a continuous controller with limits: u = limit(H(f) ...) where the measurement itself
+            # moves with u at the same instant -- a saturated algebraic loop the engine does not solve
+            raise ModelError(
+                f"the measured signal {coupled[0]} responds instantly to the command {command} (e.g. the "
+                "arm's inertia on the extender's acceleration): a continuous controller with command limits "
+                "would close an algebraic loop through the limiter; sample the controller ([simulation] Ts "
+                "or --Ts: each sample measures before its command is applied) or drop the limits", "simulation",
+            )
+        if coupled and Ts is not None:
+            notes.append(
+                "the measured " + ", ".join(coupled) + f" responds instantly to {command}: each sample measures "
+                f"before its command is applied (it sees the {command} held from the previous sample), so the "
+                "sampled loop has no algebraic loop"
+            )
         digital = None
         if Ts is not None:
             oi = controller.index(command)
