@@ -41,11 +41,3 @@ def test_computation_delay_costs_margin(part1):
     a = sampled_stability(sys, 1e-3)
     b = sampled_stability(sys, 1e-3, computation_delay=True)
     assert b.gain_margin < a.gain_margin
-
-
-def test_delays_are_refused_with_a_reason():
-    sys = build_system(load_example("gadi2013", sets=["human.d1=0.1", "human.d2=0.1"]))
-    from strongarm import NotSupportedError
-
-    with pytest.raises(NotSupportedError, match="reflex delays"):
-        sampled_stability(sys, 1e-3)

@@ -220,7 +220,8 @@ def cmd_analyze(args) -> int:
     cfg = _load(args)
     if args.rate is not None and not (args.rate > 0 and np.isfinite(args.rate)):
         raise ConfigError(f"must be > 0, got {args.rate}", "--rate")
-    result = analyze(cfg, gain=args.gain, include_variants=not args.no_variants, rate_hz=args.rate)
+    with _options({"Ts": "--rate"} if args.rate is not None else {}):
+        result = analyze(cfg, gain=args.gain, include_variants=not args.no_variants, rate_hz=args.rate)
     if args.json:
         print(json.dumps(analysis_to_json(result), indent=2))
     else:

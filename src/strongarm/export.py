@@ -532,11 +532,14 @@ def design_from_config(cfg, rate_hz: float = 1000.0, overrides: dict | None = No
         b_safe = _nice_up(max(float(cfg.model.controller.Kd), mass / 0.1))
         safe = (W, 0.0, -b_safe, 0.0)
         notes.append(f"safe law: hold the weight W = {W:g} with damping {b_safe:g} (max(K_d, M / 0.1 s))")
-        if not (F["u_min"] <= W <= F["u_max"]):
-            if O["u_min"] == "envelope":
-                put("u_min", _lo(min(F["u_min"], W - uw)), "envelope")
-            if O["u_max"] == "envelope":
-                put("u_max", _hi(max(F["u_max"], W + uw)), "envelope")
+    # the safe law's constant command must lie inside the envelope limits (a velocity command that
+    # stays positive through the manoeuvre, e.g. holding a lifted mass, still stops at 0)
+    c0 = safe[0]
+    if not (F["u_min"] <= c0 <= F["u_max"]):
+        if O["u_min"] == "envelope":
+            put("u_min", _lo(min(F["u_min"], c0 - uw)), "envelope")
+        if O["u_max"] == "envelope":
+            put("u_max", _hi(max(F["u_max"], c0 + uw)), "envelope")
     for k, val in zip(("safe_c0", "safe_cy", "safe_cv", "safe_cen"), safe):
         put(k, val, "design")
     if L.rate_max is not None:

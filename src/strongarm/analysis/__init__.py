@@ -122,6 +122,8 @@ def analyze(cfg, gain: str | None = None, include_variants: bool = True, rate_hz
             sampled = sampled_stability(system, Ts, sm.discretization, sm.prewarp_rad_s, sm.computation_delay)
             notes += [n for n in sampled.notes if n not in notes]
         except StrongarmError as e:
+            if rate_hz:
+                raise  # asked for (--rate): refused as `simulate --Ts` refuses it, not a note
             notes.append(f"sampled-loop analysis not done: {e}")
     gain = gain or cfg.model.analysis.gain
     sgr = exr = slope = None

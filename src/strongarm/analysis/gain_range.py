@@ -147,7 +147,8 @@ def _safe(margin, k: float) -> float:
     """``margin(k)``; a non-finite or failed evaluation (an ill-posed loop at this ``k``) counts as
     unstable."""
     try:
-        v = float(margin(k))
+        with np.errstate(all="ignore"):
+            v = float(margin(k))
     except (np.linalg.LinAlgError, ValueError, FloatingPointError, ZeroDivisionError):
         return math.inf
     return v if math.isfinite(v) else math.inf

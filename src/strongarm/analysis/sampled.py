@@ -226,6 +226,8 @@ def sampled_stability(system, Ts: float, method: str = "zoh", prewarp_rad_s=None
         rho_c, _ = _radius(A0c + A1c, hidden)
         rho, zi = _radius(A0 + A1, hidden)
         err = abs(rho - rho_c) / 3.0  # second order: the finer result is off by about a third of the change
+        # the margins are searched on the coarser lifting (half the size): its own error is about 4/3 of the change
+        A0m, A1m, err_m = A0c, A1c, abs(rho - rho_c) * 4.0 / 3.0
         notes.append(
             f"reflex delays ({', '.join(f'{t:g} s' for t in L.taps)}): the sampled loop is lifted over one sample "
             f"with a delay line of {L.q} sub-steps of {L.h:.3g} s a sample (whole sub-steps exact taps, fractional "
@@ -235,6 +237,7 @@ def sampled_stability(system, Ts: float, method: str = "zoh", prewarp_rad_s=None
     else:
         A0, A1 = _loop_parts(model)
         rho, zi = _radius(A0 + A1, hidden)
+        A0m, A1m, err_m = A0, A1, 0.0
     s_eq = complex(np.log(zi) / Ts) if zi != 0 else complex(-math.inf, 0.0)
     stable = rho < 1.0 - 1e-12 - err
     if err and abs(rho - 1.0) <= err:
@@ -243,11 +246,12 @@ def sampled_stability(system, Ts: float, method: str = "zoh", prewarp_rad_s=None
     cont = stability(system)
 
     def sampled_margin(k):
-        zz = _eig_hidden(A0 + k * A1, hidden)
-        return float(np.max(np.abs(zz))) - 1.0 + 1e-12 + err if zz.size else -1.0
+        zz = _eig_hidden(A0m + k * A1m, hidden)
+        return float(np.max(np.abs(zz))) - 1.0 + 1e-12 + err_m if zz.size else -1.0
 
-    per = 8 if A0.shape[0] <= 200 else 3
-    kmax = 1e16 if A0.shape[0] <= 200 else 1e8
+    # the lifted loop of a delayed plant has hundreds of states: a coarser search there (said in the notes)
+    per = 8 if A0m.shape[0] <= 60 else 3
+    kmax = 1e16 if A0m.shape[0] <= 60 else 1e8
     fr = factor_range(sampled_margin, k_min=1.0 / kmax, k_max=kmax, per_decade=per, what="the sampled command")
     notes += [f"sampled loop: {n}" for n in fr.notes]
     cfr = None

@@ -94,14 +94,27 @@ def lift_delayed_plant(P, ui: int, meas_idx: list, taus: np.ndarray, Ts: float, 
     if np.any(whole < 1):
         raise NotSupportedError("internal: a sub-step longer than a delay", "Ts")
     depth = int(max(1, np.max(whole + (frac > 0)))) if nD else 1
-    nl = depth * ns * 2  # pairs (start, end) of each source for 1..depth sub-steps ago
+    # a source with neither the command nor a delayed signal in its current value is continuous:
+    # its start value in one sub-step is its end value in the sub-step before, stored once
+    Lx, Ld, Lu = P.Lx, P.Ld, P.Lr[:, ui]
+    jumps = {s: bool(Lu[s] != 0.0 or (nD and np.any(Ld[s] != 0.0))) for s in sources}
+    index = {}
+    for s in sources:
+        for i in range(1, depth + 1 + (0 if jumps[s] else 1)):
+            index[(i, s, 1)] = len(index)
+        if jumps[s]:
+            for i in range(1, depth + 1):
+                index[(i, s, 0)] = len(index)
+    nl = len(index)
     if nl > MAX_LINE:
         raise NotSupportedError(
             f"the delays ({float(np.max(taus)):g} s) span {depth} sub-steps of {h:g} s: a delay line of {nl} "
             f"states, more than {MAX_LINE}; analyse a slower rate or simulate with --Ts", "Ts")
 
     def pos(i, s, end):  # index in z of source s, i sub-steps ago, start (0) or end (1)
-        return n + ((i - 1) * ns + spos[s]) * 2 + end
+        if not end and not jumps[s]:
+            return n + index[(i + 1, s, 1)]
+        return n + index[(i, s, end)]
 
     nz = n + nl
     # S_del at the start (P0) and at the end (P1) of the current sub-step, as maps of z
@@ -138,19 +151,18 @@ def lift_delayed_plant(P, ui: int, meas_idx: list, taus: np.ndarray, Ts: float, 
     T[:n] += G0 @ P0 + G1 @ (P1 - P0)
     Tu[:n] = Gu
     # shift the line: i -> i + 1
-    if depth > 1:
-        for i in range(depth - 1, 0, -1):
-            for s in sources:
-                for e in (0, 1):
-                    T[pos(i + 1, s, e), pos(i, s, e)] = 1.0
-    Lx, Ld, Lu = P.Lx, P.Ld, P.Lr[:, ui]
+    for (i, src_, e), k in index.items():
+        if i > 1:
+            T[n + k, pos(i - 1, src_, e)] = 1.0
     xplus = T[:n].copy()  # x at the end of the sub-step, as a map of z (u column separately)
     for s in sources:
-        r0, r1 = pos(1, s, 0), pos(1, s, 1)
-        T[r0, :n] += Lx[s]
-        if nD:
-            T[r0] += Ld[s] @ P0
-        Tu[r0] = Lu[s]
+        r1 = pos(1, s, 1)
+        if jumps[s]:
+            r0 = pos(1, s, 0)
+            T[r0, :n] += Lx[s]
+            if nD:
+                T[r0] += Ld[s] @ P0
+            Tu[r0] = Lu[s]
         T[r1] += Lx[s] @ xplus
         if nD:
             T[r1] += Ld[s] @ P1
