@@ -10,7 +10,7 @@ import pytest
 
 from strongarm.analysis import exact
 from strongarm.analysis.gain_range import factor_range
-from strongarm.analysis.sampled import _lifted_parts, _loop_parts, _radius, sampled_stability
+from strongarm.analysis.sampled import sampled_stability
 from strongarm.cli import main
 from strongarm.config import build_system, load_config, load_example
 from strongarm.sim.engine import simulate
@@ -214,6 +214,8 @@ def test_reflex_delays_sampled_growth_matches_simulation_both_sides(tmp_path):
 
 
 def test_reflex_delays_lifting_converges_to_second_order_and_to_the_continuous_root(tmp_path):
+    from strongarm.analysis.sampled import _lifted_parts, _radius
+
     sy = build_system(load_config(elbow(tmp_path, SERVO_REFLEX)))
     hidden = sy.hidden_integrators
     m = build_sim_model(sy, Ts=1e-3, linear=True)
@@ -230,6 +232,8 @@ def test_reflex_delays_lifting_converges_to_second_order_and_to_the_continuous_r
 def test_lifting_a_delay_free_plant_is_the_exact_zoh_loop(part2):
     """No delays: the lifted plant (delay line of the measured signals only) is the exact ZOH
     discretisation, whatever the sub-steps."""
+    from strongarm.analysis.sampled import _lifted_parts, _loop_parts, _radius
+
     m = build_sim_model(build_system(part2), Ts=1e-3, linear=True)
     h = build_system(part2).hidden_integrators
     ref = _radius(sum(_loop_parts(m)), h)[0]
