@@ -15,7 +15,7 @@ from strongarm.cli import main
 from strongarm.config import build_system, load_config, load_example
 from strongarm.sim.engine import simulate
 from strongarm.sim.inputs import parse_spec
-from strongarm.sim.model import build_sim_model
+from strongarm.sim.model import Limits, build_sim_model
 from strongarm.sim.run import simulate_config
 
 # the elbow device of issue 12 item 1: a velocity-controlled DC motor given as transfer functions
@@ -161,12 +161,28 @@ def test_instant_feedthrough_sampled_verdict_matches_simulation(tmp_path, cd):
             assert rate == pytest.approx(r.rightmost_root.real, rel=1e-2)
 
 
-def test_continuous_controller_with_limits_refuses_the_saturated_algebraic_loop(tmp_path, capsys):
-    p = elbow(tmp_path, IMPEDANCE)
+@pytest.mark.parametrize("engine", ["python", "native"])
+def test_continuous_controller_with_limits_solves_the_algebraic_loop(tmp_path, engine):
+    """Limits that never bind cut the controller out of the plant: the run must equal the uncut
+    one (the solved loop u = (cC xc + cD m) / (1 - cD Dm)); binding limits hold exactly."""
+    sy = build_system(load_config(elbow(tmp_path, IMPEDANCE)))
+    inp = parse_spec("step:amp=1,rise=0.2", "--input")
+    ref = simulate(build_sim_model(sy), inp, duration=2.0, dt=2.5e-4)
+    cut = simulate(build_sim_model(sy, limits=Limits(hi=1e9)), inp, duration=2.0, dt=2.5e-4, engine=engine)
+    for k in ("y_e", "f_eh", "u_e"):
+        a, b = np.asarray(ref.signals[k]), np.asarray(cut.signals[k])
+        assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(a)), k
+    sat = simulate(build_sim_model(sy, limits=Limits(hi=1.0, rate=20.0)), inp, duration=2.0, dt=1e-3, engine=engine)
+    u = np.asarray(sat.signals["u_e"])
+    assert np.max(u) == pytest.approx(1.0) and np.max(np.abs(np.diff(u))) <= 20.0 * 1e-3 * (1 + 1e-9)
+
+
+def test_continuous_limits_refuse_only_the_ill_posed_loop(tmp_path, capsys):
+    p = elbow(tmp_path, IMPEDANCE, factor=-45.0)  # cD Dm > 1: the limited loop has no unique solution
     code, out, err = cli(capsys, "simulate", p, "--set", "simulation.limits.command_max=5")
     assert code == 2 and len(err.strip().splitlines()) == 1
-    assert "responds instantly" in err and "--Ts" in err
-    code, out, err = cli(capsys, "simulate", p, "--set", "simulation.limits.command_max=5", "--Ts", "0.001")
+    assert "no unique solution" in err and "--Ts" in err
+    code, out, err = cli(capsys, "simulate", elbow(tmp_path, IMPEDANCE), "--set", "simulation.limits.command_max=5")
     assert code == 0, err
 
 

@@ -154,7 +154,18 @@ static void evaluate(const sk_problem *P, const sk_mats *M, const double *x, con
         double ucmd = 0.0;
         for (int j = 0; j < P->nc; ++j) ucmd += P->cC[j] * xc[j];
         for (int j = 0; j < P->nm; ++j) ucmd += P->cD[j] * meas[j];
+        /* a measured signal that moves with the command at the same instant (its Lru): the loop
+         * u = limit(cC xc + cD (meas + Lru u)) is solved as u = limit((cC xc + cD meas) / (1 - cD Lru))
+         * (engine.py checks cD Lru < 1, where the solution is unique) */
+        if (P->has_u) {
+            double b = 0.0;
+            for (int j = 0; j < P->nm; ++j) b += P->cD[j] * M->Lru[P->meas_idx[j]];
+            if (b != 0.0) ucmd = ucmd / (1.0 - b);
+        }
         u = limit(P, ucmd, u_prev, dt, have_prev);
+        if (P->has_u)
+            for (int j = 0; j < P->nm; ++j)
+                if (M->Lru[P->meas_idx[j]] != 0.0) meas[j] += M->Lru[P->meas_idx[j]] * u;
         memset(xcd, 0, sizeof(double) * P->nc);
         matvec_add(xcd, P->cA, xc, P->nc, P->nc);
         matvec_add(xcd, P->cB, meas, P->nc, P->nm);

@@ -149,6 +149,24 @@ class _Plant:
             self.nc = C.n if self.cont_ctrl else 0
         else:
             self.nc = 0
+        # a continuous controller whose measured signals move with the command at the same instant
+        # (Lr_u of the measured rows: the arm's inertia on the extender's acceleration) closes an
+        # algebraic loop through the limiter, u = limit(cC xc + cD (m + Dm u)); it is solved as
+        # u = limit((cC xc + cD m) / (1 - b)), b = cD Dm, unique for b < 1 (the limiter is monotone
+        # with slope 0 or 1), and refused otherwise
+        self.fb_Dm = self.fb_b = None
+        if self.cont_ctrl and self.Lr_u is not None:
+            Dm = self.Lr_u[..., self.meas_idx, 0]
+            if np.any(Dm != 0.0):
+                b = Dm @ self.cD[0]
+                if np.any(b >= 1.0 - 1e-9):
+                    raise ModelError(
+                        f"the measured {', '.join(model.meas)} respond(s) instantly to the command {model.command} "
+                        f"with loop gain {float(np.max(b)):.4g} >= 1 (the controller's feed-through times that "
+                        "response): with command limits the algebraic loop has no unique solution; lower the "
+                        "controller's high-frequency gain (its feed-through) or sample it (--Ts)", "simulation")
+                self.fb_Dm = Dm
+                self.fb_b = b[..., None] if np.ndim(b) else b
 
     def known_inputs(self, t: float) -> np.ndarray:
         vals = []
@@ -199,7 +217,11 @@ class _Plant:
         if self.cont_ctrl:
             meas = S[:, self.meas_idx]
             ucmd = _mv(self.cC, xc) + _mv(self.cD, meas)
+            if self.fb_Dm is not None:
+                ucmd = ucmd / (1.0 - self.fb_b)
             u = self.limit(ucmd, u_prev, dt)
+            if self.fb_Dm is not None:
+                meas = meas + self.fb_Dm * u
             xcd = _mv(self.cA, xc) + _mv(self.cB, meas)
         if self.Lr_u is not None and u is not None:
             S = S + _mv(self.Lr_u, u)

@@ -231,13 +231,9 @@ def build_sim_model(
         ci = plant.input_index(command)
         coupled = [m for m in meas if _couples(plant, m, ci)]
         if coupled and Ts is None and not force_cut:
-            # a continuous controller with limits: u = limit(H(f) ...) where the measurement itself
-            # moves with u at the same instant -- a saturated algebraic loop the engine does not solve
-            raise ModelError(
-                f"the measured signal {coupled[0]} responds instantly to the command {command} (e.g. the "
-                "arm's inertia on the extender's acceleration): a continuous controller with command limits "
-                "would close an algebraic loop through the limiter; sample the controller ([simulation] Ts "
-                "or --Ts: each sample measures before its command is applied) or drop the limits", "simulation",
+            notes.append(
+                "the measured " + ", ".join(coupled) + f" responds instantly to {command}: the continuous "
+                "controller's algebraic loop through the command limits is solved at every evaluation"
             )
         if coupled and Ts is not None:
             notes.append(
