@@ -429,13 +429,18 @@ def design_from_config(cfg, rate_hz: float = 1000.0, overrides: dict | None = No
     put("load_check", 0, "default")
     # ---- the nominal manoeuvre at this rate
     dur = st["duration"] if duration is None else float(duration)
-    # the sampled loop must be stable: exactly (eigenvalues of the discrete closed loop) when the
-    # plant is delay-free, otherwise by simulating the config's own manoeuvre
-    from .analysis.exact import has_active_delays
+    # the sampled loop must be stable: by the eigenvalues of the discrete closed loop (exact when the
+    # plant is delay-free, the lifted delay line with its error estimate otherwise), and on the
+    # config's own manoeuvre
     from .analysis.sampled import sampled_stability
 
-    if not has_active_delays(system):
-        sres = sampled_stability(system, Ts, st["discretization"], st["prewarp_rad_s"], st["computation_delay"])
+    try:
+        sres = sampled_stability(system, Ts, st["discretization"], st["prewarp_rad_s"], st["computation_delay"],
+                                 margins=False)
+    except NotSupportedError as e:  # e.g. a delay line too long at this rate: the simulation alone decides
+        sres = None
+        notes.append(f"sampled-loop eigenvalues not computed ({e.message}); stability checked by simulation only")
+    if sres is not None:
         if not sres.stable:
             raise ModelError(
                 f"the sampled closed loop is unstable at {rate:g} Hz (|z| = {sres.spectral_radius:.6g}, equivalent "

@@ -196,8 +196,13 @@ def _radius(A, hidden) -> tuple[float, complex]:
 LIFT_TOL = 1e-4
 
 
-def sampled_stability(system, Ts: float, method: str = "zoh", prewarp_rad_s=None, computation_delay: bool = False) -> SampledResult:
-    """Stability of the coupled system with its controller run at sample time ``Ts`` (s)."""
+def sampled_stability(system, Ts: float, method: str = "zoh", prewarp_rad_s=None, computation_delay: bool = False,
+                      margins: bool = True) -> SampledResult:
+    """Stability of the coupled system with its controller run at sample time ``Ts`` (s).
+
+    ``margins=False`` skips the search of the command factor's stable range (the gain margins are
+    then ``None`` and ``stable_factors`` empty): for callers that need only the verdict and ``|z|``.
+    """
     from ..sim.model import build_sim_model
     from .exact import stability
 
@@ -249,6 +254,13 @@ def sampled_stability(system, Ts: float, method: str = "zoh", prewarp_rad_s=None
         zz = _eig_hidden(A0m + k * A1m, hidden)
         return float(np.max(np.abs(zz))) - 1.0 + 1e-12 + err_m if zz.size else -1.0
 
+    if not margins:
+        notes.append("gain margins not computed (margins=False)")
+        return SampledResult(
+            Ts=Ts, method=method, computation_delay=computation_delay, stable=stable, spectral_radius=rho,
+            rightmost_root=s_eq, continuous_rightmost_root=cont.rightmost_root, gain_margin=None,
+            continuous_gain_margin=None, spectral_radius_error=err, notes=notes,
+        )
     # the lifted loop of a delayed plant has hundreds of states: a coarser search there (said in the notes)
     per = 8 if A0m.shape[0] <= 60 else 3
     kmax = 1e16 if A0m.shape[0] <= 60 else 1e8

@@ -231,9 +231,9 @@ def part1_section(ctx: Context) -> str:
     srows = []
     matching = []
     for Ts in (5e-4, 1e-3, 2e-3):
-        rad = lambda a: sampled_stability(build_system(cfg.with_value("compensator.alpha", a)), Ts).spectral_radius - 1.0
+        rad = lambda a: sampled_stability(build_system(cfg.with_value("compensator.alpha", a)), Ts, margins=False).spectral_radius - 1.0
         a_min = brentq(rad, 0.005, 5.0, xtol=1e-9) if rad(5.0) < 0 < rad(0.005) else None
-        verdicts = [sampled_stability(build_system(cfg.with_value("compensator.alpha", a)), Ts).stable for a in (0.5, 0.1, 0.03)]
+        verdicts = [sampled_stability(build_system(cfg.with_value("compensator.alpha", a)), Ts, margins=False).stable for a in (0.5, 0.1, 0.03)]
         srows.append([g(Ts * 1e3, 3), g(a_min, 4), ", ".join("stable" if v else "unstable" for v in verdicts)])
         if verdicts == [True, True, False]:
             matching.append(g(Ts * 1e3, 3))
