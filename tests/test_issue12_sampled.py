@@ -265,3 +265,22 @@ def test_gadi_with_delays_is_analysed_sampled():
     assert r.stable is (cont.real < 0) or abs(cont.real) < 0.05
     assert abs(r.rightmost_root.real - cont.real) < 0.05 * max(1.0, abs(cont))
     assert any("reflex delays" in n for n in r.notes)
+
+
+@pytest.mark.parametrize("cd", [False, True])
+def test_impedance_arm_runtime_in_the_loop_equals_the_simulator(tmp_path, cd):
+    """The exported C runtime, driving the plant at 1 kHz, gives the simulator's sampled run: both
+    measure before the sample's command is applied."""
+    from strongarm import cosim
+    from strongarm.export import design_from_config
+
+    cfg = load_config(elbow(tmp_path, IMPEDANCE),
+                      sets=[f"simulation.computation_delay={str(cd).lower()}", 'simulation.initial="rest"'])
+    d = design_from_config(cfg, 1000.0)
+    proof = d.runtime_config(cosim.transparent_overrides(d.runtime_config()))
+    prep = cosim.prepare(cfg, 1000.0)
+    ref = cosim.reference_run(prep)
+    loop, _, _ = cosim.runtime_run(prep, proof)
+    for k, v in ref.signals.items():
+        v = np.asarray(v)
+        assert np.max(np.abs(np.asarray(loop.signals[k]) - v)) <= 1e-9 * np.max(np.abs(v)), k

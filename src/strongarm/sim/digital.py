@@ -14,6 +14,12 @@ order as the C runtime, which the equality tests rely on)::
 
     u[k]   = Cd x[k] + Dd m[k]
     x[k+1] = Ad x[k] + Bd m[k]
+
+The measurement ``m[k]`` is taken at the sample instant before ``u[k]`` is
+applied: a measured signal that responds instantly to the command (the arm's
+inertia on a velocity-controlled extender's acceleration) sees the command
+held from sample ``k - 1``, so the sampled loop is causal whatever ``Dd``
+(the simulator, the sampled-loop analysis and the C runtime alike).
 """
 
 from __future__ import annotations

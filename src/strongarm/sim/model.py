@@ -20,6 +20,11 @@ force augmenting device (Gadi et al. eqs 1-8)::
 A continuous controller without limits is part of the linear model; with a
 sample time ``Ts`` (digital control, zero-order hold, optional one-sample
 computation delay) or with command limits, it is cut out and run separately.
+A measured signal that responds instantly to the command (``S_h = I s^2 + ...``
+on an extender whose ``G_e`` has relative degree 2) is allowed: sampled, each
+sample measures before its command is applied; continuous with limits, the
+engine solves the algebraic loop through the limiter (refused only where it
+has no unique solution).
 """
 
 from __future__ import annotations
