@@ -97,6 +97,17 @@ def test_gain_margin_at_a_huge_gain_is_searched_downwards(part2):
     assert below.stable and not above.stable
 
 
+def test_factor_search_stops_where_round_off_decides(part1):
+    """Part I's continuous loop stays stable as the command grows; at factors where the loop
+    matrix's norm puts the eigenvalues nearest the axis within round-off of it the search stops
+    and says so, rather than reporting a round-off boundary as a gain margin."""
+    r = sampled_stability(build_system(part1), 1e-3)
+    assert r.continuous_gain_margin is None and r.continuous_stable_factors == ((0.0, None),)
+    assert 1e6 < r.continuous_factor_search_max < 1e16
+    assert any("within round-off" in n and "continuous" in n for n in r.notes)
+    assert r.gain_margin == pytest.approx(4.0558, rel=1e-4)  # the sampled loop's real margin
+
+
 def test_gain_margin_text_gives_the_stable_range(capsys):
     code, out, err = cli(capsys, "analyze", "kazerooni_part2", "--set", "compensator.Kh=1e12", "--rate", "1000",
                          "--no-variants")

@@ -15,6 +15,11 @@ eigenvalues):
    starts at ``0`` when the loop is stable at ``k = 0`` and at ``k_min``; the
    last one is open (``None``) when the loop is stable at ``k_max``.
 
+A margin may be NaN: undecided, the eigenvalue nearest the boundary lies within
+round-off of it (at extreme factors the loop matrix's norm makes it inexact).
+The search then keeps to the decided grid points around ``k = 1`` and says
+where it stopped; ``k_min``/``k_max`` of the result are the decided range.
+
 What is only sampled (the notes say so): a stability window (or an unstable
 window) narrower than one grid step, ``10**(1/per_decade)``, can be missed
 between two grid points of the same sign, and nothing is claimed beyond
@@ -89,9 +94,28 @@ def factor_range(margin, k_min: float = K_MIN, k_max: float = K_MAX, per_decade:
     ks = 10.0 ** (np.arange(lo_e, hi_e + 1) / per_decade)
     ks[np.argmin(np.abs(np.log(ks)))] = 1.0
     vals = np.array([_safe(margin, float(k)) for k in ks])
+    notes = []
+    # a NaN margin is undecided (within round-off of the boundary): the search keeps to the
+    # decided grid points around k = 1
+    i1 = int(np.where(ks == 1.0)[0][0])
+    if math.isnan(vals[i1]):
+        vals[i1] = math.inf
+        notes.append("at k = 1 the eigenvalue nearest the stability boundary is within round-off of it: "
+                     "counted as unstable")
+    lo_i, hi_i = i1, i1
+    while lo_i > 0 and not math.isnan(vals[lo_i - 1]):
+        lo_i -= 1
+    while hi_i < len(ks) - 1 and not math.isnan(vals[hi_i + 1]):
+        hi_i += 1
+    for i, side in ((lo_i, "below"), (hi_i, "above")):
+        if (side == "below" and i > 0) or (side == "above" and i < len(ks) - 1):
+            notes.append(f"{side} k = {ks[i]:.3g} the eigenvalues nearest the stability boundary are within "
+                         "round-off of it (the loop matrix's norm): not decided there, the search stops")
+    truncated_low = lo_i > 0
+    ks, vals = ks[lo_i:hi_i + 1], vals[lo_i:hi_i + 1]
     stab = vals < 0
     m0 = _safe(margin, 0.0)
-    stable0 = m0 < 0
+    stable0 = (m0 < 0) and not truncated_low
     bounds = []
     for i in range(len(ks) - 1):
         if stab[i] != stab[i + 1]:
@@ -102,15 +126,16 @@ def factor_range(margin, k_min: float = K_MIN, k_max: float = K_MAX, per_decade:
             except (ValueError, RuntimeError):
                 x = 0.5 * (a + b)
             bounds.append(math.exp(x))
-    notes = []
     intervals = []
     start = None
     if stab[0]:
         start = 0.0 if stable0 else float(ks[0])
-        if not stable0:
+        if truncated_low:
+            pass
+        elif not stable0:
             notes.append(f"the loop is unstable at k = 0 (the plant alone) but stable at k = {ks[0]:.3g}: a change "
                          f"of stability below {ks[0]:.3g} is not located")
-    elif stable0:
+    elif stable0 and not truncated_low:
         notes.append(f"the loop is stable at k = 0 (the plant alone) but unstable at k = {ks[0]:.3g}: a stable "
                      f"range below {ks[0]:.3g} is not located")
     j = 0
@@ -151,8 +176,8 @@ def _safe(margin, k: float) -> float:
             v = float(margin(k))
     except (np.linalg.LinAlgError, ValueError, FloatingPointError, ZeroDivisionError):
         return math.inf
-    return v if math.isfinite(v) else math.inf
+    return v if (math.isfinite(v) or math.isnan(v)) else math.inf
 
 
 def _finite(v: float) -> float:
-    return v if math.isfinite(v) else 1e300
+    return v if math.isfinite(v) else 1e300  # undecided (NaN) or ill-posed: unstable

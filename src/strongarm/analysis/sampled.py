@@ -36,7 +36,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import expm
+from scipy.linalg import expm, matrix_balance
 
 from ..errors import AnalysisError
 from .gain_range import factor_range
@@ -77,6 +77,9 @@ class SampledResult:
     spectral_radius_error : float
         Estimated error of ``spectral_radius`` (0 for a delay-free plant, exact up to round-off;
         with delays the change from half the sub-steps).
+    factor_search_max, continuous_factor_search_max : float or None
+        Largest factor the stable range was decided at (the search bound, or where round-off
+        stopped it).
     notes : list of str
     """
 
@@ -94,6 +97,8 @@ class SampledResult:
     stable_factors: tuple = ()
     continuous_stable_factors: tuple | None = None
     spectral_radius_error: float = 0.0
+    factor_search_max: float | None = None
+    continuous_factor_search_max: float | None = None
     notes: list = field(default_factory=list)
 
 
@@ -175,6 +180,26 @@ def _lifted_parts(model, q: int):
     return A0, A1, L
 
 
+#: Round-off guard: an eigenvalue within this many ``eps ||A||_1`` (``A`` balanced, as LAPACK
+#: balances it) of the stability boundary is undecided (at extreme factors the loop matrix's norm
+#: makes the eigenvalues near the boundary inexact).
+ROUNDOFF = 1e3
+
+
+def _guard(A) -> float:
+    # the better of the two balancings (with permutations LAPACK isolates a block-triangular
+    # matrix's diagonal blocks but may leave a huge coupling block unscaled)
+    nb = min(float(np.linalg.norm(matrix_balance(A, permute=p, separate=False)[0], 1)) for p in (True, False))
+    return ROUNDOFF * np.finfo(float).eps * nb
+
+
+def _decided(m: float, A) -> float:
+    """The margin ``m`` (``< 0`` stable), or NaN when it is within round-off of 0."""
+    if abs(m) > ROUNDOFF * np.finfo(float).eps * float(np.linalg.norm(A, 1)):
+        return m  # beyond the guard even without balancing (balancing lowers the norm)
+    return m if abs(m) > _guard(A) else math.nan
+
+
 def _eig_hidden(A, hidden: int) -> np.ndarray:
     z = np.linalg.eigvals(A)
     for _ in range(hidden):
@@ -228,8 +253,9 @@ def sampled_stability(system, Ts: float, method: str = "zoh", prewarp_rad_s=None
         q = substeps(model.plant.delay_seconds(model.delays), Ts)
         A0c, A1c, _ = _lifted_parts(model, q)
         A0, A1, L = _lifted_parts(model, 2 * q)
-        rho_c, _ = _radius(A0c + A1c, hidden)
-        rho, zi = _radius(A0 + A1, hidden)
+        hidden_left = hidden
+        rho_c, _ = _radius(A0c + A1c, hidden_left)
+        rho, zi = _radius(A0 + A1, hidden_left)
         err = abs(rho - rho_c) / 3.0  # second order: the finer result is off by about a third of the change
         # the margins are searched on the coarser lifting (half the size): its own error is about 4/3 of the change
         A0m, A1m, err_m = A0c, A1c, abs(rho - rho_c) * 4.0 / 3.0
@@ -241,7 +267,8 @@ def sampled_stability(system, Ts: float, method: str = "zoh", prewarp_rad_s=None
         )
     else:
         A0, A1 = _loop_parts(model)
-        rho, zi = _radius(A0 + A1, hidden)
+        hidden_left = hidden
+        rho, zi = _radius(A0 + A1, hidden_left)
         A0m, A1m, err_m = A0, A1, 0.0
     s_eq = complex(np.log(zi) / Ts) if zi != 0 else complex(-math.inf, 0.0)
     stable = rho < 1.0 - 1e-12 - err
@@ -251,8 +278,9 @@ def sampled_stability(system, Ts: float, method: str = "zoh", prewarp_rad_s=None
     cont = stability(system)
 
     def sampled_margin(k):
-        zz = _eig_hidden(A0m + k * A1m, hidden)
-        return float(np.max(np.abs(zz))) - 1.0 + 1e-12 + err_m if zz.size else -1.0
+        A = A0m + k * A1m
+        zz = _eig_hidden(A, hidden_left)
+        return _decided(float(np.max(np.abs(zz))) - 1.0 + 1e-12 + err_m, A) if zz.size else -1.0
 
     if not margins:
         notes.append("gain margins not computed (margins=False)")
@@ -270,11 +298,20 @@ def sampled_stability(system, Ts: float, method: str = "zoh", prewarp_rad_s=None
     if not model.plant.delayed:
         # continuous loop: scale the command in the continuous cut loop
         contm = build_sim_model(system, Ts=None, limits=_no_limits(), linear=True, force_cut=True)
-        cloop = _continuous_loop(contm)
+        C0, R, b = _continuous_loop(contm)
 
         def cont_margin(k):
-            ev = _eig_hidden_cont(cloop(k), hidden)
-            return float(np.max(ev.real + 1e-9 * np.maximum(1.0, np.abs(ev)))) if ev.size else -1.0
+            den = 1.0 - k * b
+            if abs(den) < 1e-12:
+                return math.inf  # ill-posed: the algebraic loop has no solution at this factor
+            A = C0 + (k / den) * R
+            ev = _eig_hidden_cont(A, hidden)
+            if not ev.size:
+                return -1.0
+            i = int(np.argmax(ev.real + 1e-9 * np.maximum(1.0, np.abs(ev))))
+            m = float(ev[i].real + 1e-9 * max(1.0, abs(ev[i])))
+            # the rightmost eigenvalue's real part is known to about eps ||A|| (balanced)
+            return _decided(m, A)
 
         cfr = factor_range(cont_margin, what="the continuous command")
         notes += [f"continuous loop: {n}" for n in cfr.notes]
@@ -286,7 +323,8 @@ def sampled_stability(system, Ts: float, method: str = "zoh", prewarp_rad_s=None
         gain_margin=fr.upper, continuous_gain_margin=cfr.upper if cfr else None,
         gain_margin_lower=fr.lower, continuous_gain_margin_lower=cfr.lower if cfr else None,
         stable_factors=fr.intervals, continuous_stable_factors=cfr.intervals if cfr else None,
-        spectral_radius_error=err, notes=notes,
+        spectral_radius_error=err, factor_search_max=fr.k_max, continuous_factor_search_max=cfr.k_max if cfr else None,
+        notes=notes,
     )
 
 
@@ -297,11 +335,12 @@ def _no_limits():
 
 
 def _continuous_loop(model):
-    """``k -> A(k)``: the continuous cut loop's state matrix with the command scaled by ``k``.
+    """``(A0, R, b)``: the continuous cut loop's state matrix with the command scaled by ``k`` is
+    ``A0 + k / (1 - k b) R``.
 
     With a measured signal responding instantly to the command (``Dm``) the loop is algebraic:
-    ``u = k (cC xc + cD (Cm x + Dm u))`` is solved as ``u = k (cC xc + cD Cm x) / (1 - k cD Dm)``;
-    at ``k cD Dm = 1`` it is ill-posed (raises ``ZeroDivisionError``, counted as unstable)."""
+    ``u = k (cC xc + cD (Cm x + Dm u))`` is solved as ``u = k (cC xc + cD Cm x) / (1 - k b)``,
+    ``b = cD Dm``; at ``k b = 1`` it is ill-posed (counted as unstable)."""
     P, C = model.plant, model.controller
     ui = P.input_index(model.command)
     meas = [P.index(s) for s in model.meas]
@@ -322,15 +361,7 @@ def _continuous_loop(model):
     if nc:
         A0[n:, :n] = cB @ Cm
         A0[n:, n:] = cA
-    R = np.outer(Bfull, K)
-
-    def A(k):
-        den = 1.0 - k * b
-        if abs(den) < 1e-12:
-            raise ZeroDivisionError("ill-posed loop")
-        return A0 + (k / den) * R
-
-    return A
+    return A0, np.outer(Bfull, K), b
 
 
 def _eig_hidden_cont(A, hidden):

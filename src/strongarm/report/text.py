@@ -146,11 +146,11 @@ def format_analysis(a) -> str:
                  + (", one-sample computation delay" if r.computation_delay else "") + f"): {'STABLE' if r.stable else 'UNSTABLE'}")
         L.append(f"  rightmost root   {fmt_root(r.rightmost_root)} (equivalent, log(z)/Ts; |z| = {r.spectral_radius:.6f})"
                  f"   continuous: {fmt_root(r.continuous_rightmost_root)}")
-        L.append(f"  gain margins     {gain_range_text(r.gain_margin_lower, r.gain_margin, r.stable_factors, r.stable)}"
+        L.append(f"  gain margins     {gain_range_text(r.gain_margin_lower, r.gain_margin, r.stable_factors, r.stable, r.factor_search_max)}"
                  " (factor on the command)")
         if r.continuous_stable_factors is not None:
             cstable = r.continuous_rightmost_root.real < 0
-            L.append(f"  continuous       {gain_range_text(r.continuous_gain_margin_lower, r.continuous_gain_margin, r.continuous_stable_factors, cstable)}")
+            L.append(f"  continuous       {gain_range_text(r.continuous_gain_margin_lower, r.continuous_gain_margin, r.continuous_stable_factors, cstable, r.continuous_factor_search_max)}")
         L.append("")
     if a.variants:
         L.append("Variants")
@@ -169,15 +169,17 @@ def format_analysis(a) -> str:
     return "\n".join(L).rstrip() + "\n"
 
 
-def gain_range_text(lower, upper, intervals, stable: bool) -> str:
+def gain_range_text(lower, upper, intervals, stable: bool, k_max=None) -> str:
     """The lower and upper gain margins of a loop and its stable range of the factor ``k`` on the
-    command (:mod:`strongarm.analysis.gain_range`), in words."""
+    command (:mod:`strongarm.analysis.gain_range`), in words; ``k_max`` the end of the search."""
+    bound = f"{k_max:.3g} (searched)" if k_max else "the search bound"
+
     def iv(a, b):
-        return f"{fmt_num(a, 5)} < k < " + (fmt_num(b, 5) if b is not None else "the search bound")
+        return f"{fmt_num(a, 5)} < k < " + (fmt_num(b, 5) if b is not None else bound)
 
     if stable:
         lo = "down to 0" if lower == 0.0 else f"lower {fmt_num(lower, 5)}"
-        hi = "up to the search bound" if upper is None else f"upper {fmt_num(upper, 5)}"
+        hi = f"stable up to {bound}" if upper is None else f"upper {fmt_num(upper, 5)}"
         txt = f"{lo}, {hi}"
         others = [(a, b) for a, b in intervals if not (a <= 1.0 and (b is None or b >= 1.0))]
         if others:
