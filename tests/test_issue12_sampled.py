@@ -295,3 +295,17 @@ def test_impedance_arm_runtime_in_the_loop_equals_the_simulator(tmp_path, cd):
     for k, v in ref.signals.items():
         v = np.asarray(v)
         assert np.max(np.abs(np.asarray(loop.signals[k]) - v)) <= 1e-9 * np.max(np.abs(v)), k
+
+
+@pytest.mark.parametrize("cd", [False, True])
+def test_impedance_arm_sampled_run_starts_at_rest(tmp_path, cd):
+    """The equilibrium of the sampled loop: the held command is the computed one, and the
+    measured force contains its instantaneous part; a constant input leaves the device at rest
+    with the continuous loop's command."""
+    sy = build_system(load_config(elbow(tmp_path, IMPEDANCE)))
+    inp = parse_spec("constant:value=2", "--input")
+    cont = simulate(build_sim_model(sy, linear=True), inp, duration=0.5, dt=1e-3)
+    samp = simulate(build_sim_model(sy, Ts=1e-3, linear=True, computation_delay=cd), inp, duration=0.5, dt=1e-3)
+    u = np.asarray(samp.signals["u_e"])
+    assert np.max(np.abs(np.asarray(samp.signals["v_e"]))) < 1e-12
+    assert np.max(np.abs(u - cont.signals["u_e"][0])) < 1e-12 * abs(u[0])

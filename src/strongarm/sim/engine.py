@@ -253,6 +253,13 @@ def _equilibrium(pl: _Plant, Rk0: np.ndarray, digital):
     nz = n + nc + nd + nD
     Rk = np.broadcast_to(Rk0, (N, len(Rk0))) if Rk0.size else None
     u0 = np.zeros((N, 1)) if pl.i_u else None
+    Dm = bd = None
+    if digital is not None and pl.Lr_u is not None:
+        Dm = pl.Lr_u[..., pl.meas_idx, 0]
+        bd = Dm @ digital.Dd[0]
+        bd = bd[..., None] if np.ndim(bd) else bd
+        if not np.any(Dm != 0.0) or np.any(np.abs(1.0 - bd) < 1e-12):
+            Dm = bd = None
 
     def split(z):
         return z[:, :n], z[:, n : n + nc], z[:, n + nc : n + nc + nd], z[:, n + nc + nd :]
@@ -264,7 +271,14 @@ def _equilibrium(pl: _Plant, Rk0: np.ndarray, digital):
         if digital is not None:
             S0, _, _, _ = pl.evaluate(x, xc, Sd, Rk, u0)
             meas = S0[:, pl.meas_idx]
-            u = pl.limit(xd @ digital.Cd.T + meas @ digital.Dd.T, None, 0.0)
+            ucmd = xd @ digital.Cd.T + meas @ digital.Dd.T
+            if Dm is not None:
+                # at rest the held command is the one computed: a measured signal that responds
+                # instantly to it contains Dm u, u = limit((Cd xd + Dd m0) / (1 - Dd Dm))
+                ucmd = ucmd / (1.0 - bd)
+            u = pl.limit(ucmd, None, 0.0)
+            if Dm is not None:
+                meas = meas + Dm * u
             rdig = xd @ (digital.Ad - np.eye(nd)).T + meas @ digital.Bd.T if nd else np.zeros((N, 0))
         S, xdot, xcdot, _ = pl.evaluate(x, xc, Sd, Rk, u)
         parts.append(xdot)
