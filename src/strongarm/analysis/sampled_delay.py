@@ -12,7 +12,9 @@ signals over the longest delay.  The history is kept on a sub-grid of step
 ``z^-1`` states of sub-steps: each sub-step stores the value of each delayed
 source signal at its start (right limit) and at its end (left limit), so the
 jumps the held command puts in a signal at the sample instants are stored
-exactly.  A delay splits as ``tau = (n + f) h``: the whole multiple ``n`` is a
+exactly (a source without a jump, one in which neither the command nor a
+delayed signal acts at once, keeps only its end values: its start value is the
+end value of the sub-step before).  A delay splits as ``tau = (n + f) h``: the whole multiple ``n`` is a
 tap of the line, the fractional part ``f`` interpolates linearly within the
 stored sub-step.
 

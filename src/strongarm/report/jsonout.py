@@ -144,6 +144,8 @@ def analysis_to_json(a) -> dict:
             "continuous_stable_factors": (None if a.sampled.continuous_stable_factors is None
                                           else [list(i) for i in a.sampled.continuous_stable_factors]),
             "spectral_radius_error": a.sampled.spectral_radius_error,
+            "factor_search_max": a.sampled.factor_search_max,
+            "continuous_factor_search_max": a.sampled.continuous_factor_search_max,
         },
         "variants": {
             k: {
