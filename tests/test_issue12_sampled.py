@@ -221,12 +221,15 @@ def _mode_growth(t, s, w, t0):
     return np.polyfit(centres, np.log(amps), 1)[0]
 
 
-def test_reflex_delays_sampled_growth_matches_simulation_both_sides(tmp_path):
-    """Servo-reflex arm (30 ms delays) at 1 kHz: H1 scaled 0.15 (stable) and 0.35 (unstable at
-    500 rad/s); the stable range of the factor ends between them."""
+@pytest.mark.parametrize("delays", [(0.03, 0.03), (0.0303, 0.0317)])
+def test_reflex_delays_sampled_growth_matches_simulation_both_sides(tmp_path, delays):
+    """Servo-reflex arm (30 ms delays; whole and fractional multiples of the sub-step) at 1 kHz:
+    H1 scaled 0.15 (stable) and 0.35 (unstable at 500 rad/s); the stable range of the factor
+    ends between them."""
     rates = []
     for factor in (0.15, 0.35):
-        sy = build_system(load_config(elbow(tmp_path, SERVO_REFLEX, factor, f"sr{factor}.toml")))
+        sy = build_system(load_config(elbow(tmp_path, SERVO_REFLEX, factor, f"sr{factor}.toml"),
+                                      sets=[f"human.d1={delays[0]}", f"human.d2={delays[1]}"]))
         r = sampled_stability(sy, 1e-3)
         model = build_sim_model(sy, Ts=1e-3, linear=True)
         kick = parse_spec("pulses:amp=1,width=0.004,period=100,count=1,rise=0.001", "--input")
