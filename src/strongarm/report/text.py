@@ -151,6 +151,10 @@ def format_analysis(a) -> str:
         if r.continuous_stable_factors is not None:
             cstable = r.continuous_rightmost_root.real < 0
             L.append(f"  continuous       {gain_range_text(r.continuous_gain_margin_lower, r.continuous_gain_margin, r.continuous_stable_factors, cstable, r.continuous_factor_search_max)}")
+        elif r.gain_margin is not None or r.stable_factors:
+            L.append("  continuous       gain range not computed with delays (see `strongarm delays`, --gain)")
+        if r.spectral_radius_error:
+            L.append(f"  |z| error        {r.spectral_radius_error:.1g} (reflex delays: lifted loop, see notes)")
         L.append("")
     if a.variants:
         L.append("Variants")
