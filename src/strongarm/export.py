@@ -429,14 +429,18 @@ def design_from_config(cfg, rate_hz: float = 1000.0, overrides: dict | None = No
     put("load_check", 0, "default")
     # ---- the nominal manoeuvre at this rate
     dur = st["duration"] if duration is None else float(duration)
-    # the sampled loop must be stable: exactly (eigenvalues of the discrete closed loop) when the
-    # plant is delay-free, otherwise by simulating the config's own manoeuvre
-    from .analysis.exact import has_active_delays
+    # the sampled loop must be stable: by the eigenvalues of the discrete closed loop (exact when the
+    # plant is delay-free, the lifted delay line with its error estimate otherwise), and on the
+    # config's own manoeuvre
     from .analysis.sampled import sampled_stability
 
-    sres = None
-    if not has_active_delays(system):
-        sres = sampled_stability(system, Ts, st["discretization"], st["prewarp_rad_s"], st["computation_delay"])
+    try:
+        sres = sampled_stability(system, Ts, st["discretization"], st["prewarp_rad_s"], st["computation_delay"],
+                                 margins=False)
+    except NotSupportedError as e:  # e.g. a delay line too long at this rate: the simulation alone decides
+        sres = None
+        notes.append(f"sampled-loop eigenvalues not computed ({e.message}); stability checked by simulation only")
+    if sres is not None:
         if not sres.stable:
             raise ModelError(
                 f"the sampled closed loop is unstable at {rate:g} Hz (|z| = {sres.spectral_radius:.6g}, equivalent "
@@ -537,11 +541,14 @@ def design_from_config(cfg, rate_hz: float = 1000.0, overrides: dict | None = No
         b_safe = _nice_up(max(float(cfg.model.controller.Kd), mass / 0.1))
         safe = (W, 0.0, -b_safe, 0.0)
         notes.append(f"safe law: hold the weight W = {W:g} with damping {b_safe:g} (max(K_d, M / 0.1 s))")
-        if not (F["u_min"] <= W <= F["u_max"]):
-            if O["u_min"] == "envelope":
-                put("u_min", _lo(min(F["u_min"], W - uw)), "envelope")
-            if O["u_max"] == "envelope":
-                put("u_max", _hi(max(F["u_max"], W + uw)), "envelope")
+    # the safe law's constant command must lie inside the envelope limits (a velocity command that
+    # stays positive through the manoeuvre, e.g. holding a lifted mass, still stops at 0)
+    c0 = safe[0]
+    if not (F["u_min"] <= c0 <= F["u_max"]):
+        if O["u_min"] == "envelope":
+            put("u_min", _lo(min(F["u_min"], c0 - uw)), "envelope")
+        if O["u_max"] == "envelope":
+            put("u_max", _hi(max(F["u_max"], c0 + uw)), "envelope")
     for k, val in zip(("safe_c0", "safe_cy", "safe_cv", "safe_cen"), safe):
         put(k, val, "design")
     if L.rate_max is not None:

@@ -350,7 +350,17 @@ def _full_residual(pl, Rk, digital, z, nd):
     if digital is not None:
         S0, _, _, _ = pl.evaluate(x, xc, Sd, Rk, u0)
         meas = S0[:, pl.meas_idx]
-        u = pl.limit(xd @ digital.Cd.T + meas @ digital.Dd.T, None, 0.0)
+        ucmd = xd @ digital.Cd.T + meas @ digital.Dd.T
+        Dm = pl.Lr_u[..., pl.meas_idx, 0] if pl.Lr_u is not None else None
+        if Dm is not None and np.any(Dm != 0.0):
+            # a measured signal that responds instantly to the held command contains it at rest:
+            # u = limit((Cd xd + Dd m0) / (1 - Dd Dm)), m = m0 + Dm u (the affine rows say the same)
+            bd = Dm @ digital.Dd[0]
+            bd = bd[..., None] if np.ndim(bd) else bd
+            u = pl.limit(ucmd / (1.0 - bd), None, 0.0)
+            meas = meas + Dm * u
+        else:
+            u = pl.limit(ucmd, None, 0.0)
     S, xdot, xcdot, ucur = pl.evaluate(x, xc, Sd, Rk, u)
     parts.append(xdot)
     if nc:

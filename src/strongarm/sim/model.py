@@ -20,6 +20,11 @@ force augmenting device (Gadi et al. eqs 1-8)::
 A continuous controller without limits is part of the linear model; with a
 sample time ``Ts`` (digital control, zero-order hold, optional one-sample
 computation delay) or with command limits, it is cut out and run separately.
+A measured signal that responds instantly to the command (``S_h = I s^2 + ...``
+on an extender whose ``G_e`` has relative degree 2) is allowed: sampled, each
+sample measures before its command is applied; continuous with limits, the
+engine solves the algebraic loop through the limiter (refused only where it
+has no unique solution).
 """
 
 from __future__ import annotations
@@ -229,12 +234,18 @@ def build_sim_model(
         if controller.delayed:
             raise NotSupportedError("a controller with delays cannot be sampled here", "simulation")
         ci = plant.input_index(command)
-        for m in meas:
-            if _couples(plant, m, ci):
-                raise ModelError(
-                    f"the measured signal {m} responds instantly to the command {command}: the loop cannot be "
-                    "cut for sampling or limits", "simulation",
-                )
+        coupled = [m for m in meas if _couples(plant, m, ci)]
+        if coupled and Ts is None and not force_cut:
+            notes.append(
+                "the measured " + ", ".join(coupled) + f" responds instantly to {command}: the continuous "
+                "controller's algebraic loop through the command limits is solved at every evaluation"
+            )
+        if coupled and Ts is not None:
+            notes.append(
+                "the measured " + ", ".join(coupled) + f" responds instantly to {command}: each sample measures "
+                f"before its command is applied (it sees the {command} held from the previous sample), so the "
+                "sampled loop has no algebraic loop"
+            )
         digital = None
         if Ts is not None:
             oi = controller.index(command)
