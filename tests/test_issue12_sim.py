@@ -260,7 +260,7 @@ def test_cli_reports_root_and_verdict_in_json_and_text():
     assert d["rightmost_root"]["re"] == pytest.approx(0.1379, abs=1e-3)
     p = subprocess.run(args, capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
-    assert "undetermined" in p.stdout and "too short" in p.stdout
+    assert "not decided by this run" in p.stdout and "too short" in p.stdout
     assert "rightmost +0.1378" in p.stdout and "UNSTABLE" in p.stdout
     assert "NOT bounded, from the rightmost root" in p.stdout
 
