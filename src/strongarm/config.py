@@ -56,6 +56,9 @@ __all__ = [
     "build_system",
     "get_path",
     "param_domain",
+    "split_path",
+    "join_path",
+    "PATH_RE",
 ]
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -459,11 +462,11 @@ def _loc_to_path(raw: Any, loc: tuple) -> str:
     parts: list[str] = []
     node = raw
     for item in loc:
-        if isinstance(node, dict) and isinstance(item, str) and item not in node:
-            if node.get("type") == item or node.get("form") == item:
+        if isinstance(item, str) and not (isinstance(node, dict) and item in node):
+            if isinstance(node, dict) and (node.get("type") == item or node.get("form") == item):
                 continue  # discriminated-union tag
-            if item in ("TFSpec", "float", "list[list[union[TFSpec,float]]]") or "[" in item or item.startswith("function-"):
-                continue
+            if item in ("TFSpec", "float") or "[" in item or item.startswith("function-"):
+                continue  # pydantic's label of a union member
         if isinstance(item, int):
             parts[-1:] = [f"{parts[-1]}[{item}]"] if parts else [f"[{item}]"]
         else:
@@ -477,14 +480,72 @@ def _loc_to_path(raw: Any, loc: tuple) -> str:
     return ".".join(parts)
 
 
+def _members(ann) -> list:
+    """The concrete types an annotation allows (``Annotated``, ``Optional`` and unions unwrapped)."""
+    import typing
+
+    origin = typing.get_origin(ann)
+    if origin is Annotated:
+        return _members(typing.get_args(ann)[0])
+    if origin is Union or type(ann).__name__ == "UnionType":
+        return [m for a in typing.get_args(ann) for m in _members(a)]
+    return [] if ann is type(None) else [ann]
+
+
+def _tables_at(loc: tuple) -> list[type[BaseModel]]:
+    """The schema tables a pydantic error location points into (union tags followed)."""
+    import typing
+
+    current: list = [Config]
+    for item in loc:
+        nxt: list = []
+        for t in current:
+            for m in _members(t):
+                origin = typing.get_origin(m)
+                if isinstance(m, type) and issubclass(m, BaseModel):
+                    fields = m.model_fields
+                    if isinstance(item, str) and item in fields:
+                        nxt.append(fields[item].annotation)
+                    elif any(item in typing.get_args(fields[tag].annotation) for tag in ("type", "form") if tag in fields):
+                        nxt.append(m)  # the tag of a discriminated union: stay on this member
+                    elif isinstance(item, str) and m.__name__ in item:
+                        nxt.append(m)  # pydantic's label of a union member ("function-after[..., TFSpec]")
+                elif origin is list and isinstance(item, int):
+                    nxt.append(typing.get_args(m)[0])
+                elif origin is dict and isinstance(item, str):
+                    nxt.append(typing.get_args(m)[1])
+                elif origin is list and isinstance(item, str) and item.startswith("list["):
+                    nxt.append(m)
+        current = nxt
+    return [m for t in current for m in _members(t) if isinstance(m, type) and issubclass(m, BaseModel)]
+
+
+def _unknown_key_message(loc: tuple) -> str:
+    """"unknown key" with the nearest allowed key of the same table (difflib), or the allowed keys."""
+    import difflib
+
+    bad = str(loc[-1])
+    allowed = sorted({f for m in _tables_at(loc[:-1]) for f in m.model_fields})
+    if not allowed:
+        return "unknown key"
+    lower = {a.lower(): a for a in allowed}
+    near = difflib.get_close_matches(bad.lower(), list(lower), n=1, cutoff=0.6)
+    if near:
+        return f"unknown key (did you mean {lower[near[0]]!r}?)"
+    return f"unknown key; this table takes {', '.join(allowed)}"
+
+
 def _format_error(err: ValidationError, raw: dict, origin: str) -> ConfigError:
     errors = err.errors()
-    # prefer the most specific message (deepest location)
-    e = max(errors, key=lambda x: len(x["loc"]))
+    # prefer the most specific message (deepest location); at equal depth an unknown key
+    # before the "missing key" it usually causes (a typo: Khh given, Kh missing)
+    e = max(errors, key=lambda x: (len(x["loc"]), x["type"] == "extra_forbidden"))
     path = _loc_to_path(raw, e["loc"]) or "config"
     kind = e["type"]
     ctx = e.get("ctx", {}) or {}
-    if kind in _MESSAGES:
+    if kind == "extra_forbidden":
+        msg = _unknown_key_message(tuple(e["loc"]))
+    elif kind in _MESSAGES:
         msg = _MESSAGES[kind]
     elif kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
         op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}[kind]
@@ -584,27 +645,82 @@ def parse_set(text: str, field: str = "--set") -> tuple[str, Any]:
     return key, value
 
 
+_PART = re.compile(r"([^.\[\]]+)((?:\[\d+\])*)")
+#: A config path as options write it (``human.K``, ``extender.G_e.num[0]``), for option parsers.
+PATH_RE = r"[A-Za-z_][\w\-]*(?:\[\d+\])*(?:\.[A-Za-z_][\w\-]*(?:\[\d+\])*)*"
+
+
+def split_path(path: str) -> list:
+    """``"human.S_h.num[2]"`` -> ``["human", "S_h", "num", 2]``: a config path.
+
+    Table keys are joined by dots; ``[i]`` indexes a list (0-based), so a
+    transfer function's coefficients (``extender.G_e.num[0]``, highest power
+    first), a pole (``human.S_h.poles[1]``), an entry of a matrix
+    (``extender.G_e[0][1].den[2]``) or a term of a quasi-polynomial
+    (``quasipolynomial.terms[0].coeffs[1]``) can be set, spread and swept.
+    """
+    out: list = []
+    for part in path.split("."):
+        m = _PART.fullmatch(part)
+        if m is None:
+            raise ConfigError("bad key: a part is empty or its [index] is not a whole number >= 0", path)
+        out.append(m.group(1))
+        out.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
+    return out
+
+
+def join_path(parts) -> str:
+    """Inverse of :func:`split_path`."""
+    text = ""
+    for p in parts:
+        text += f"[{p}]" if isinstance(p, int) else (f".{p}" if text else str(p))
+    return text
+
+
+def _step(node, p, parts, i):
+    """``node[p]`` for the walk of a config path, or a ConfigError naming the path so far."""
+    here = join_path(parts[: i + 1])
+    if isinstance(p, int):
+        if not isinstance(node, list):
+            raise ConfigError("is not a list, so it cannot be indexed", join_path(parts[:i]))
+        if p >= len(node):
+            raise ConfigError(f"index {p} is out of range: {join_path(parts[:i])} has {len(node)} entries "
+                              f"(0 to {len(node) - 1})", here)
+        return node[p]
+    if not isinstance(node, dict) or p not in node:
+        raise ConfigError("unknown key", here)
+    return node[p]
+
+
 def get_path(raw: dict, path: str):
+    """The value at a config path (see :func:`split_path`); raises :class:`ConfigError` if unknown."""
+    parts = split_path(path)
     node: Any = raw
-    for p in path.split("."):
-        if not isinstance(node, dict) or p not in node:
-            raise ConfigError("unknown key", path)
-        node = node[p]
+    for i, p in enumerate(parts):
+        node = _step(node, p, parts, i)
     return node
 
 
 def apply_override(raw: dict, path: str, value: Any, create: bool = False) -> None:
-    """Set ``path`` in ``raw``; intermediate tables must exist unless ``create``
-    (then missing ones are made, and validation decides whether they are allowed)."""
-    parts = path.split(".")
+    """Set ``path`` (see :func:`split_path`) in ``raw``; intermediate tables must exist unless
+    ``create`` (then missing ones are made, and validation decides whether they are allowed).
+    A list index must name an existing entry (lists are never grown)."""
+    parts = split_path(path)
     node = raw
     for i, p in enumerate(parts[:-1]):
-        if create and isinstance(node, dict) and p not in node:
+        if create and isinstance(node, dict) and p not in node and isinstance(parts[i + 1], str):
             node[p] = {}
-        if not isinstance(node, dict) or p not in node or not isinstance(node[p], dict):
-            raise ConfigError("unknown key", ".".join(parts[: i + 1]))
-        node = node[p]
-    node[parts[-1]] = value
+        node = _step(node, p, parts, i)
+        if not isinstance(node, (dict, list)):
+            raise ConfigError("is a value, not a table or a list", join_path(parts[: i + 1]))
+    last = parts[-1]
+    if isinstance(last, int):
+        _step(node, last, parts, len(parts) - 1)  # checks the index
+        node[last] = value
+    elif isinstance(node, dict):
+        node[last] = value
+    else:
+        raise ConfigError("is a list: give an [index]", join_path(parts[:-1]))
 
 
 def validate(raw: dict, origin: str = "") -> Config:
@@ -648,6 +764,11 @@ def _read_toml(path: Path) -> dict:
         raise ConfigError(f"{path} is not valid TOML: {e}", "CONFIG") from None
 
 
+def _part_message(e: ConfigError, key: str) -> str:
+    """The message of an error about (a part of) an overridden ``key``, naming the part."""
+    return e.message if e.field in (None, key) else f"{e.field}: {e.message}"
+
+
 def load_config(path, sets=(), variant: str | None = None) -> LoadedConfig:
     """Read, merge a variant, apply ``--set`` overrides and validate.
 
@@ -688,17 +809,22 @@ def load_config(path, sets=(), variant: str | None = None) -> LoadedConfig:
         except ConfigError:
             # a key absent from the file may still be a valid optional field:
             # set it and let validation decide (unknown keys are rejected there)
+            failed = None
             try:
                 apply_override(raw, key, value, create=True)
-            except ConfigError:
-                raise ConfigError("unknown key", f"--set {key}") from None
-            try:
+            except ConfigError as e:
+                failed = e
+            try:  # with the tables made so far: is one of them unknown to the schema?
                 validate(raw, str(p))
             except ConfigError as e:
-                inside = e.field is not None and (key == e.field or key.startswith(e.field + "."))
+                inside = e.field is not None and (key == e.field or key.startswith(e.field + ".")
+                                                  or key.startswith(e.field + "["))
                 if inside and e.message.startswith("unknown key"):
-                    raise ConfigError("unknown key", f"--set {key}") from None
-                raise
+                    raise ConfigError(_part_message(e, key), f"--set {key}") from None
+                if failed is None:
+                    raise
+            if failed is not None:
+                raise ConfigError(_part_message(failed, key), f"--set {key}") from None
             continue
         apply_override(raw, key, value)
     model = validate(raw, str(p))
@@ -744,40 +870,59 @@ def param_domain(cfg: LoadedConfig, path: str) -> tuple[float, float, bool]:
     """``(lo, hi, lo_open)``: the values a scalar parameter may take.
 
     Read from the field's constraints (``> 0`` -> ``(0, inf)`` open at 0,
-    ``>= 0`` -> ``[0, inf)``, unconstrained -> ``(-inf, inf)``).
+    ``>= 0`` -> ``[0, inf)``, unconstrained -> ``(-inf, inf)``).  ``path`` may
+    index lists (:func:`split_path`): a transfer-function coefficient
+    ``human.S_h.num[2]`` is unconstrained.
     """
+    import typing
+
     value = get_path(cfg.raw, path)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError("is not a scalar number, so it cannot be varied", path)
-    parts = path.split(".")
     node: Any = cfg.model
-    field_info = None
-    metadata: list = []
-    for p in parts:
-        if isinstance(node, dict) and p in node and field_info is not None:
-            # a value of a dict[str, X] field (e.g. quasipolynomial.delays.d1): X's constraints
-            import typing
-
-            args = typing.get_args(field_info.annotation)  # dict[str, Annotated[float, ...]]
-            metadata = list(getattr(args[1], "__metadata__", ())) if len(args) == 2 else []
+    ann: Any = None
+    for p in split_path(path):
+        if isinstance(node, BaseModel):
+            if not isinstance(p, str) or p not in type(node).model_fields:
+                raise ConfigError("cannot be varied (not a model parameter)", path)
+            info = type(node).model_fields[p]
+            ann = Annotated[(info.annotation, *info.metadata)] if info.metadata else info.annotation
+            node = getattr(node, p)
+        elif isinstance(node, (dict, list)):
+            want = dict if isinstance(node, dict) else list
+            inner = [m for m in _members(ann) if typing.get_origin(m) is want]
+            if not inner:
+                raise ConfigError("cannot be varied (not a model parameter)", path)
+            ann = typing.get_args(inner[0])[-1]  # dict[str, X] or list[X] -> X
             node = node[p]
-            continue
-        if not isinstance(node, BaseModel) or p not in type(node).model_fields:
+        else:
             raise ConfigError("cannot be varied (not a model parameter)", path)
-        field_info = type(node).model_fields[p]
-        metadata = list(getattr(field_info, "metadata", []))
-        node = getattr(node, p)
+    # the scalar member of the annotation (a TF entry may be a table or a number) and its bounds
+    metadata: list = []
+    for m in [ann] + ([] if typing.get_origin(ann) is Annotated else _flat_annotated(ann)):
+        if typing.get_origin(m) is Annotated and typing.get_args(m)[0] in (float, int):
+            metadata = list(typing.get_args(m)[1:])
+            break
     lo, hi, lo_open = float("-inf"), float("inf"), True
     for m in _flatten_metadata(metadata):
-        if hasattr(m, "gt") and m.gt is not None:
+        if getattr(m, "gt", None) is not None:
             lo, lo_open = float(m.gt), True
-        if hasattr(m, "ge") and m.ge is not None:
+        if getattr(m, "ge", None) is not None:
             lo, lo_open = float(m.ge), False
-        if hasattr(m, "lt") and m.lt is not None:
+        if getattr(m, "lt", None) is not None:
             hi = float(m.lt)
-        if hasattr(m, "le") and m.le is not None:
+        if getattr(m, "le", None) is not None:
             hi = float(m.le)
     return lo, hi, lo_open
+
+
+def _flat_annotated(ann) -> list:
+    """The ``Annotated`` members of a union annotation (unwrapped no further)."""
+    import typing
+
+    if typing.get_origin(ann) is Union or type(ann).__name__ == "UnionType":
+        return [m for a in typing.get_args(ann) for m in ([a] if typing.get_origin(a) is Annotated else _flat_annotated(a))]
+    return []
 
 
 # ----------------------------------------------------------------- building

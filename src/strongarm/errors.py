@@ -16,6 +16,7 @@ __all__ = [
     "InputError",
     "AnalysisError",
     "NotSupportedError",
+    "NotApplicableError",
 ]
 
 
@@ -60,3 +61,13 @@ class AnalysisError(StrongarmError):
 
 class NotSupportedError(StrongarmError):
     """The requested operation is not supported for this kind of system."""
+
+
+class NotApplicableError(NotSupportedError, AttributeError):
+    """The system has no such part: e.g. the blocks of a system given only by its
+    characteristic quasi-polynomial, asked for by a simulation or a small-gain test.
+
+    It is also an :class:`AttributeError`, so ``hasattr(system, "extender")`` stays a
+    plain yes/no question while any other use is refused with a message (exit 2)
+    instead of failing inside the analysis.
+    """

@@ -35,7 +35,7 @@ import numpy as np
 from . import _poly
 from .delay import QPoly
 from .diagram import Diagram, SolvedDiagram
-from .errors import ModelError
+from .errors import ModelError, NotApplicableError
 from .lti import TF, TFMatrix, as_tf
 from .models.compensators import Compensators
 from .models.environment import Environment
@@ -310,6 +310,17 @@ class QuasiPolynomialSystem:
     def all_notes(self) -> list[str]:
         return list(self.notes)
 
+    def __getattr__(self, name: str):
+        # Reached only for attributes this class lacks.  Those a CoupledSystem has (its blocks,
+        # force maps, closed-loop maps...) are refused as "not applicable" (a user error, exit 2),
+        # so no analysis written for block systems can fail on a [quasipolynomial] config with an
+        # AttributeError; any other name is a plain AttributeError (a bug stays a bug).
+        if not name.startswith("__") and name in _BLOCK_ATTRIBUTES:
+            raise NotApplicableError(
+                f"a [quasipolynomial] system has no blocks, so {name!r} (and what needs it) does not apply; "
+                "only the stability and delay analyses do", "model")
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
     def with_delays(self, **values: float) -> "QuasiPolynomialSystem":
         d = dict(self.delays)
         for k, v in values.items():
@@ -317,3 +328,10 @@ class QuasiPolynomialSystem:
                 raise ModelError(f"unknown delay {k!r}; known: {sorted(d)}", "delays")
             d[k] = float(v)
         return QuasiPolynomialSystem(self.characteristic, d, self.name, self.notes)
+
+
+# What a block system has and a quasi-polynomial one does not (see QuasiPolynomialSystem.__getattr__).
+_BLOCK_ATTRIBUTES = frozenset(
+    n for n in set(dir(CoupledSystem)) | set(CoupledSystem.__dataclass_fields__)
+    if not n.startswith("_") and n not in set(dir(QuasiPolynomialSystem)) | set(QuasiPolynomialSystem.__dataclass_fields__)
+)

@@ -108,7 +108,13 @@ def force_poles(system: CoupledSystem) -> np.ndarray:
 
 
 def _hidden(system: CoupledSystem, roots: np.ndarray, tol: float = 1e-8) -> list[complex]:
-    """Roots at which every force-map numerator vanishes too (cancelled modes)."""
+    """Roots at which every force-map numerator vanishes too (cancelled modes).
+
+    A system given only by its characteristic function (no blocks, no force
+    maps: :class:`~strongarm.system.QuasiPolynomialSystem`) has nothing to
+    cancel in, so none of its roots is hidden."""
+    if not isinstance(system, CoupledSystem):
+        return []
     k = system.hidden_integrators
     nums = []
     for o, i in system.force_maps:

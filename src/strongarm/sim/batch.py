@@ -61,8 +61,10 @@ class BatchResult:
         return "\n".join(lines) + "\n"
 
 
-_PCT = re.compile(r"^\s*([A-Za-z_][\w.]*)\s*=\s*([0-9.eE+-]+)\s*%\s*$")
-_RNG = re.compile(r"^\s*([A-Za-z_][\w.]*)\s*=\s*([0-9.eE+-]+)\s*:\s*([0-9.eE+-]+)\s*$")
+from ..config import PATH_RE  # noqa: E402  (keys with [index]: extender.G_e.num[0])
+
+_PCT = re.compile(rf"^\s*({PATH_RE})\s*=\s*([0-9.eE+-]+)\s*%\s*$")
+_RNG = re.compile(rf"^\s*({PATH_RE})\s*=\s*([0-9.eE+-]+)\s*:\s*([0-9.eE+-]+)\s*$")
 
 
 def parse_spread(text: str, cfg) -> tuple[str, float, float]:
