@@ -106,6 +106,14 @@ def _config_arg(p: argparse.ArgumentParser, optional: bool = False):
     p.add_argument("--variant", default=None, help="merge [variants.NAME] over the base config")
 
 
+def _did_you_mean(name: str, known) -> str:
+    """" (did you mean 'u_max'?)", or the known names when none is near."""
+    import difflib
+
+    near = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
+    return f" (did you mean {near[0]!r}?)" if near else f"; known: {', '.join(known)}"
+
+
 def _label(cfg) -> str:
     return cfg.label
 
@@ -119,10 +127,23 @@ def _force_unit(cfg) -> str:
     return first if first in _FORCE_UNITS else ""
 
 
+#: What each command needs of a config's model family (None: every family).  A
+#: [quasipolynomial] config is only a characteristic function: no blocks to simulate,
+#: export or draw a small-gain bound or an amplification of.
+_BLOCKLESS_OK = {"analyze", "delays", ("plot", "rootlocus")}
+
+
 def _load(args):
     from .config import load_config
 
-    return load_config(args.config or DEFAULT_EXAMPLE, args.sets, args.variant)
+    cfg = load_config(args.config or DEFAULT_EXAMPLE, args.sets, args.variant)
+    args.loaded_config = cfg  # for the message of a numerical failure (main)
+    what = (args.command, args.what) if args.command == "plot" else args.command
+    if cfg.model.model == "quasipolynomial" and what not in _BLOCKLESS_OK:
+        name = " ".join(what) if isinstance(what, tuple) else what
+        raise ConfigError(f"a [quasipolynomial] config is only a characteristic function, with no blocks: "
+                          f"`{name}` does not apply (analyze, delays and plot --what rootlocus do)", "model")
+    return cfg
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -198,7 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _config_arg(x)
     x.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="controller rate (default 1000)")
-    x.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder (created; its parent must exist)")
+    x.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder (created with any missing parents)")
     x.add_argument("--force", action="store_true", help="overwrite existing files")
     x.add_argument("--rt", action="append", default=[], metavar="FIELD=VALUE",
                    help="set an sa_config_t field, e.g. --rt u_max=600 (repeatable)")
@@ -394,11 +415,16 @@ def cmd_export_c(args) -> int:
     from .config import parse_set
     from .export import export_c
 
+    from .runtime import CONFIG_DOUBLES, CONFIG_INTS
+
+    known = sorted(set(CONFIG_DOUBLES) | {n for n, _ in CONFIG_INTS})
     overrides = {}
-    for item in args.rt:
+    for item in args.rt:  # the options' syntax and names before any file is read
         k, v = parse_set(item, "--rt")
         if k in overrides:
             raise ConfigError("given more than once", f"--rt {k}")
+        if k not in known:
+            raise ConfigError(f"unknown sa_config_t field{_did_you_mean(k, known)}", f"--rt {k}")
         overrides[k] = v
     cfg = _load(args)
     try:
@@ -451,6 +477,7 @@ def main(argv=None) -> int:
 
 def _main(argv) -> int:
     parser = build_parser()
+    args = None
     try:
         if not argv:
             argv = ["analyze"]
@@ -478,8 +505,16 @@ def _main(argv) -> int:
         # extreme parameter values (e.g. --set human.E=1e300) overflow the numerics
         if os.environ.get("STRONGARM_DEBUG"):
             raise
-        print(f"strongarm: error: numerical failure ({type(e).__name__}: {e}); are the parameters in a "
-              "physical range?", file=sys.stderr)
+        hint, field = "are the parameters in a physical range?", ""
+        cfg = getattr(args, "loaded_config", None) if args is not None else None
+        if cfg is not None:
+            from .config import extreme_parameter
+
+            ext = extreme_parameter(cfg.model)
+            if ext is not None:
+                field = f"{ext[0]}: "
+                hint = f"the most extreme parameter is {ext[0]} = {ext[1]:g}: is it in a physical range, in the config's units?"
+        print(f"strongarm: error: {field}numerical failure ({type(e).__name__}: {e}); {hint}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("strongarm: interrupted", file=sys.stderr)

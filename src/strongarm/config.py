@@ -211,15 +211,26 @@ class ServoReflexHuman(_Strict):
     """Gadi et al. eqs 3-7 (McIntyre & Bizzi)."""
 
     type: Literal["servo_reflex"]
+    geometry: Literal["linear", "rotary"] = "linear"
     J: Pos
     B: NonNeg
     K: NonNeg
     Gp: NonNeg
     Gv: NonNeg
     E: Pos
-    la: Pos
+    la: Pos | None = None
     d1: NonNeg = 0.0
     d2: NonNeg = 0.0
+
+    @model_validator(mode="after")
+    def _lever(self):
+        if self.geometry == "linear" and self.la is None:
+            raise ValueError("la (arm length, m) is required for a linear device; for a device turning about "
+                             "the elbow give geometry = \"rotary\" (E in N m/rad, no la)")
+        if self.geometry == "rotary" and self.la is not None:
+            raise ValueError("a rotary device (geometry = \"rotary\") has no arm length la: give E as the "
+                             "flesh's torsional stiffness (N m/rad)")
+        return self
 
 
 HumanCfg = Annotated[Union[ImpedanceHuman, FleshMuscleHuman, ServoReflexHuman], Field(discriminator="type")]
@@ -439,6 +450,9 @@ class Config(_Strict):
                     raise ValueError(f"[{k}] belongs to model = \"extender\", not \"fad\"")
             if self.human.type != "servo_reflex":
                 raise ValueError("model = \"fad\" needs human.type = \"servo_reflex\"")
+            if self.human.geometry != "linear":
+                raise ValueError("model = \"fad\" is Gadi's linear device (M in kg, y in m): it needs "
+                                 "human.geometry = \"linear\"; model a rotary device as model = \"extender\"")
         return self
 
 
@@ -979,6 +993,63 @@ def _cached(kind: str, spec: BaseModel, make):
     return _BLOCK_CACHE[key]
 
 
+#: The tables whose numbers make the model (what an overflow can come from).
+_MODEL_TABLES = ("extender", "human", "environment", "compensator", "device", "controller", "quasipolynomial")
+
+
+def extreme_parameter(model: Config) -> tuple[str, float] | None:
+    """The model parameter farthest from 1 in magnitude (``|log10 |x||`` largest; zeros skipped):
+    the likely cause when the model's numbers overflow."""
+    best: tuple[float, str, float] | None = None
+
+    def walk(node, path):
+        nonlocal best
+        if isinstance(node, dict):
+            for k, v in node.items():
+                walk(v, f"{path}.{k}" if path else k)
+        elif isinstance(node, list):
+            for i, v in enumerate(node):
+                walk(v, f"{path}[{i}]")
+        elif isinstance(node, (int, float)) and not isinstance(node, bool) and node != 0 and math.isfinite(node):
+            score = abs(math.log10(abs(node)))
+            if best is None or score > best[0]:
+                best = (score, path, float(node))
+
+    dump = model.model_dump(exclude_none=True)
+    for t in _MODEL_TABLES:
+        if t in dump:
+            walk(dump[t], t)
+    return None if best is None else (best[1], best[2])
+
+
+def _check_representable(system, model: Config):
+    """Refuse a model whose characteristic function does not fit in floating point (a parameter
+    such as ``compensator.Kh = 1e300`` overflows the products that make ``Delta``), naming the
+    parameter most likely to blame instead of failing later inside a linear-algebra routine."""
+    import numpy as np
+
+    with np.errstate(all="ignore"):
+        q = system.characteristic
+        big = max(float(np.max(np.abs(np.asarray(c, float)), initial=0.0)) for c in q.terms.values())
+    if not big <= COEFFICIENT_LIMIT:  # also NaN
+        _raise_overflow(model, f"the characteristic function has a coefficient of {big:.3g}, beyond "
+                               f"{COEFFICIENT_LIMIT:g}")
+    return system
+
+
+#: The largest characteristic-function coefficient analysed.  Double precision overflows at
+#: 1.8e308; evaluating ``Delta(s)``, scaling it for its roots or forming its derivative multiplies
+#: the coefficients by powers of ``|s|`` and by the degree, which needs this headroom.
+COEFFICIENT_LIMIT = 1e250
+
+
+def _raise_overflow(model: Config, what: str):
+    culprit = extreme_parameter(model)
+    where, value = (culprit[0], f" = {culprit[1]:g}") if culprit else ("config", "")
+    raise ConfigError(f"building the model overflows floating point ({what}); the most extreme parameter is "
+                      f"{where}{value}: outside any physical range? check the value and its units", where)
+
+
 def build_system(cfg: LoadedConfig | Config, name: str | None = None):
     """Build the :class:`~strongarm.system.CoupledSystem` a config describes."""
     from .models import compensators as C
@@ -996,17 +1067,17 @@ def build_system(cfg: LoadedConfig | Config, name: str | None = None):
             from .system import QuasiPolynomialSystem
 
             q = m.quasipolynomial
-            return QuasiPolynomialSystem.from_terms(
+            return _check_representable(QuasiPolynomialSystem.from_terms(
                 [(t.coeffs, dict(t.multiples)) for t in q.terms], dict(q.delays), name=label
-            )
+            ), m)
         if m.model == "fad":
-            return fad.build(
+            return _check_representable(fad.build(
                 human=dict(m.human.model_dump(exclude={"type"})),
                 device=m.device.model_dump(),
                 controller=m.controller.model_dump(),
                 name=label,
                 excitation=m.analysis.excitation or "f_ext",
-            )
+            ), m)
         delays: dict[str, float] = {}
         # extender
         e = m.extender
@@ -1082,8 +1153,15 @@ def build_system(cfg: LoadedConfig | Config, name: str | None = None):
             ext, hum, env, comp, name=label, delays=delays, load=env.f_ext0, excitation=excitation
         )
         sys.well_posed()
+        _check_representable(sys, m)
         return sys
     except ConfigError:
         raise
     except StrongarmError as e:
         raise ConfigError(e.message, e.field) from None
+    except (ArithmeticError, ValueError) as e:  # LinAlgError is a ValueError; OverflowError an ArithmeticError
+        import numpy as np
+
+        if not isinstance(e, (ArithmeticError, np.linalg.LinAlgError)) and "inf" not in str(e).lower():
+            raise
+        _raise_overflow(m, f"{type(e).__name__}: {e}")

@@ -142,29 +142,37 @@ def flesh_muscle(I_m1: float, gamma: float, phi: float, kappa: float = 0.0) -> H
     )
 
 
-def servo_reflex_equations(J, B, K, Gp, Gv, E, la) -> dict:
+def servo_reflex_equations(J, B, K, Gp, Gv, E, la=None) -> dict:
     """Signal equations of the servo-reflex arm (Gadi et al. eqs 3-7).
 
-    Inputs ``y_e`` (device position, m) and ``theta_vd`` (virtual desired
-    position, rad); signals ``theta_h``, ``theta_v``, ``F_e``, ``tau_h``.
-    The reflexes carry the named delays ``d1`` (position) and ``d2`` (velocity).
+    Inputs ``y_e`` (device position: m for the linear device, ``la`` given;
+    rad for a rotary device on the elbow's axis, ``la = None``) and
+    ``theta_vd`` (virtual desired position, rad); signals ``theta_h``,
+    ``theta_v``, ``F_e`` (the force, N, or torque, N m, of the arm on the
+    device) and ``tau_h`` (N m).  The reflexes carry the named delays ``d1``
+    (position) and ``d2`` (velocity).
     """
     den = np.array([J, B, K])  # musculoskeletal dynamics, shared by both inputs
+    # linear (eqs 5-7): F_e = E (la theta_h - y_e), tau_h = -la F_e.
+    # rotary: the flesh is a torsional spring between the arm's and the device's angles,
+    # tau_e = E (theta_h - y_e) and tau_h = -tau_e: eqs 5-7 with the lever la replaced by the identity.
+    lever = 1.0 if la is None else la
     return {
         "theta_h": {"tau_h": TF([1.0], den), "theta_v": TF([K], den)},
         "theta_v": {
             "theta_vd": TF([Gv, 1.0 + Gp]),
             "theta_h": TF([-Gp], delay="d1") + TF([-Gv, 0.0], delay="d2"),
         },
-        "F_e": {"theta_h": E * la, "y_e": -E},
-        "tau_h": {"F_e": -la},
+        "F_e": {"theta_h": E * lever, "y_e": -E},
+        "tau_h": {"F_e": -lever},
     }
 
 
-def servo_reflex(J, B, K, Gp, Gv, E, la, d1=0.0, d2=0.0) -> Human:
+def servo_reflex(J, B, K, Gp, Gv, E, la=None, d1=0.0, d2=0.0, geometry: str = "linear") -> Human:
     """Servo-reflex arm of McIntyre & Bizzi as used by Gadi et al. (eqs 3-7).
 
-    Block diagram (SI units: N, m, rad, s)::
+    Block diagram, ``geometry = "linear"`` (Gadi's ball-screw device; SI units
+    N, m, rad, s)::
 
         theta_h = (tau_h + K theta_v) / (J s^2 + B s + K)             eq. 3
         theta_v = (1 + Gp + Gv s) theta_vd
@@ -172,7 +180,17 @@ def servo_reflex(J, B, K, Gp, Gv, E, la, d1=0.0, d2=0.0) -> Human:
         F_e     = E (la theta_h - y_e)                                eqs 5-6
         tau_h   = -la F_e                                             eq. 7
 
-    so ``S_h = -F_e / y_e`` and ``U_h = F_e / theta_vd`` (with ``y_e = 0``).
+    so ``S_h = -F_e / y_e`` (N/m) and ``U_h = F_e / theta_vd`` (N/rad, with
+    ``y_e = 0``).
+
+    ``geometry = "rotary"``: a device turning about the elbow's axis, so its
+    position ``y_e`` is an angle (rad) and the arm acts on it by a torque.
+    Eqs 5-7 become ``tau_e = E (theta_h - y_e)`` (N m) and ``tau_h = -tau_e``,
+    with ``E`` the flesh's torsional stiffness (N m/rad) and no arm length:
+    ``S_h = -tau_e / y_e`` (N m/rad) and ``U_h = tau_e / theta_vd`` (N m/rad).
+    This equals the linear form with ``la = 1``; a linear device at lever
+    ``la`` seen at the joint (``y_e = la y_rot``, ``tau = la F_e``, ``E_rot =
+    E la^2``) has ``S_h,rot = la^2 S_h,lin`` and ``U_h,rot = la U_h,lin``.
 
     Parameters
     ----------
@@ -187,29 +205,42 @@ def servo_reflex(J, B, K, Gp, Gv, E, la, d1=0.0, d2=0.0) -> Human:
     Gv : float
         Spinal velocity reflex gain, s.
     E : float
-        Flesh stiffness, N/m.
-    la : float
-        Arm length, m.
+        Flesh stiffness: N/m (linear) or N m/rad (rotary).
+    la : float or None
+        Arm length, m: required for the linear device, refused for the rotary one.
     d1, d2 : float
         Delays of the position and velocity reflexes, s (named ``d1`` and
         ``d2`` in the characteristic quasi-polynomial).
+    geometry : str
+        ``"linear"`` (``y_e`` in m, forces in N) or ``"rotary"`` (``y_e`` in
+        rad, torques in N m).
     """
+    if geometry not in ("linear", "rotary"):
+        raise ModelError(f"must be 'linear' or 'rotary', got {geometry!r}", "human.geometry")
     J = _finite("human.J", J, 0.0, strict=True)
     B = _finite("human.B", B, 0.0)
     K = _finite("human.K", K, 0.0)
     Gp = _finite("human.Gp", Gp, 0.0)
     Gv = _finite("human.Gv", Gv, 0.0)
     E = _finite("human.E", E, 0.0, strict=True)
-    la = _finite("human.la", la, 0.0, strict=True)
+    if geometry == "linear":
+        if la is None:
+            raise ModelError("the arm length is required for a linear device (geometry = \"linear\")", "human.la")
+        la = _finite("human.la", la, 0.0, strict=True)
+    elif la is not None:
+        raise ModelError("a rotary device (geometry = \"rotary\") turns about the elbow: it has no arm length; "
+                         "give E as the flesh's torsional stiffness (N m/rad)", "human.la")
     d1 = _finite("human.d1", d1, 0.0)
     d2 = _finite("human.d2", d2, 0.0)
     eqs = servo_reflex_equations(J, B, K, Gp, Gv, E, la)
+    units = "y_e in m, F_e in N, E in N/m" if geometry == "linear" else "y_e in rad, F_e a torque in N m, E in N m/rad"
     return Human(
         S_h_given=None,
         delays={"d1": d1, "d2": d2},
         equations=eqs,
         input_name="theta_vd",
         kind="servo_reflex",
-        params=dict(J=J, B=B, K=K, Gp=Gp, Gv=Gv, E=E, la=la, d1=d1, d2=d2),
-        description="servo-reflex arm with delayed position/velocity reflexes (Gadi et al. eqs 3-7)",
+        params=dict(J=J, B=B, K=K, Gp=Gp, Gv=Gv, E=E, la=la, d1=d1, d2=d2, geometry=geometry),
+        description=f"servo-reflex arm with delayed position/velocity reflexes (Gadi et al. eqs 3-7), "
+                    f"{geometry} device ({units})",
     )
