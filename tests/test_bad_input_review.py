@@ -45,7 +45,7 @@ def cli(capsys, *args):
         (("export-c", GADI, "--rt", "u_max=5", "--rt", "u_max=6", "-o", "{tmp}/x"), "--rt u_max", "more than once"),
         (("export-c", GADI, "--rt", "u_max", "-o", "{tmp}/x"), "--rt", "expected KEY=VALUE"),
         (("export-c", GADI, "--rt", "engage_force=0.01", "-o", "{tmp}/x"), "--rt engage_force", "release_force"),
-        (("delays", GADI, "--set", "human.E=1e300"), None, "numerical failure"),
+        (("delays", GADI, "--set", "human.E=1e300"), "human.E", "overflows floating point"),
         # second review
         (("simulate", GADI, "--png", "{tmp}/fig.txt"), "--png", "must end in .png, .pdf or .svg"),
         (("simulate", GADI, "-o", "{tmp}/s.png", "--png", "{tmp}/s.png"), "--png", "one would overwrite the other"),
