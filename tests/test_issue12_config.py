@@ -106,7 +106,7 @@ def test_key_typo_names_the_unknown_key_and_the_nearest(capsys, tmp_path):
     line = refused(capsys, "analyze", "kazerooni_part2", "--set", "compensator.Khh=3")
     assert line.startswith("strongarm: error: --set compensator.Khh: unknown key") and "'Kh'" in line
     line = refused(capsys, "analyze", "kazerooni_part2", "--set", "compensatr.Kh=3")
-    assert "compensatr: unknown key" in line and "'compensator'" in line
+    assert line.startswith("strongarm: error: --set compensatr.Kh: unknown key compensatr") and "'compensator'" in line
 
 
 @pytest.mark.parametrize("table, bad, near", [
@@ -175,7 +175,7 @@ def test_set_a_transfer_function_coefficient_changes_the_model(capsys):
     line = refused(capsys, "analyze", path, "--set", "human.S_h.num[3]=1")
     assert "--set human.S_h.num[3]" in line and "out of range" in line
     line = refused(capsys, "analyze", "kazerooni_part2", "--set", "human.S_h.num[0]=1")
-    assert "human.S_h: unknown key" in line
+    assert "unknown key human.S_h" in line
 
 
 def test_spread_a_transfer_function_coefficient(capsys, tmp_path):

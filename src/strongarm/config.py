@@ -390,7 +390,11 @@ def _read_toml(path: Path) -> dict:
 
 def _part_message(e: ConfigError, key: str) -> str:
     """The message of an error about (a part of) an overridden ``key``, naming the part."""
-    return e.message if e.field in (None, key) else f"{e.field}: {e.message}"
+    if e.field in (None, key):
+        return e.message
+    if e.message.startswith("unknown key"):  # "unknown key compensatr (did you mean 'compensator'?)"
+        return f"unknown key {e.field}{e.message[len('unknown key'):]}"
+    return f"{e.field}: {e.message}"
 
 
 def load_config(path, sets=(), variant: str | None = None) -> LoadedConfig:
