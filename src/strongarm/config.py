@@ -636,27 +636,6 @@ def extreme_parameter(model: Config) -> tuple[str, float] | None:
     return None if best is None else (best[1], best[2])
 
 
-def _check_representable(system, model: Config):
-    """Refuse a model whose characteristic function does not fit in floating point (a parameter
-    such as ``compensator.Kh = 1e300`` overflows the products that make ``Delta``), naming the
-    parameter most likely to blame instead of failing later inside a linear-algebra routine."""
-    import numpy as np
-
-    with np.errstate(all="ignore"):
-        q = system.characteristic
-        big = max(float(np.max(np.abs(np.asarray(c, float)), initial=0.0)) for c in q.terms.values())
-    if not big <= COEFFICIENT_LIMIT:  # also NaN
-        _raise_overflow(model, f"the characteristic function has a coefficient of {big:.3g}, beyond "
-                               f"{COEFFICIENT_LIMIT:g}")
-    return system
-
-
-#: The largest characteristic-function coefficient analysed.  Double precision overflows at
-#: 1.8e308; evaluating ``Delta(s)``, scaling it for its roots or forming its derivative multiplies
-#: the coefficients by powers of ``|s|`` and by the degree, which needs this headroom.
-COEFFICIENT_LIMIT = 1e250
-
-
 def _raise_overflow(model: Config, what: str):
     culprit = extreme_parameter(model)
     where, value = (culprit[0], f" = {culprit[1]:g}") if culprit else ("config", "")
@@ -673,25 +652,34 @@ def build_system(cfg: LoadedConfig | Config, name: str | None = None):
     from .models import human as Hm
     from .system import CoupledSystem
 
+    from .system import check_representable
+
     loaded = cfg if isinstance(cfg, LoadedConfig) else None
     m = cfg.model if isinstance(cfg, LoadedConfig) else cfg
+
+    def blame():
+        return extreme_parameter(m)
+
     label = name or m.title or (loaded.source if loaded else "")
     try:
         if m.model == "quasipolynomial":
             from .system import QuasiPolynomialSystem
 
             q = m.quasipolynomial
-            return _check_representable(QuasiPolynomialSystem.from_terms(
+            qs = QuasiPolynomialSystem.from_terms(
                 [(t.coeffs, dict(t.multiples)) for t in q.terms], dict(q.delays), name=label
-            ), m)
+            )
+            check_representable(qs.characteristic, blame)
+            return qs
         if m.model == "fad":
-            return _check_representable(fad.build(
+            return fad.build(
                 human=dict(m.human.model_dump(exclude={"type"})),
                 device=m.device.model_dump(),
                 controller=m.controller.model_dump(),
                 name=label,
                 excitation=m.analysis.excitation or "f_ext",
-            ), m)
+                blame=blame,
+            )
         delays: dict[str, float] = {}
         # extender
         e = m.extender
@@ -764,10 +752,9 @@ def build_system(cfg: LoadedConfig | Config, name: str | None = None):
             delays.update(_tf_delays(c.H2, "compensator.H2"))
         excitation = m.analysis.excitation or "u_h"
         sys = CoupledSystem(
-            ext, hum, env, comp, name=label, delays=delays, load=env.f_ext0, excitation=excitation
+            ext, hum, env, comp, name=label, delays=delays, load=env.f_ext0, excitation=excitation, blame=blame
         )
-        sys.well_posed()
-        _check_representable(sys, m)
+        sys.well_posed()  # computes Delta, so an overflow is refused here, naming the parameter
         return sys
     except ConfigError:
         raise

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Mapping
+from typing import Callable, Mapping
 
 import numpy as np
 
@@ -42,7 +42,8 @@ from .models.environment import Environment
 from .models.extender import Extender
 from .models.human import Human
 
-__all__ = ["CoupledSystem", "QuasiPolynomialSystem", "SIGNALS", "INPUTS", "s_factor"]
+__all__ = ["CoupledSystem", "QuasiPolynomialSystem", "SIGNALS", "INPUTS", "s_factor", "check_representable",
+           "COEFFICIENT_LIMIT"]
 
 SIGNALS = ("y_e", "f_eh", "f_en", "u_e")
 INPUTS = ("u_h", "f_ext")
@@ -69,6 +70,28 @@ def cancel_s(t: TF) -> TF:
         return t
     k = min(s_factor(t.num), s_factor(t.den))
     return TF._raw(divide_s(t.num, k), divide_s(t.den, k)) if k else t
+
+
+#: The largest characteristic-function coefficient analysed.  Double precision overflows at
+#: 1.8e308; evaluating ``Delta(s)``, scaling it for its roots or forming its derivative multiplies
+#: the coefficients by powers of ``|s|`` and by the degree, which needs this headroom.
+COEFFICIENT_LIMIT = 1e250
+
+
+def check_representable(q: QPoly, blame=None) -> QPoly:
+    """``q``, or a :class:`ModelError` when a coefficient is not finite or beyond
+    :data:`COEFFICIENT_LIMIT` (a parameter such as ``Kh = 1e300`` overflows the products that
+    make ``Delta``); the error names ``blame()``'s ``(path, value)`` when given."""
+    with np.errstate(all="ignore"):
+        big = max((float(np.max(np.abs(np.asarray(c, float)), initial=0.0)) for c in q.terms.values()), default=0.0)
+    if big <= COEFFICIENT_LIMIT:
+        return q
+    culprit = blame() if blame is not None else None
+    where, value = (culprit[0], f" = {culprit[1]:g}") if culprit else ("model", "")
+    raise ModelError(f"the model overflows floating point (its characteristic function has a coefficient of "
+                     f"{big:.3g}, beyond {COEFFICIENT_LIMIT:g})"
+                     + (f"; the most extreme parameter is {where}{value}: outside any physical range? check "
+                        "the value and its units" if culprit else ""), where)
 
 
 def _as_matrix(x, n: int, name: str) -> TFMatrix:
@@ -102,6 +125,9 @@ class CoupledSystem:
         Which input drives the amplification ratio ``|f_en / f_eh|``:
         ``"u_h"`` (the human pushes a constrained environment, Part II Fig. 12)
         or ``"f_ext"`` (a load the human holds, Gadi et al. Fig. 8).
+    blame : callable, optional
+        Returns ``(path, value)`` of the parameter to name when ``Delta`` does not
+        fit in floating point (the config loader passes its most extreme one).
     """
 
     extender: Extender
@@ -113,6 +139,7 @@ class CoupledSystem:
     notes: tuple[str, ...] = ()
     load: float = 0.0
     excitation: str = "u_h"
+    blame: Callable[[], tuple[str, float] | None] | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         if self.excitation not in INPUTS:
@@ -172,8 +199,11 @@ class CoupledSystem:
 
     @cached_property
     def characteristic(self) -> QPoly:
-        """``Delta(s)``: the characteristic (quasi-)polynomial of the interconnection."""
-        return self.diagram.characteristic
+        """``Delta(s)``: the characteristic (quasi-)polynomial of the interconnection.
+
+        Refused (:class:`ModelError`) when a coefficient is not finite or beyond
+        :data:`COEFFICIENT_LIMIT`, naming :attr:`blame`'s parameter."""
+        return check_representable(self.diagram.characteristic, self.blame)
 
     def closed_loop(self, output: str, inp: str, cancel: bool = True) -> TF:
         """Closed-loop map ``output / inp`` (e.g. ``"f_en", "u_h"``).

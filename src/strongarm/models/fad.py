@@ -38,7 +38,8 @@ def _memo(key, make):
     return _MEMO[key]
 
 
-def build(human: dict, device: dict, controller: dict, name: str = "", excitation: str = "f_ext") -> CoupledSystem:
+def build(human: dict, device: dict, controller: dict, name: str = "", excitation: str = "f_ext",
+          blame=None) -> CoupledSystem:
     """Couple the device, the PD + augmenting controller and the servo-reflex arm.
 
     Parameters
@@ -52,6 +53,8 @@ def build(human: dict, device: dict, controller: dict, name: str = "", excitatio
     excitation : str
         ``"f_ext"`` (default): amplification is the share of the load the
         person holds; ``"u_h"``: the person's intent drives it.
+    blame : callable, optional
+        See :class:`~strongarm.system.CoupledSystem`.
     """
     ext = _memo(("pd", device["M"], device.get("Kf", 0.0), controller["Kd"], controller["Kp"]),
                 lambda: X.primary_pd(device["M"], device.get("Kf", 0.0), controller["Kd"], controller["Kp"]))
@@ -63,5 +66,5 @@ def build(human: dict, device: dict, controller: dict, name: str = "", excitatio
         "affect stability (Gadi et al., before eq. 9)",
     )
     return CoupledSystem(
-        ext, hum, En.free(), comp, name=name, notes=notes, load=-W, excitation=excitation
+        ext, hum, En.free(), comp, name=name, notes=notes, load=-W, excitation=excitation, blame=blame
     )
