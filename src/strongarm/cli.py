@@ -102,7 +102,8 @@ def _config_arg(p: argparse.ArgumentParser, optional: bool = False):
         help="a TOML config, or the name of a built-in example (see `strongarm examples`)",
     )
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config value, e.g. --set controller.KA=77 (repeatable)")
+                   help="override a config value, e.g. --set controller.KA=77 or a list entry --set human.S_h.num[2]=80 "
+                        "(repeatable; keys: docs/config.md)")
     p.add_argument("--variant", default=None, help="merge [variants.NAME] over the base config")
 
 
@@ -187,7 +188,8 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--force", action="store_true", help="overwrite output files")
     m.add_argument("--samples", type=int, default=None, metavar="N", help="batch: N parameter sets")
     m.add_argument("--spread", action="append", default=[], metavar="KEY=PCT%",
-                   help="batch: spread a parameter, e.g. human.K=30%% (uniform +-30%%; repeatable)")
+                   help="batch: spread a parameter, e.g. human.K=30%% or human.S_h.num[2]=30%% (uniform +-30%%; "
+                        "repeatable)")
     m.add_argument("--seed", type=int, default=0, help="batch: random seed")
 
     d = sub.add_parser("delays", help="stability under reflex delays: critical delay, switches, two-delay maps, sweeps")
