@@ -1,5 +1,8 @@
 """TOML configs -> validated models -> a :class:`~strongarm.system.CoupledSystem`.
 
+The schema (every table and key, with units and seed equations) is in
+:mod:`strongarm.config_schema`; its reference is ``docs/config.md``.
+
 A config names the paper's symbols as keys (``compensator.Kh``,
 ``controller.KA``, ``human.d1``).  Every table is validated strictly: unknown
 keys, wrong types (a string or a boolean where a number is expected), NaN or
@@ -25,7 +28,8 @@ the device: its real limits, sensor ranges, release force...; checked by
 ``strongarm export-c``), ``[analysis]`` (``gain``: the default ``--gain`` parameter;
 ``excitation``: ``"u_h"`` or ``"f_ext"``), and ``[variants.NAME]`` tables that
 are merged over the base config (a sub-table whose ``type`` differs from the
-base's replaces it).  Any value can be overridden: ``--set controller.KA=77``.
+base's replaces it).  Any value can be overridden: ``--set controller.KA=77``, and a list
+entry by its index: ``--set human.S_h.num[2]=80`` (:func:`split_path`).
 """
 
 from __future__ import annotations
@@ -37,10 +41,11 @@ import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Union
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ValidationError
 
+from .config_schema import Config, TFSpec  # the schema: one source for validation and docs/config.md
 from .errors import ConfigError, StrongarmError
 
 __all__ = [
@@ -56,388 +61,10 @@ __all__ = [
     "build_system",
     "get_path",
     "param_domain",
+    "split_path",
+    "join_path",
+    "PATH_RE",
 ]
-
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Pos = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
-
-
-# ----------------------------------------------------------------- TF specs
-class TFSpec(_Strict):
-    """A transfer function: ``num``/``den`` (highest power first) or ``zeros``/``poles``/``gain``.
-
-    Complex zeros and poles are written ``[re, im]`` and must come in conjugate
-    pairs.  ``delay`` (s) multiplies by ``exp(-s delay)``.
-    """
-
-    num: list[Finite] | None = None
-    den: list[Finite] | None = None
-    zeros: list[Finite | list[Finite]] | None = None
-    poles: list[Finite | list[Finite]] | None = None
-    gain: Finite | None = None
-    delay: NonNeg = 0.0
-
-    @model_validator(mode="after")
-    def _one_form(self):
-        rational = self.num is not None or self.den is not None
-        zpk = self.zeros is not None or self.poles is not None or self.gain is not None
-        if rational and zpk:
-            raise ValueError("give either num/den or zeros/poles/gain, not both")
-        if not rational and not zpk:
-            raise ValueError("give num (and den) or zeros/poles/gain")
-        if rational and self.num is None:
-            raise ValueError("num is missing")
-        if rational and self.num is not None and len(self.num) == 0:
-            raise ValueError("num must not be empty")
-        if self.den is not None and (len(self.den) == 0 or not any(self.den)):
-            raise ValueError("den must have a non-zero coefficient")
-        if zpk and self.gain is None:
-            raise ValueError("gain is missing")
-        return self
-
-
-TFEntry = Union[TFSpec, Finite]
-TFValue = Union[TFEntry, list[list[TFEntry]]]
-
-
-# ----------------------------------------------------------------- extender
-class FittedActuator(_Strict):
-    """Part II / Part I App. A with fitted ``K_q/D_m, omega_e, zeta_e``."""
-
-    form: Literal["fitted"] = "fitted"
-    Kq_over_Dm: Pos
-    omega_e: Pos
-    zeta_e: Pos
-    Kp_over_Dm2: Pos
-    D_m: Pos
-    V_t: Pos
-    beta_e: Pos
-    l_eh: Pos
-    l_en: Pos
-
-
-class PhysicalActuator(_Strict):
-    """Part II App. A eqs A1-A3 from physical constants."""
-
-    form: Literal["physical"]
-    K_q: Pos
-    K_p: Pos
-    D_m: Pos
-    J: Pos
-    beta_e: Pos
-    V_t: Pos
-    l_eh: Pos
-    l_en: Pos
-
-
-Actuator = Annotated[Union[FittedActuator, PhysicalActuator], Field(discriminator="form")]
-
-
-class VelocityLoopGains(_Strict):
-    K_t: Pos
-    K_b: Pos
-    K_da: Pos
-    K_ad: Pos
-    K1: Finite
-    K2: Finite
-
-
-class PositionLoopGains(_Strict):
-    K_t: Pos
-    K_b: Pos
-    K_da: Pos
-    K_ad: Pos
-    K_IO: Pos
-    K_o: Pos
-    K1: Finite
-    K2: Finite
-
-
-class VelocityExtender(_Strict):
-    """Velocity-controlled extender with PD loop (Part II Fig. 3)."""
-
-    type: Literal["velocity_pd"]
-    actuator: Actuator
-    loop: VelocityLoopGains
-
-
-class PositionExtender(_Strict):
-    """Position-controlled extender (Part I Fig. 9)."""
-
-    type: Literal["position_pd"]
-    actuator: Actuator
-    loop: PositionLoopGains
-
-
-class TransferExtender(_Strict):
-    """``G_e, S_eh, S_en`` given directly (SISO specs or n x n matrices of specs)."""
-
-    type: Literal["transfer"]
-    G_e: TFValue
-    S_eh: TFValue
-    S_en: TFValue
-
-
-ExtenderCfg = Annotated[Union[VelocityExtender, PositionExtender, TransferExtender], Field(discriminator="type")]
-
-
-# -------------------------------------------------------------------- human
-class ImpedanceHuman(_Strict):
-    """``S_h`` as a transfer function (Part I eq. 43)."""
-
-    type: Literal["impedance"]
-    S_h: TFValue
-
-
-class FleshMuscleHuman(_Strict):
-    """Part II eqs 7-9: ``1/S_h = 1/I_m1 + 1/(gamma s^2 + phi s + kappa)``."""
-
-    type: Literal["flesh_muscle"]
-    I_m1: Pos
-    gamma: NonNeg
-    phi: NonNeg
-    kappa: NonNeg = 0.0
-
-
-class ServoReflexHuman(_Strict):
-    """Gadi et al. eqs 3-7 (McIntyre & Bizzi)."""
-
-    type: Literal["servo_reflex"]
-    J: Pos
-    B: NonNeg
-    K: NonNeg
-    Gp: NonNeg
-    Gv: NonNeg
-    E: Pos
-    la: Pos
-    d1: NonNeg = 0.0
-    d2: NonNeg = 0.0
-
-
-HumanCfg = Annotated[Union[ImpedanceHuman, FleshMuscleHuman, ServoReflexHuman], Field(discriminator="type")]
-
-
-# -------------------------------------------------------------- environment
-class FreeEnv(_Strict):
-    type: Literal["free"]
-
-
-class SpringDamperEnv(_Strict):
-    """``E_n = C s + K`` (Part I eq. 42, Part II eq. 6)."""
-
-    type: Literal["spring_damper"]
-    C: NonNeg
-    K: NonNeg
-
-
-class ContactEnv(_Strict):
-    """One-sided spring-damper touched at ``y_c`` (pushes, never pulls)."""
-
-    type: Literal["contact"]
-    C: NonNeg
-    K: NonNeg
-    y_c: Finite = 0.0
-
-
-class LiftedMassEnv(_Strict):
-    """Part I Fig. 4b, linearised about ``y0`` for linear analysis."""
-
-    type: Literal["lifted_mass"]
-    m: Pos
-    l: Pos
-    g: NonNeg = 9.81
-    y0: Finite = 0.0
-
-
-class TransferEnv(_Strict):
-    type: Literal["transfer"]
-    E_n: TFValue
-
-
-EnvCfg = Annotated[
-    Union[FreeEnv, SpringDamperEnv, ContactEnv, LiftedMassEnv, TransferEnv], Field(discriminator="type")
-]
-
-
-# -------------------------------------------------------------- compensator
-class Realization(_Strict):
-    """Realisation poles ``(p/(s+p))^n`` for designs that invert the plant."""
-
-    n: Annotated[int, Field(ge=0, le=8)] | None = None
-    frequency_rad_s: Pos | None = None
-
-
-class FirstOrderComp(_Strict):
-    """``H1 = K_h K_r K_ad / (tau s + 1)``, ``H2 = 0`` (Part II eq. 10)."""
-
-    type: Literal["first_order"]
-    Kh: NonNeg
-    Kr: Pos
-    Kad: Pos
-    tau: NonNeg
-
-
-class ForceShapingComp(_Strict):
-    """``H1 = 2/(alpha E_n G_e M)``, ``H2 = 1/(E_n G_e)`` (Part I eqs 15-16, 44-47)."""
-
-    type: Literal["force_shaping"]
-    alpha: Pos
-    M_cutoff_rad_s: Pos | None = None
-    realization: Realization = Realization()
-
-
-class ImpedanceShapingComp(_Strict):
-    """Apparent masses ``D = diag(m_i s^2)`` (Part I eqs 17-21)."""
-
-    type: Literal["impedance_shaping"]
-    masses: list[Pos]
-    realization: Realization = Realization()
-
-
-class TransferComp(_Strict):
-    type: Literal["transfer"]
-    H1: TFValue
-    H2: TFValue = 0.0
-
-
-CompCfg = Annotated[
-    Union[FirstOrderComp, ForceShapingComp, ImpedanceShapingComp, TransferComp], Field(discriminator="type")
-]
-
-
-# -------------------------------------------------------------------- FAD
-class DeviceCfg(_Strict):
-    """The moving block of Gadi et al. eq. 2: mass ``M`` (kg), friction ``Kf`` (N s/m)."""
-
-    M: Pos
-    Kf: NonNeg = 0.0
-    g: NonNeg = 9.81
-
-
-class ControllerCfg(_Strict):
-    """Gadi et al. eq. 8: ``F_A = (KA - 1) F_e - Kd y' - Kp y``."""
-
-    KA: NonNeg
-    Kd: NonNeg
-    Kp: NonNeg
-
-
-class LimitsCfg(_Strict):
-    """Limits on the controller's command (``u_e``, or ``F_A`` of a force augmenting device)."""
-
-    command_min: Finite | None = None
-    command_max: Finite | None = None
-    rate_max: Pos | None = None
-
-    @model_validator(mode="after")
-    def _order(self):
-        if self.command_min is not None and self.command_max is not None and self.command_min >= self.command_max:
-            raise ValueError("command_min must be below command_max")
-        return self
-
-
-class SimulationCfg(_Strict):
-    """``[simulation]``: the default run of ``strongarm simulate``."""
-
-    duration: Pos = 10.0
-    dt: Pos = 0.001
-    method: Literal["rk4", "adaptive"] = "rk4"
-    Ts: Pos | None = None
-    discretization: Literal["zoh", "tustin"] = "zoh"
-    prewarp_rad_s: Pos | None = None
-    computation_delay: bool = False
-    input: dict[str, Any] | None = None
-    load: dict[str, Any] | None = None
-    limits: LimitsCfg = LimitsCfg()
-    initial: Literal["equilibrium", "rest"] = "equilibrium"
-
-
-class QPTerm(_Strict):
-    """One term ``p(s) exp(-s sum_k n_k d_k)``: coefficients highest power first."""
-
-    coeffs: list[Finite]
-    multiples: dict[str, Annotated[int, Field(ge=0)]] = {}
-
-
-class QuasiPolynomialCfg(_Strict):
-    """A characteristic quasi-polynomial given directly (systems strongarm has no model for)."""
-
-    delays: dict[str, NonNeg]
-    terms: list[QPTerm]
-
-    @model_validator(mode="after")
-    def _names(self):
-        if not self.terms:
-            raise ValueError("terms must not be empty")
-        for i, t in enumerate(self.terms):
-            unknown = set(t.multiples) - set(self.delays)
-            if unknown:
-                raise ValueError(f"terms[{i}] uses delays {sorted(unknown)} that are not in delays")
-            if not t.coeffs or not any(t.coeffs):
-                raise ValueError(f"terms[{i}] has no non-zero coefficient")
-        return self
-
-
-class AnalysisCfg(_Strict):
-    gain: str | None = None
-    excitation: Literal["u_h", "f_ext"] | None = None
-
-
-class Config(_Strict):
-    """A validated strongarm config (see the module docstring)."""
-
-    title: str = ""
-    description: str = ""
-    units: str = ""
-    model: Literal["extender", "fad", "quasipolynomial"]
-    extender: ExtenderCfg | None = None
-    human: HumanCfg | None = None
-    quasipolynomial: QuasiPolynomialCfg | None = None
-    environment: EnvCfg | None = None
-    compensator: CompCfg | None = None
-    device: DeviceCfg | None = None
-    controller: ControllerCfg | None = None
-    analysis: AnalysisCfg = AnalysisCfg()
-    simulation: SimulationCfg = SimulationCfg()
-    runtime: dict[str, Finite] = {}
-    variants: dict[str, dict[str, Any]] = {}
-
-    @model_validator(mode="after")
-    def _family(self):
-        if self.model == "quasipolynomial":
-            if self.quasipolynomial is None:
-                raise ValueError('[quasipolynomial] is required for model = "quasipolynomial"')
-            for k in ("extender", "human", "environment", "compensator", "device", "controller"):
-                if getattr(self, k) is not None:
-                    raise ValueError(f'[{k}] does not belong to model = "quasipolynomial"')
-            return self
-        if self.quasipolynomial is not None:
-            raise ValueError('[quasipolynomial] needs model = "quasipolynomial"')
-        if self.human is None:
-            raise ValueError("[human] is required")
-        if self.model == "extender":
-            for k in ("extender", "environment", "compensator"):
-                if getattr(self, k) is None:
-                    raise ValueError(f"[{k}] is required for model = \"extender\"")
-            for k in ("device", "controller"):
-                if getattr(self, k) is not None:
-                    raise ValueError(f"[{k}] belongs to model = \"fad\", not \"extender\"")
-        else:
-            for k in ("device", "controller"):
-                if getattr(self, k) is None:
-                    raise ValueError(f"[{k}] is required for model = \"fad\"")
-            for k in ("extender", "compensator"):
-                if getattr(self, k) is not None:
-                    raise ValueError(f"[{k}] belongs to model = \"extender\", not \"fad\"")
-            if self.human.type != "servo_reflex":
-                raise ValueError("model = \"fad\" needs human.type = \"servo_reflex\"")
-        return self
-
 
 # ----------------------------------------------------------- error messages
 _MESSAGES = {
@@ -459,11 +86,11 @@ def _loc_to_path(raw: Any, loc: tuple) -> str:
     parts: list[str] = []
     node = raw
     for item in loc:
-        if isinstance(node, dict) and isinstance(item, str) and item not in node:
-            if node.get("type") == item or node.get("form") == item:
+        if isinstance(item, str) and not (isinstance(node, dict) and item in node):
+            if isinstance(node, dict) and (node.get("type") == item or node.get("form") == item):
                 continue  # discriminated-union tag
-            if item in ("TFSpec", "float", "list[list[union[TFSpec,float]]]") or "[" in item or item.startswith("function-"):
-                continue
+            if item in ("TFSpec", "float") or "[" in item or item.startswith("function-"):
+                continue  # pydantic's label of a union member
         if isinstance(item, int):
             parts[-1:] = [f"{parts[-1]}[{item}]"] if parts else [f"[{item}]"]
         else:
@@ -477,14 +104,72 @@ def _loc_to_path(raw: Any, loc: tuple) -> str:
     return ".".join(parts)
 
 
+def _members(ann) -> list:
+    """The concrete types an annotation allows (``Annotated``, ``Optional`` and unions unwrapped)."""
+    import typing
+
+    origin = typing.get_origin(ann)
+    if origin is Annotated:
+        return _members(typing.get_args(ann)[0])
+    if origin is Union or type(ann).__name__ == "UnionType":
+        return [m for a in typing.get_args(ann) for m in _members(a)]
+    return [] if ann is type(None) else [ann]
+
+
+def _tables_at(loc: tuple) -> list[type[BaseModel]]:
+    """The schema tables a pydantic error location points into (union tags followed)."""
+    import typing
+
+    current: list = [Config]
+    for item in loc:
+        nxt: list = []
+        for t in current:
+            for m in _members(t):
+                origin = typing.get_origin(m)
+                if isinstance(m, type) and issubclass(m, BaseModel):
+                    fields = m.model_fields
+                    if isinstance(item, str) and item in fields:
+                        nxt.append(fields[item].annotation)
+                    elif any(item in typing.get_args(fields[tag].annotation) for tag in ("type", "form") if tag in fields):
+                        nxt.append(m)  # the tag of a discriminated union: stay on this member
+                    elif isinstance(item, str) and m.__name__ in item:
+                        nxt.append(m)  # pydantic's label of a union member ("function-after[..., TFSpec]")
+                elif origin is list and isinstance(item, int):
+                    nxt.append(typing.get_args(m)[0])
+                elif origin is dict and isinstance(item, str):
+                    nxt.append(typing.get_args(m)[1])
+                elif origin is list and isinstance(item, str) and item.startswith("list["):
+                    nxt.append(m)
+        current = nxt
+    return [m for t in current for m in _members(t) if isinstance(m, type) and issubclass(m, BaseModel)]
+
+
+def _unknown_key_message(loc: tuple) -> str:
+    """"unknown key" with the nearest allowed key of the same table (difflib), or the allowed keys."""
+    import difflib
+
+    bad = str(loc[-1])
+    allowed = sorted({f for m in _tables_at(loc[:-1]) for f in m.model_fields})
+    if not allowed:
+        return "unknown key"
+    lower = {a.lower(): a for a in allowed}
+    near = difflib.get_close_matches(bad.lower(), list(lower), n=1, cutoff=0.6)
+    if near:
+        return f"unknown key (did you mean {lower[near[0]]!r}?)"
+    return f"unknown key; this table takes {', '.join(allowed)}"
+
+
 def _format_error(err: ValidationError, raw: dict, origin: str) -> ConfigError:
     errors = err.errors()
-    # prefer the most specific message (deepest location)
-    e = max(errors, key=lambda x: len(x["loc"]))
+    # prefer the most specific message (deepest location); at equal depth an unknown key
+    # before the "missing key" it usually causes (a typo: Khh given, Kh missing)
+    e = max(errors, key=lambda x: (len(x["loc"]), x["type"] == "extra_forbidden"))
     path = _loc_to_path(raw, e["loc"]) or "config"
     kind = e["type"]
     ctx = e.get("ctx", {}) or {}
-    if kind in _MESSAGES:
+    if kind == "extra_forbidden":
+        msg = _unknown_key_message(tuple(e["loc"]))
+    elif kind in _MESSAGES:
         msg = _MESSAGES[kind]
     elif kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
         op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}[kind]
@@ -584,27 +269,82 @@ def parse_set(text: str, field: str = "--set") -> tuple[str, Any]:
     return key, value
 
 
+_PART = re.compile(r"([^.\[\]]+)((?:\[\d+\])*)")
+#: A config path as options write it (``human.K``, ``extender.G_e.num[0]``), for option parsers.
+PATH_RE = r"[A-Za-z_][\w\-]*(?:\[\d+\])*(?:\.[A-Za-z_][\w\-]*(?:\[\d+\])*)*"
+
+
+def split_path(path: str) -> list:
+    """``"human.S_h.num[2]"`` -> ``["human", "S_h", "num", 2]``: a config path.
+
+    Table keys are joined by dots; ``[i]`` indexes a list (0-based), so a
+    transfer function's coefficients (``extender.G_e.num[0]``, highest power
+    first), a pole (``human.S_h.poles[1]``), an entry of a matrix
+    (``extender.G_e[0][1].den[2]``) or a term of a quasi-polynomial
+    (``quasipolynomial.terms[0].coeffs[1]``) can be set, spread and swept.
+    """
+    out: list = []
+    for part in path.split("."):
+        m = _PART.fullmatch(part)
+        if m is None:
+            raise ConfigError("bad key: a part is empty or its [index] is not a whole number >= 0", path)
+        out.append(m.group(1))
+        out.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
+    return out
+
+
+def join_path(parts) -> str:
+    """Inverse of :func:`split_path`."""
+    text = ""
+    for p in parts:
+        text += f"[{p}]" if isinstance(p, int) else (f".{p}" if text else str(p))
+    return text
+
+
+def _step(node, p, parts, i):
+    """``node[p]`` for the walk of a config path, or a ConfigError naming the path so far."""
+    here = join_path(parts[: i + 1])
+    if isinstance(p, int):
+        if not isinstance(node, list):
+            raise ConfigError("is not a list, so it cannot be indexed", join_path(parts[:i]))
+        if p >= len(node):
+            raise ConfigError(f"index {p} is out of range: {join_path(parts[:i])} has {len(node)} entries "
+                              f"(0 to {len(node) - 1})", here)
+        return node[p]
+    if not isinstance(node, dict) or p not in node:
+        raise ConfigError("unknown key", here)
+    return node[p]
+
+
 def get_path(raw: dict, path: str):
+    """The value at a config path (see :func:`split_path`); raises :class:`ConfigError` if unknown."""
+    parts = split_path(path)
     node: Any = raw
-    for p in path.split("."):
-        if not isinstance(node, dict) or p not in node:
-            raise ConfigError("unknown key", path)
-        node = node[p]
+    for i, p in enumerate(parts):
+        node = _step(node, p, parts, i)
     return node
 
 
 def apply_override(raw: dict, path: str, value: Any, create: bool = False) -> None:
-    """Set ``path`` in ``raw``; intermediate tables must exist unless ``create``
-    (then missing ones are made, and validation decides whether they are allowed)."""
-    parts = path.split(".")
+    """Set ``path`` (see :func:`split_path`) in ``raw``; intermediate tables must exist unless
+    ``create`` (then missing ones are made, and validation decides whether they are allowed).
+    A list index must name an existing entry (lists are never grown)."""
+    parts = split_path(path)
     node = raw
     for i, p in enumerate(parts[:-1]):
-        if create and isinstance(node, dict) and p not in node:
+        if create and isinstance(node, dict) and p not in node and isinstance(parts[i + 1], str):
             node[p] = {}
-        if not isinstance(node, dict) or p not in node or not isinstance(node[p], dict):
-            raise ConfigError("unknown key", ".".join(parts[: i + 1]))
-        node = node[p]
-    node[parts[-1]] = value
+        node = _step(node, p, parts, i)
+        if not isinstance(node, (dict, list)):
+            raise ConfigError("is a value, not a table or a list", join_path(parts[: i + 1]))
+    last = parts[-1]
+    if isinstance(last, int):
+        _step(node, last, parts, len(parts) - 1)  # checks the index
+        node[last] = value
+    elif isinstance(node, dict):
+        node[last] = value
+    else:
+        raise ConfigError("is a list: give an [index]", join_path(parts[:-1]))
 
 
 def validate(raw: dict, origin: str = "") -> Config:
@@ -648,6 +388,15 @@ def _read_toml(path: Path) -> dict:
         raise ConfigError(f"{path} is not valid TOML: {e}", "CONFIG") from None
 
 
+def _part_message(e: ConfigError, key: str) -> str:
+    """The message of an error about (a part of) an overridden ``key``, naming the part."""
+    if e.field in (None, key):
+        return e.message
+    if e.message.startswith("unknown key"):  # "unknown key compensatr (did you mean 'compensator'?)"
+        return f"unknown key {e.field}{e.message[len('unknown key'):]}"
+    return f"{e.field}: {e.message}"
+
+
 def load_config(path, sets=(), variant: str | None = None) -> LoadedConfig:
     """Read, merge a variant, apply ``--set`` overrides and validate.
 
@@ -688,17 +437,22 @@ def load_config(path, sets=(), variant: str | None = None) -> LoadedConfig:
         except ConfigError:
             # a key absent from the file may still be a valid optional field:
             # set it and let validation decide (unknown keys are rejected there)
+            failed = None
             try:
                 apply_override(raw, key, value, create=True)
-            except ConfigError:
-                raise ConfigError("unknown key", f"--set {key}") from None
-            try:
+            except ConfigError as e:
+                failed = e
+            try:  # with the tables made so far: is one of them unknown to the schema?
                 validate(raw, str(p))
             except ConfigError as e:
-                inside = e.field is not None and (key == e.field or key.startswith(e.field + "."))
+                inside = e.field is not None and (key == e.field or key.startswith(e.field + ".")
+                                                  or key.startswith(e.field + "["))
                 if inside and e.message.startswith("unknown key"):
-                    raise ConfigError("unknown key", f"--set {key}") from None
-                raise
+                    raise ConfigError(_part_message(e, key), f"--set {key}") from None
+                if failed is None:
+                    raise
+            if failed is not None:
+                raise ConfigError(_part_message(failed, key), f"--set {key}") from None
             continue
         apply_override(raw, key, value)
     model = validate(raw, str(p))
@@ -744,40 +498,59 @@ def param_domain(cfg: LoadedConfig, path: str) -> tuple[float, float, bool]:
     """``(lo, hi, lo_open)``: the values a scalar parameter may take.
 
     Read from the field's constraints (``> 0`` -> ``(0, inf)`` open at 0,
-    ``>= 0`` -> ``[0, inf)``, unconstrained -> ``(-inf, inf)``).
+    ``>= 0`` -> ``[0, inf)``, unconstrained -> ``(-inf, inf)``).  ``path`` may
+    index lists (:func:`split_path`): a transfer-function coefficient
+    ``human.S_h.num[2]`` is unconstrained.
     """
+    import typing
+
     value = get_path(cfg.raw, path)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError("is not a scalar number, so it cannot be varied", path)
-    parts = path.split(".")
     node: Any = cfg.model
-    field_info = None
-    metadata: list = []
-    for p in parts:
-        if isinstance(node, dict) and p in node and field_info is not None:
-            # a value of a dict[str, X] field (e.g. quasipolynomial.delays.d1): X's constraints
-            import typing
-
-            args = typing.get_args(field_info.annotation)  # dict[str, Annotated[float, ...]]
-            metadata = list(getattr(args[1], "__metadata__", ())) if len(args) == 2 else []
+    ann: Any = None
+    for p in split_path(path):
+        if isinstance(node, BaseModel):
+            if not isinstance(p, str) or p not in type(node).model_fields:
+                raise ConfigError("cannot be varied (not a model parameter)", path)
+            info = type(node).model_fields[p]
+            ann = Annotated[(info.annotation, *info.metadata)] if info.metadata else info.annotation
+            node = getattr(node, p)
+        elif isinstance(node, (dict, list)):
+            want = dict if isinstance(node, dict) else list
+            inner = [m for m in _members(ann) if typing.get_origin(m) is want]
+            if not inner:
+                raise ConfigError("cannot be varied (not a model parameter)", path)
+            ann = typing.get_args(inner[0])[-1]  # dict[str, X] or list[X] -> X
             node = node[p]
-            continue
-        if not isinstance(node, BaseModel) or p not in type(node).model_fields:
+        else:
             raise ConfigError("cannot be varied (not a model parameter)", path)
-        field_info = type(node).model_fields[p]
-        metadata = list(getattr(field_info, "metadata", []))
-        node = getattr(node, p)
+    # the scalar member of the annotation (a TF entry may be a table or a number) and its bounds
+    metadata: list = []
+    for m in [ann] + ([] if typing.get_origin(ann) is Annotated else _flat_annotated(ann)):
+        if typing.get_origin(m) is Annotated and typing.get_args(m)[0] in (float, int):
+            metadata = list(typing.get_args(m)[1:])
+            break
     lo, hi, lo_open = float("-inf"), float("inf"), True
     for m in _flatten_metadata(metadata):
-        if hasattr(m, "gt") and m.gt is not None:
+        if getattr(m, "gt", None) is not None:
             lo, lo_open = float(m.gt), True
-        if hasattr(m, "ge") and m.ge is not None:
+        if getattr(m, "ge", None) is not None:
             lo, lo_open = float(m.ge), False
-        if hasattr(m, "lt") and m.lt is not None:
+        if getattr(m, "lt", None) is not None:
             hi = float(m.lt)
-        if hasattr(m, "le") and m.le is not None:
+        if getattr(m, "le", None) is not None:
             hi = float(m.le)
     return lo, hi, lo_open
+
+
+def _flat_annotated(ann) -> list:
+    """The ``Annotated`` members of a union annotation (unwrapped no further)."""
+    import typing
+
+    if typing.get_origin(ann) is Union or type(ann).__name__ == "UnionType":
+        return [m for a in typing.get_args(ann) for m in ([a] if typing.get_origin(a) is Annotated else _flat_annotated(a))]
+    return []
 
 
 # ----------------------------------------------------------------- building
@@ -834,6 +607,42 @@ def _cached(kind: str, spec: BaseModel, make):
     return _BLOCK_CACHE[key]
 
 
+#: The tables whose numbers make the model (what an overflow can come from).
+_MODEL_TABLES = ("extender", "human", "environment", "compensator", "device", "controller", "quasipolynomial")
+
+
+def extreme_parameter(model: Config) -> tuple[str, float] | None:
+    """The model parameter farthest from 1 in magnitude (``|log10 |x||`` largest; zeros skipped):
+    the likely cause when the model's numbers overflow."""
+    best: tuple[float, str, float] | None = None
+
+    def walk(node, path):
+        nonlocal best
+        if isinstance(node, dict):
+            for k, v in node.items():
+                walk(v, f"{path}.{k}" if path else k)
+        elif isinstance(node, list):
+            for i, v in enumerate(node):
+                walk(v, f"{path}[{i}]")
+        elif isinstance(node, (int, float)) and not isinstance(node, bool) and node != 0 and math.isfinite(node):
+            score = abs(math.log10(abs(node)))
+            if best is None or score > best[0]:
+                best = (score, path, float(node))
+
+    dump = model.model_dump(exclude_none=True)
+    for t in _MODEL_TABLES:
+        if t in dump:
+            walk(dump[t], t)
+    return None if best is None else (best[1], best[2])
+
+
+def _raise_overflow(model: Config, what: str):
+    culprit = extreme_parameter(model)
+    where, value = (culprit[0], f" = {culprit[1]:g}") if culprit else ("config", "")
+    raise ConfigError(f"building the model overflows floating point ({what}); the most extreme parameter is "
+                      f"{where}{value}: outside any physical range? check the value and its units", where)
+
+
 def build_system(cfg: LoadedConfig | Config, name: str | None = None):
     """Build the :class:`~strongarm.system.CoupledSystem` a config describes."""
     from .models import compensators as C
@@ -843,17 +652,25 @@ def build_system(cfg: LoadedConfig | Config, name: str | None = None):
     from .models import human as Hm
     from .system import CoupledSystem
 
+    from .system import check_representable
+
     loaded = cfg if isinstance(cfg, LoadedConfig) else None
     m = cfg.model if isinstance(cfg, LoadedConfig) else cfg
+
+    def blame():
+        return extreme_parameter(m)
+
     label = name or m.title or (loaded.source if loaded else "")
     try:
         if m.model == "quasipolynomial":
             from .system import QuasiPolynomialSystem
 
             q = m.quasipolynomial
-            return QuasiPolynomialSystem.from_terms(
+            qs = QuasiPolynomialSystem.from_terms(
                 [(t.coeffs, dict(t.multiples)) for t in q.terms], dict(q.delays), name=label
             )
+            check_representable(qs.characteristic, blame)
+            return qs
         if m.model == "fad":
             return fad.build(
                 human=dict(m.human.model_dump(exclude={"type"})),
@@ -861,6 +678,7 @@ def build_system(cfg: LoadedConfig | Config, name: str | None = None):
                 controller=m.controller.model_dump(),
                 name=label,
                 excitation=m.analysis.excitation or "f_ext",
+                blame=blame,
             )
         delays: dict[str, float] = {}
         # extender
@@ -934,11 +752,17 @@ def build_system(cfg: LoadedConfig | Config, name: str | None = None):
             delays.update(_tf_delays(c.H2, "compensator.H2"))
         excitation = m.analysis.excitation or "u_h"
         sys = CoupledSystem(
-            ext, hum, env, comp, name=label, delays=delays, load=env.f_ext0, excitation=excitation
+            ext, hum, env, comp, name=label, delays=delays, load=env.f_ext0, excitation=excitation, blame=blame
         )
-        sys.well_posed()
+        sys.well_posed()  # computes Delta, so an overflow is refused here, naming the parameter
         return sys
     except ConfigError:
         raise
     except StrongarmError as e:
         raise ConfigError(e.message, e.field) from None
+    except (ArithmeticError, ValueError) as e:  # LinAlgError is a ValueError; OverflowError an ArithmeticError
+        import numpy as np
+
+        if not isinstance(e, (ArithmeticError, np.linalg.LinAlgError)) and "inf" not in str(e).lower():
+            raise
+        _raise_overflow(m, f"{type(e).__name__}: {e}")
