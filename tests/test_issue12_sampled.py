@@ -134,17 +134,20 @@ def test_impedance_arm_with_inertia_is_analysed_at_1khz(tmp_path, capsys):
 
 def test_impedance_arm_simulates_and_exports_at_1khz(tmp_path, capsys):
     p = elbow(tmp_path, IMPEDANCE)
-    code, out, err = cli(capsys, "simulate", p, "--Ts", "0.001", "--json")
+    # the gravity load makes the run nonlinear, so the run alone decides: its slowest mode decays at
+    # about 0.19 1/s, and 3 time constants need about 16 s (the 3 s manoeuvre leaves it undecided)
+    long = ["--set", "simulation.duration=20.0"]
+    code, out, err = cli(capsys, "simulate", p, "--Ts", "0.001", "--json", *long)
     assert code == 0, err
     assert json.loads(out)["bounded"] is True
     for i, extra in enumerate(([], ["--set", "simulation.computation_delay=true"])):
-        code, out, err = cli(capsys, "export-c", p, "-o", tmp_path / f"out{i}", *extra)
+        code, out, err = cli(capsys, "export-c", p, "-o", tmp_path / f"out{i}", *long, *extra)
         assert code == 0, err
         assert (tmp_path / f"out{i}" / "strongarm_design.h").exists()
     # a strictly proper H1 (the exported D is 0)
     q = tmp_path / "proper.toml"
     q.write_text(p.read_text().replace("num = [0.3, 150.0, 75000.0]", "num = [150.0, 75000.0]"))
-    code, out, err = cli(capsys, "export-c", q, "-o", tmp_path / "out_proper")
+    code, out, err = cli(capsys, "export-c", q, "-o", tmp_path / "out_proper", *long)
     assert code == 0, err
 
 
@@ -289,7 +292,8 @@ def test_impedance_arm_runtime_in_the_loop_equals_the_simulator(tmp_path, cd):
     from strongarm.export import design_from_config
 
     cfg = load_config(elbow(tmp_path, IMPEDANCE),
-                      sets=[f"simulation.computation_delay={str(cd).lower()}", 'simulation.initial="rest"'])
+                      sets=[f"simulation.computation_delay={str(cd).lower()}", 'simulation.initial="rest"',
+                            "simulation.duration=40.0"])  # the run must show itself bounded (3 time constants)
     d = design_from_config(cfg, 1000.0)
     proof = d.runtime_config(cosim.transparent_overrides(d.runtime_config()))
     prep = cosim.prepare(cfg, 1000.0)
