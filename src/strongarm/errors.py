@@ -16,6 +16,7 @@ __all__ = [
     "InputError",
     "AnalysisError",
     "NotSupportedError",
+    "InternalError",
 ]
 
 
@@ -60,3 +61,11 @@ class AnalysisError(StrongarmError):
 
 class NotSupportedError(StrongarmError):
     """The requested operation is not supported for this kind of system."""
+
+
+class InternalError(RuntimeError):
+    """Two results of one analysis contradict each other (e.g. a sufficient condition holds
+    where the exact analysis finds an unstable root): a defect in strongarm, never the user's
+    input, so it is not a :class:`StrongarmError`.  The CLI reports it in one line as an
+    internal error (exit status 1); no verdict of that analysis is output.
+    """

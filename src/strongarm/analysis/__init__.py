@@ -3,7 +3,9 @@ parameter path) and returns plain result objects; nothing here prints.
 
 :func:`analyze` runs the standard set (exact stability, small-gain condition,
 amplification, and the intervals of one parameter) for the CLI's
-``strongarm analyze``.
+``strongarm analyze``, and checks its verdicts against each other
+(:mod:`strongarm.analysis.consistency`): a contradiction raises
+:class:`~strongarm.errors.InternalError` instead of being reported.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from typing import Any
 from ..errors import StrongarmError
 
 from .amplification import AmplificationResult
+from .consistency import check_verdicts
 from .exact import IntervalResult, StabilityResult
 from .small_gain import SmallGainResult
 
@@ -157,7 +160,7 @@ def analyze(cfg, gain: str | None = None, include_variants: bool = True, rate_hz
                 small_gain_holds=vsg.holds if vsg else None,
                 static_amplification=vamp,
             )
-    return Analysis(
+    out = Analysis(
         source=cfg.source,
         title=cfg.model.title,
         variant=cfg.variant,
@@ -175,3 +178,5 @@ def analyze(cfg, gain: str | None = None, include_variants: bool = True, rate_hz
         overrides=[s if isinstance(s, str) else f"{s[0]}={s[1]}" for s in cfg.sets],
         amplification_slope=slope,
     )
+    check_verdicts(out)  # contradictory verdicts are a defect: raise InternalError, output none
+    return out

@@ -14,12 +14,16 @@ is stable, and ``H1``, ``H2`` are themselves stable (their poles are
 closed-loop poles when the loop is opened).  ``holds`` is true only when the
 inequality and both premises hold.
 
-The supremum over frequency of ``ratio = LHS / RHS`` is taken on a
-logarithmic grid spanning two decades beyond the system's poles and zeros
-(150 points per decade, plus the natural frequency of every lightly damped
-pole or zero), refined by bounded scalar optimisation around the largest
-grid values, together with the exact limits at ``w -> 0`` and ``w -> inf``
-of the rational ratio (delay-free SISO).  Both sides are formed by transfer
+The supremum over frequency of ``ratio = LHS / RHS`` is taken on a grid built
+from the system's own dynamics (:mod:`strongarm.analysis._freqgrid`): two decades
+beyond the poles and zeros of every block (``H1``, ``H2`` included), of both sides
+and of the nominal loop (``H1 = H2 = 0``, whose roots are the zeros of ``R``),
+and the scales ``1/tau`` of the delays; 150 points per decade, points around
+every resonance, a linear grid resolving the delays' ripple.  It is refined by
+bounded scalar maximisation around the largest grid maxima and around every
+resonance, together with the exact limits at ``w -> 0`` (Taylor series at
+``s = 0``) and ``w -> inf`` (leading terms; with delays, the leading exponential
+sums over their period).  Both sides are formed by transfer
 function algebra on the blocks, and the exact factors of ``s`` shared by
 numerator and denominator (the velocity-controlled extender's integrator
 against ``S_h(0) = 0``) are cancelled before evaluation.
@@ -38,6 +42,7 @@ from ..errors import AnalysisError
 from ..lti import TF, TFMatrix
 from ..models.compensators import Compensators
 from ..system import CoupledSystem, cancel_s
+from ._freqgrid import FrequencyGrid, frequency_grid, limit_at_infinity, limit_at_zero, refined_sup
 from .exact import IntervalResult, parametric, search_end, stability
 
 __all__ = ["SmallGainResult", "small_gain", "small_gain_interval", "sides", "h1_bound"]
@@ -88,44 +93,23 @@ def sides(system: CoupledSystem) -> tuple[TFMatrix, TFMatrix]:
     return L, R
 
 
-def _char_freqs(tfs) -> np.ndarray:
-    """Magnitudes of the finite non-zero poles and zeros of delay-free functions."""
-    mags = []
-    damped = []
-    for t in tfs:
-        for q in (t.num, t.den):
-            c = q.at_zero_delay()
-            if _poly.degree(c) < 1:
-                continue
-            r = _poly.roots(c)
-            r = r[np.abs(r) > 0]
-            mags.extend(np.abs(r))
-            damped.extend(np.abs(r[np.abs(r.real) < 0.5 * np.abs(r)]))
-    return np.asarray(mags), np.asarray(damped)
-
-
-def _limits(q: TF) -> tuple[float, float]:
-    """Exact ``|q(jw)|`` as ``w -> 0`` and ``w -> inf`` for a delay-free rational ``q``."""
-    n, d = q.num.at_zero_delay(), q.den.at_zero_delay()
-    if _poly.is_zero(n):
-        return 0.0, 0.0
-    # w -> inf: leading terms
-    dn, dd = len(n) - 1, len(d) - 1
-    at_inf = math.inf if dn > dd else (abs(n[0] / d[0]) if dn == dd else 0.0)
-    return abs(q.dcgain()), at_inf
-
-
-def _tail_limit(ratio_fn, w_edge: float, toward: int) -> float:
+def _tail_limit(ratio_fn, w_edge: float, toward: int, period: float | None = None) -> float:
     """``sigma_max(L) / sigma_min(R)`` as ``w -> 0`` (``toward = -1``) or ``w -> inf`` (``+1``),
-    from the grid's edge ``w_edge`` outward over 8 decades.
+    from the grid's edge ``w_edge`` outward over 8 decades (MIMO).
 
     A rational matrix's singular values follow powers of ``w`` there: the ratio is
     called unbounded when it still grows by more than a factor 10^0.25 per decade over
-    the last two decades, else its value 8 decades out is the limit.
+    the last two decades, else its value 8 decades out is the limit.  With delays
+    (``period`` = ``2 pi / tau_max``, toward infinity) each far value is the largest over one
+    period of the ripple (64 samples).
     """
     ws = w_edge * 10.0 ** (toward * np.array([2.0, 4.0, 6.0, 8.0]))
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        v = np.asarray(ratio_fn(ws), float)
+        if period is None:
+            v = np.asarray(ratio_fn(ws), float)
+        else:
+            off = np.linspace(0.0, period, 64, endpoint=False)
+            v = np.array([np.max(np.asarray(ratio_fn(x + off), float)) for x in ws])
     if not np.all(np.isfinite(v)):
         return math.inf
     if v[-2] > 0 and math.log10(v[-1] / v[-2]) / 2.0 > 0.25:
@@ -137,7 +121,7 @@ _NOMINAL: dict = {}
 
 
 def _nominal_stable(system: CoupledSystem) -> tuple[bool, list[str]]:
-    """Is the loop with ``H1 = H2 = 0`` stable?  Cached per (extender, human,
+    """Is the loop with ``H1 = H2 = 0`` stable (and its roots: the zeros of ``R``)?  Cached per (extender, human,
     environment, delays): the blocks are immutable and compared by identity."""
     key = (system.extender, system.human, system.environment, tuple(sorted(system.delays.items())))
     if key in _NOMINAL:
@@ -148,9 +132,11 @@ def _nominal_stable(system: CoupledSystem) -> tuple[bool, list[str]]:
         system.extender, system.human, system.environment, zero, system.name, dict(system.delays), (), system.load, system.excitation
     )
     notes = []
+    roots = np.zeros(0, complex)
     try:
         st = stability(nominal)
         ok = st.stable
+        roots = np.asarray(st.poles, complex)
         if not ok:
             notes.append(
                 "premise fails: the loop with H1 = H2 = 0 is unstable "
@@ -161,12 +147,12 @@ def _nominal_stable(system: CoupledSystem) -> tuple[bool, list[str]]:
         notes.append(f"premise not checked ({e}); the condition is not claimed to hold")
     if len(_NOMINAL) > 128:
         _NOMINAL.clear()
-    _NOMINAL[key] = (ok, notes)
-    return ok, notes
+    _NOMINAL[key] = (ok, notes, roots)
+    return ok, notes, roots
 
 
 def _premise(system: CoupledSystem) -> tuple[bool, list[str]]:
-    ok, notes = _nominal_stable(system)
+    ok, notes, _ = _nominal_stable(system)
     notes = list(notes)
     for name in ("H1", "H2"):
         M = system.blocks[name]
@@ -183,15 +169,21 @@ def _premise(system: CoupledSystem) -> tuple[bool, list[str]]:
     return ok, notes
 
 
-def _grid(tfs, extra=()) -> np.ndarray:
-    mags, damped = _char_freqs(tfs)
-    if mags.size == 0:
-        lo, hi = 1e-2, 1e2
-    else:
-        lo, hi = float(np.min(mags)), float(np.max(mags))
-    a, b = math.log10(lo) - 2.0, math.log10(hi) + 2.0
-    w = np.logspace(a, b, int(math.ceil((b - a) * 150)) + 1)
-    return np.unique(np.concatenate([w, damped, np.asarray(extra, float)]))
+def _blocks(system: CoupledSystem) -> list[TF]:
+    """Every entry of every block (``G_e, S_eh, S_en, S_h, E_n, H1, H2``)."""
+    out = []
+    for M in system.blocks.values():
+        p, q = M.shape
+        out.extend(M[i, j] for i in range(p) for j in range(q) if not M[i, j].is_zero)
+    return out
+
+
+def _grid(system: CoupledSystem, tfs) -> FrequencyGrid:
+    """The small-gain grid: the dynamics of every block, of the sides, of the nominal loop
+    (its roots are the zeros of ``R``) and the delays' scales (:func:`frequency_grid`)."""
+    _, _, nominal_roots = _nominal_stable(system)
+    return frequency_grid(_blocks(system) + [t for t in tfs if t is not None and not t.is_zero],
+                          system.delays, nominal_roots)
 
 
 def small_gain(system: CoupledSystem, omega=None) -> SmallGainResult:
@@ -212,20 +204,15 @@ def small_gain(system: CoupledSystem, omega=None) -> SmallGainResult:
         q = cancel_s(L[0, 0] / R[0, 0]) if not L[0, 0].is_zero else None
         if q is None:
             ratio_fn = lambda w: np.zeros(np.shape(w))
-            tfs = [R[0, 0]]
         else:
             ratio_fn = lambda w: np.abs(q.freqresp(w, delays))
-            tfs = [q]
-        grid = _grid([t for t in tfs if t.is_delay_free] or [TF([1.0], [1.0, 1.0])])
-        r = ratio_fn(grid)
+        grid = _grid(system, [q, R[0, 0]])
         if q is None:
             limits = (0.0, 0.0)
-        elif q.is_delay_free:
-            limits = _limits(q)
-        else:  # delays vanish as w -> 0; as w -> inf they only turn phases: the grid's end stands for it
-            limits = (abs(TF(q.num.at_zero_delay(), q.den.at_zero_delay()).dcgain()), float(r[-1]))
-            notes.append("with delays, the w -> inf side is taken at the frequency grid's end "
-                         f"({grid[-1]:.4g} rad/s)")
+        else:
+            at_inf, inf_notes = limit_at_infinity(q.num, q.den, delays)
+            limits = (limit_at_zero(q.num, q.den, delays), at_inf)
+            notes += inf_notes
         lhs_fn = lambda w: np.abs(L[0, 0].freqresp(w, delays))
         rhs_fn = lambda w: np.abs(R[0, 0].freqresp(w, delays))
         form = "siso"
@@ -243,42 +230,19 @@ def small_gain(system: CoupledSystem, omega=None) -> SmallGainResult:
             return np.where(b > 0, a / np.where(b > 0, b, 1.0), np.inf)
 
         entries = [L[i, j] for i in range(n) for j in range(n)] + [R[i, j] for i in range(n) for j in range(n)]
-        grid = _grid([t for t in entries if t.is_delay_free and not t.is_zero])
-        r = ratio_fn(grid)
-        delay_free = all(t.is_delay_free for t in entries)
-        limits = (_tail_limit(ratio_fn, grid[0], -1), _tail_limit(ratio_fn, grid[-1], +1) if delay_free else float(r[-1]))
-        if not delay_free:
-            notes.append("with delays, the w -> inf side is taken at the frequency grid's end "
-                         f"({grid[-1]:.4g} rad/s)")
+        grid = _grid(system, entries)
+        taus = [t for e in entries for qq in (e.num, e.den) if qq.names for t in qq.term_delays(delays).values() if t > 0]
+        period = 2.0 * math.pi / max(taus) if taus else None
+        limits = (_tail_limit(ratio_fn, grid.omega[0], -1), _tail_limit(ratio_fn, grid.omega[-1], +1, period))
+        if taus:
+            notes.append("MIMO with delays: the w -> inf limit is the largest ratio over one period of the delay "
+                         "ripple, sampled at 64 points 2 to 8 decades beyond the grid")
         lhs_fn = lambda w: both(w)[0]
         rhs_fn = lambda w: both(w)[1]
         form = "mimo"
-    # refine the largest local maxima
-    best_r, best_w = -1.0, float("nan")
-    idx = np.argsort(r)[::-1]
-    tried = 0
-    for i in idx:
-        if tried >= 4:
-            break
-        if 0 < i < len(grid) - 1 and not (r[i] >= r[i - 1] and r[i] >= r[i + 1]):
-            continue
-        tried += 1
-        lo_w = grid[max(i - 1, 0)]
-        hi_w = grid[min(i + 1, len(grid) - 1)]
-        if lo_w < hi_w:
-            res = minimize_scalar(
-                lambda x: -float(ratio_fn(np.array([10.0**x]))[0]),
-                bounds=(math.log10(lo_w), math.log10(hi_w)),
-                method="bounded",
-                options={"xatol": 1e-12},
-            )
-            val, wv = -float(res.fun), 10.0 ** float(res.x)
-            if r[i] > val:
-                val, wv = float(r[i]), float(grid[i])
-        else:
-            val, wv = float(r[i]), float(grid[i])
-        if val > best_r:
-            best_r, best_w = val, wv
+    notes += grid.notes
+    r = ratio_fn(grid.omega)
+    best_r, best_w = refined_sup(ratio_fn, grid, np.asarray(r, float))
     if limits[1] >= best_r and limits[1] > 0:
         best_r, best_w = limits[1], math.inf
     if limits[0] > best_r:
@@ -288,7 +252,7 @@ def small_gain(system: CoupledSystem, omega=None) -> SmallGainResult:
     notes = list(dict.fromkeys(notes + pnotes))  # one note per distinct failure
     if math.isinf(best_w) and best_r >= 1:
         notes.append("the inequality fails in the limit w -> inf (the loop gain does not roll off)")
-    w_out = grid if omega is None else np.asarray(omega, float)
+    w_out = grid.omega if omega is None else np.asarray(omega, float)
     return SmallGainResult(
         holds=ineq and premise,
         inequality_holds=ineq,
@@ -339,7 +303,7 @@ def _exact_siso_interval(p0, lo, hi, make):
         transforms.append(("reciprocal", lambda t: 1.0 / t, lambda p: 1.0 / p))
     L0tf, R0tf = _siso_sides_tf(base)
     q0 = cancel_s(L0tf / R0tf) if not L0tf.is_zero else None
-    grid = _grid([t for t in ([q0] if q0 is not None else []) + [R0tf] if t.is_delay_free] or [TF([1.0], [1.0, 1.0])])
+    grid = _grid(base, [q0, R0tf]).omega
     grid = np.concatenate([grid[:1] * np.logspace(-2, 0, 30)[:-1], grid, grid[-1:] * np.logspace(0, 2, 30)[1:]])
     delays = base.delays
     for name, to_p, to_t in transforms:

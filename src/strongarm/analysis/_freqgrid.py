@@ -1,0 +1,298 @@
+"""Frequency grids taken from a system's own dynamics, exact frequency limits, and the
+refined supremum of a frequency function (used by the small-gain condition, Part I eqs 32-36).
+
+A supremum over ``w in (0, inf)`` is only as good as the frequencies it looks at.  The grid
+here spans two decades beyond every characteristic frequency of the functions given: the
+magnitudes of the roots of every polynomial term of every numerator and denominator (delay
+terms included), the roots of any extra characteristic function (e.g. the nominal loop's
+rightmost roots), and the scales ``1/tau`` of every delay.  Lightly damped roots (resonances,
+damping ratio ``zeta < 0.5``) get points at ``w0 (1 +- k zeta)``; with delays a linear grid
+resolves the ripple of period ``2 pi / tau_max`` in ``w``.  Outside the grid the functions
+follow their asymptotes, whose limits are taken exactly:
+
+* ``w -> 0`` from the first non-vanishing Taylor coefficients of numerator and denominator at
+  ``s = 0`` (delays expanded: ``exp(-s tau) = sum (-s tau)^m / m!``);
+* ``w -> inf`` from the leading powers of ``s``; with equal degrees and delays the limit
+  superior is the supremum of the ratio of the leading exponential sums, taken over one
+  period when the delays are commensurate (ratios of small integers), else over the torus of
+  the delay phases (the delays taken as rationally independent, so that the trajectory is dense).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from .. import _poly
+from ..delay import QPoly
+
+__all__ = ["FrequencyGrid", "frequency_grid", "limit_at_zero", "limit_at_infinity", "refined_sup"]
+
+POINTS_PER_DECADE = 150
+DECADES_BEYOND = 2.0
+MAX_LINEAR_POINTS = 200_000
+
+
+@dataclass(frozen=True)
+class FrequencyGrid:
+    """Frequencies (rad/s) at which to look for a supremum.
+
+    Attributes
+    ----------
+    omega : numpy.ndarray
+        Sorted, positive.
+    resonances : list of (float, float)
+        ``(w0, zeta)`` of every lightly damped characteristic root (rad/s, 1).
+    scales : numpy.ndarray
+        The characteristic frequencies the grid was built from (rad/s).
+    notes : list of str
+    """
+
+    omega: np.ndarray
+    resonances: list
+    scales: np.ndarray
+    notes: list = field(default_factory=list)
+
+
+def _qpolys(tfs):
+    for t in tfs:
+        if t is None:
+            continue
+        yield t.num
+        yield t.den
+
+
+def frequency_grid(tfs, delays, extra_roots=()) -> FrequencyGrid:
+    """The grid of the module docstring for the transfer functions ``tfs`` (with named
+    ``delays`` in s) and extra characteristic roots ``extra_roots`` (rad/s)."""
+    roots = [np.asarray(extra_roots, complex).ravel()]
+    taus = []
+    for q in _qpolys(tfs):
+        for c in q.terms.values():
+            if _poly.degree(c) >= 1:
+                roots.append(_poly.roots(c))
+        if q.names:
+            taus.extend(t for t in q.term_delays(delays).values() if t > 0)
+    r = np.concatenate(roots) if roots else np.zeros(0, complex)
+    r = r[np.isfinite(r) & (np.abs(r) > 0)]
+    scales = list(np.abs(r)) + [1.0 / t for t in taus]
+    notes = []
+    if not scales:
+        lo, hi = 1e-2, 1e2
+        notes.append("no characteristic frequency (static functions): grid 1e-4 .. 1e4 rad/s")
+    else:
+        lo, hi = float(min(scales)), float(max(scales))
+    a, b = math.log10(lo) - DECADES_BEYOND, math.log10(hi) + DECADES_BEYOND
+    parts = [np.logspace(a, b, int(math.ceil((b - a) * POINTS_PER_DECADE)) + 1)]
+    res = []
+    for z in r:
+        m = abs(z)
+        zeta = abs(z.real) / m
+        if zeta < 0.5 and abs(z.imag) > 0:
+            w0 = abs(z.imag)
+            res.append((w0, zeta))
+            k = np.array([0.25, 0.5, 1.0, 2.0, 4.0])
+            pts = np.concatenate([[w0, m], w0 * (1 + k * zeta), w0 * (1 - k * zeta)])
+            parts.append(pts[pts > 0])
+    if taus:
+        step = 2.0 * math.pi / max(taus) / 16.0
+        w_lo = 0.1 / max(taus)
+        n = int(math.ceil((10.0**b - w_lo) / step))
+        if n > MAX_LINEAR_POINTS:
+            n = MAX_LINEAR_POINTS
+            notes.append(f"delay ripple sampled with {n} linear points up to {10.0**b:.4g} rad/s "
+                         f"(coarser than 16 per period 2 pi / {max(taus):.4g} s)")
+        parts.append(np.linspace(w_lo, 10.0**b, n + 1))
+    w = np.unique(np.concatenate(parts))
+    w = w[(w >= 10.0**a) & (w <= 10.0**b)]
+    return FrequencyGrid(w, sorted(set(res)), np.asarray(sorted(scales)), notes)
+
+
+# ------------------------------------------------------------------ limits
+def _taylor_at_zero(q: QPoly, delays, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """Taylor coefficients ``c_0 .. c_order`` (ascending) of ``q(s)`` at ``s = 0``, and the sum
+    of the magnitudes of their contributions (for a relative zero test)."""
+    c = np.zeros(order + 1)
+    mag = np.zeros(order + 1)
+    tau = q.term_delays(delays) if q.names else {e: 0.0 for e in q.terms}
+
+    def fit(x):
+        x = x[: order + 1]
+        return np.pad(x, (0, order + 1 - len(x)))
+
+    for e, p in q.terms.items():
+        asc = np.asarray(p, float)[::-1]
+        t = tau[e]
+        ser = np.array([(-t) ** j / math.factorial(j) for j in range(order + 1)]) if t else np.ones(1)
+        c += fit(np.convolve(asc, ser))
+        mag += fit(np.convolve(np.abs(asc), np.abs(ser)))
+    return c, mag
+
+
+def _lowest_order(q: QPoly, delays) -> tuple[int, float]:
+    """``(k, c_k)``: the first Taylor coefficient of ``q`` at 0 that does not vanish."""
+    order = q.degree + 8
+    c, mag = _taylor_at_zero(q, delays, order)
+    for k in range(order + 1):
+        if abs(c[k]) > 1e-10 * mag[k] and c[k] != 0:
+            return k, float(c[k])
+    return order + 1, 0.0
+
+
+def limit_at_zero(num: QPoly, den: QPoly, delays) -> float:
+    """``lim_{w -> 0} |num(jw) / den(jw)|`` exactly (delays expanded in their Taylor series)."""
+    if num.is_zero:
+        return 0.0
+    kn, cn = _lowest_order(num, delays)
+    kd, cd = _lowest_order(den, delays)
+    if cn == 0:
+        return 0.0
+    if cd == 0 or kn < kd:
+        return math.inf
+    if kn > kd:
+        return 0.0
+    return abs(cn / cd)
+
+
+def _leading(q: QPoly, delays) -> tuple[int, dict]:
+    """Degree in ``s`` of ``q`` at the given delays and its leading coefficient of each
+    total delay ``{tau: a}`` (terms of equal total delay collected first)."""
+    groups = q.collect(delays) if q.names else {0.0: q.at_zero_delay()}
+    deg = max((_poly.degree(_poly.trim(c)) for c in groups.values()), default=-1)
+    lead = {}
+    for t, c in groups.items():
+        c = _poly.trim(c)
+        if _poly.degree(c) == deg:
+            lead[t] = float(c[0])
+    return deg, lead
+
+
+def _phases(taus):
+    """Integer phase multipliers: ``(E, base, commensurate)`` with ``tau_i = E_i . base``."""
+    nz = [t for t in taus if t > 0]
+    if not nz:
+        return np.zeros((len(taus), 0), int), np.zeros(0), True
+    ref = min(nz)
+    fr = [Fraction(t / ref).limit_denominator(64) for t in taus]
+    if all(abs(float(f) * ref - t) <= 1e-9 * t for f, t in zip(fr, taus)):
+        lcm = 1
+        for f in fr:
+            lcm = lcm * f.denominator // math.gcd(lcm, f.denominator)
+        E = np.array([[int(f * lcm)] for f in fr])
+        return E, np.array([ref / lcm]), True
+    return None, None, False
+
+
+def limit_at_infinity(num: QPoly, den: QPoly, delays) -> tuple[float, list[str]]:
+    """``limsup_{w -> inf} |num(jw) / den(jw)|`` and notes on how it was taken."""
+    if num.is_zero:
+        return 0.0, []
+    dn, an = _leading(num, delays)
+    dd, ad = _leading(den, delays)
+    notes = []
+    if len(ad) <= 1 and len(an) <= 1:  # no oscillation in the leading terms: rational behaviour
+        a = next(iter(an.values())) if an else 0.0
+        b = next(iter(ad.values()))
+        if dn > dd:
+            return math.inf, notes
+        return (abs(a / b) if dn == dd else 0.0), notes
+    taus = sorted(set(an) | set(ad))
+    E, base, comm = _phases(taus)
+    idx = {t: i for i, t in enumerate(taus)}
+    if comm:
+        phi = np.linspace(0.0, 2.0 * math.pi, 4097)[:-1]
+        th = phi[:, None] * E[:, 0][None, :]  # (P, terms)
+        how = f"over one period 2 pi / {base[0]:.6g} s of the commensurate delays"
+    else:
+        # the delay names' values are taken as rationally independent: phases of names on a torus
+        names = tuple(sorted(set(num.names) | set(den.names)))
+        m = len(names)
+        k = 128 if m <= 2 else 24
+        axes = np.meshgrid(*[np.linspace(0, 2 * math.pi, k, endpoint=False)] * m, indexing="ij")
+        pts = np.stack([a.ravel() for a in axes], 1)
+        E = _name_exponents(num, den, delays, taus, names)
+        th = pts @ E.T
+        how = ("over the torus of the delay phases (delays " + ", ".join(f"{n} = {float(delays[n]):g} s" for n in names)
+               + " taken as rationally independent)")
+
+    def sums(lead):
+        v = np.zeros(th.shape[0], complex)
+        for t, a in lead.items():
+            v = v + a * np.exp(-1j * th[:, idx[t]])
+        return v
+
+    A, B = np.abs(sums(an)), np.abs(sums(ad))
+    if np.min(B) <= 1e-9 * np.max(B):
+        notes.append("the denominator's leading delay terms cancel at some phases (neutral type): the ratio is "
+                     "not bounded as w -> inf; the limit is taken as inf")
+        return math.inf, notes
+    if dn > dd:
+        return math.inf, notes
+    if dn < dd:
+        return 0.0, notes
+    r = A / B
+    best = float(np.max(r))
+    if comm:
+        i = int(np.argmax(r))
+        f = lambda x: -abs(sum(a * np.exp(-1j * x * E[idx[t], 0]) for t, a in an.items())) / abs(
+            sum(a * np.exp(-1j * x * E[idx[t], 0]) for t, a in ad.items()))
+        res = minimize_scalar(f, bounds=(phi[i] - 2 * math.pi / 4096, phi[i] + 2 * math.pi / 4096), method="bounded",
+                              options={"xatol": 1e-12})
+        best = max(best, -float(res.fun))
+    notes.append(f"w -> inf: the limit superior of the ratio of the leading delay terms is taken {how}")
+    return best, notes
+
+
+def _name_exponents(num, den, delays, taus, names):
+    """Exponent vectors (over ``names``) of each total delay in ``taus``."""
+    out = {}
+    for q in (num, den):
+        qq = q.with_names(names)
+        for e, t in qq.term_delays(delays).items():
+            key = min(taus, key=lambda x: abs(x - t))
+            if abs(key - t) <= 1e-12 * max(1.0, t):
+                out[key] = list(e)
+    return np.array([out.get(t, [0] * len(names)) for t in taus], float)
+
+
+# ------------------------------------------------------------------ supremum
+def refined_sup(fn, grid: FrequencyGrid, values: np.ndarray, n_peaks: int = 8) -> tuple[float, float]:
+    """``(sup, w)`` of ``fn`` (vectorised, ``w`` in rad/s) from its ``values`` on ``grid``, refined
+    by bounded scalar maximisation (Brent, in ``log10 w``) around the ``n_peaks`` largest local
+    maxima of the grid and around every resonance ``w0 (1 +- 4 zeta)`` whose sampled values reach
+    half the grid maximum."""
+    w = grid.omega
+    v = np.where(np.isfinite(values), values, np.inf)
+    if np.any(np.isinf(v)):
+        i = int(np.argmax(v))
+        return math.inf, float(w[i])
+    i0 = int(np.argmax(v))
+    best, wbest = float(v[i0]), float(w[i0])
+    inner = (v[1:-1] >= v[:-2]) & (v[1:-1] >= v[2:])
+    peaks = list(np.flatnonzero(inner) + 1)
+    if v[0] >= v[1]:
+        peaks.append(0)
+    if v[-1] >= v[-2]:
+        peaks.append(len(v) - 1)
+    peaks = sorted(peaks, key=lambda i: -v[i])[:n_peaks]
+    brackets = [(w[max(i - 1, 0)], w[min(i + 1, len(w) - 1)]) for i in peaks]
+    for w0, z in grid.resonances:
+        a, b = max(w0 * (1 - 4 * z), w[0]), min(w0 * (1 + 4 * z), w[-1])
+        inside = (w >= a) & (w <= b)
+        # the grid holds w0 (1 +- k zeta), k = 1/4 .. 4, so a resonance whose sampled peak is below
+        # half the grid maximum cannot rise above it (its half-power width is about 2 zeta w0)
+        if a < b and np.any(inside) and np.max(v[inside]) >= 0.5 * best:
+            brackets.append((a, b))
+    f = lambda x: -float(np.asarray(fn(np.array([10.0**x])), float)[0])
+    for a, b in brackets:
+        if not a < b:
+            continue
+        res = minimize_scalar(f, bounds=(math.log10(a), math.log10(b)), method="bounded", options={"xatol": 1e-12})
+        val = -float(res.fun)
+        if val > best:
+            best, wbest = val, 10.0 ** float(res.x)
+    return best, wbest
