@@ -48,6 +48,9 @@ class Analysis:
     amplification_slope : SlopeResult or None
         Static amplification against ``gain`` over its stable interval (Part II
         Fig. 12), when the system is stable and the static amplification is not 0.
+    stable_intervals : StableIntervals or None
+        Every stable interval of ``gain`` (on both sides of its value, also when the
+        configured value is unstable), each end with its kind and crossing frequency.
     """
 
     source: str
@@ -66,6 +69,7 @@ class Analysis:
     notes: list = field(default_factory=list)
     overrides: list = field(default_factory=list)
     amplification_slope: Any = None
+    stable_intervals: Any = None
 
 
 def analyze(cfg, gain: str | None = None, include_variants: bool = True, rate_hz: float | None = None) -> Analysis:
@@ -85,6 +89,7 @@ def analyze(cfg, gain: str | None = None, include_variants: bool = True, rate_hz
     from ..config import build_system, param_domain
     from .amplification import amplification
     from .exact import stability, stable_interval
+    from .intervals import stable_intervals
     from .small_gain import small_gain, small_gain_interval
 
     from ..system import QuasiPolynomialSystem
@@ -127,13 +132,14 @@ def analyze(cfg, gain: str | None = None, include_variants: bool = True, rate_hz
         except StrongarmError as e:
             notes.append(f"sampled-loop analysis not done: {e}")
     gain = gain or cfg.model.analysis.gain
-    sgr = exr = slope = None
+    sgr = exr = slope = ivs = None
     if gain:
         param_domain(cfg, gain)  # unknown key or not a scalar model parameter -> ConfigError naming it
         if not blockless:
             sgr = small_gain_interval(cfg, gain)
         exr = stable_interval(cfg, gain)
-        for n in (sgr.notes if sgr else []) + exr.notes:
+        ivs = stable_intervals(cfg, gain)
+        for n in (sgr.notes if sgr else []) + exr.notes + ivs.notes:
             tagged = f"{gain}: {n}"
             if tagged not in notes:
                 notes.append(tagged)
@@ -177,6 +183,7 @@ def analyze(cfg, gain: str | None = None, include_variants: bool = True, rate_hz
         notes=notes,
         overrides=[s if isinstance(s, str) else f"{s[0]}={s[1]}" for s in cfg.sets],
         amplification_slope=slope,
+        stable_intervals=ivs,
     )
     check_verdicts(out)  # contradictory verdicts are a defect: raise InternalError, output none
     return out

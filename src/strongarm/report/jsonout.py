@@ -62,6 +62,31 @@ def _interval(iv) -> dict | None:
     }
 
 
+def _intervals(ivs) -> dict | None:
+    """Every stable interval of the gain (:class:`strongarm.analysis.intervals.StableIntervals`)."""
+    if ivs is None:
+        return None
+    return {
+        "parameter": ivs.parameter,
+        "value": ivs.value,
+        "stable_at_value": ivs.stable_at_value,
+        "search_range": list(ivs.search_range),
+        "exact": ivs.exact,
+        "method": ivs.method,
+        "tolerance": ivs.tolerance,
+        "windows": [
+            {
+                "range": [w.lo, w.hi],
+                "end_kind": [w.lo_kind, w.hi_kind],
+                "crossing_frequency_rad_s": [w.lo_frequency_rad_s, w.hi_frequency_rad_s],
+                "closed": list(w.closed),
+                "contains_value": w.contains_value,
+            }
+            for w in ivs.intervals
+        ],
+    }
+
+
 def analysis_to_json(a) -> dict:
     """The ``strongarm analyze --json`` object (documented in docs/cli.md)."""
     st, sg = a.stability, a.small_gain
@@ -104,6 +129,7 @@ def analysis_to_json(a) -> dict:
             "range": list(exr.range) if (exr is not None and exr.range is not None) else None,
             "crossing_frequency_rad_s": list(exr.crossing_frequency_rad_s) if exr is not None else [None, None],
             "interval": _interval(exr),
+            "intervals": _intervals(getattr(a, "stable_intervals", None)),
         },
         "amplification": None
         if a.amplification is None
@@ -150,6 +176,9 @@ def analysis_to_json(a) -> dict:
         },
         "notes": list(a.notes),
     }
+    ivs = getattr(a, "stable_intervals", None)
+    if ivs is not None and any(w.lo_kind == "degree_drop" or w.hi_kind == "degree_drop" for w in ivs.intervals):
+        out["notes"].append("exact.intervals: a crossing frequency is null at a degree_drop end (roots through infinity)")
     if sg.worst_frequency_rad_s is not None and math.isinf(sg.worst_frequency_rad_s):
         out["notes"].append("small_gain.worst_frequency_rad_s is null: the supremum is the limit w -> inf")
     return clean(out)

@@ -43,6 +43,34 @@ def fmt_range(iv, name: str) -> str:
     return text
 
 
+_END = {"real_root": "real root at s = 0", "complex_pair": "complex pair at +-{w} rad/s",
+        "degree_drop": "roots through infinity", "domain": "domain limit", "search_bound": "search bound",
+        "unbounded": "unbounded"}
+
+
+def _end(kind, w) -> str:
+    return _END.get(kind, kind).format(w=fmt_num(w, 5))
+
+
+def _windows(ivs, name) -> list:
+    """Every stable interval of the gain, when there is more than the one containing its value."""
+    if ivs is None or (ivs.stable_at_value and len(ivs.intervals) <= 1):
+        return []
+    lo, hi = ivs.search_range
+    within = "" if (lo is None and hi is None) else f" (searched {fmt_num(lo) if lo is not None else '-inf'} .. " \
+        f"{fmt_num(hi) if hi is not None else 'inf'})"
+    if not ivs.intervals:
+        return [f"  stable windows   none{within}"]
+    out = [f"  stable windows   {len(ivs.intervals)}{within}"]
+    for w in ivs.intervals:
+        lo_s = "-inf" if w.lo is None else fmt_num(w.lo)
+        hi_s = "inf" if w.hi is None else fmt_num(w.hi)
+        text = f"{lo_s} {'<=' if w.closed[0] else '<'} {name} {'<=' if w.closed[1] else '<'} {hi_s}"
+        out.append(f"    {text}   (ends: {_end(w.lo_kind, w.lo_frequency_rad_s)}; {_end(w.hi_kind, w.hi_frequency_rad_s)})"
+                   + ("   [configured value]" if w.contains_value else ""))
+    return out
+
+
 def _poles(poles, limit=8) -> str:
     seen = []
     for p in poles:
@@ -87,6 +115,7 @@ def format_analysis(a) -> str:
         L.append(f"  cancelled modes  {_poles(st.hidden)}")
     if a.exact_range is not None:
         L.append(f"  stable for       {fmt_range(a.exact_range, a.gain)}")
+    L += _windows(getattr(a, "stable_intervals", None), a.gain)
     L.append("")
     if sg is not None:
         holds = "HOLDS" if sg.holds else ("FAILS" if sg.premise_holds else "NOT APPLICABLE (premise fails)")
