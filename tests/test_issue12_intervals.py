@@ -177,3 +177,18 @@ def test_cli_text_and_json_list_every_window(two_windows):
     assert [w["end_kind"] for w in wins] == [["domain", "complex_pair"], ["complex_pair", "unbounded"]]
     assert wins[0]["range"][0] == 0.0 and wins[1]["range"][1] is None
     assert math.isclose(wins[0]["crossing_frequency_rad_s"][1], 1.74889791977513, rel_tol=1e-6)
+
+
+def test_extreme_configured_value_still_gives_the_true_windows(part2):
+    """At K_h = 1e200 the affine parts taken around the configured value lose a(s) to rounding; the
+    list is then rebuilt around K_h = 1 and must not claim the unstable value is in a window."""
+    from strongarm.analysis import analyze
+    from strongarm.analysis.intervals import stable_intervals
+
+    cfg = part2.with_value("compensator.Kh", 1e200)
+    ivs = stable_intervals(cfg, "compensator.Kh")
+    assert not ivs.stable_at_value
+    assert [(w.lo, w.contains_value) for w in ivs.intervals] == [(0.0, False)]
+    assert ivs.intervals[0].hi == pytest.approx(stable_interval(part2, "compensator.Kh").range[1], rel=1e-10)
+    a = analyze(cfg, gain="compensator.Kh", include_variants=False)  # the verdict cross-check passes
+    assert a.stable_intervals is ivs or len(a.stable_intervals.intervals) == 1

@@ -144,14 +144,14 @@ def _interior(a, b, p0):
     return 0.5 * (a + b)
 
 
-def _window(lo, hi, p0, dom, lo_open, stable_fn, lo_kind, hi_kind, lo_w, hi_w) -> StableWindow:
+def _window(lo, hi, p0, lo_open, stable_fn, lo_kind, hi_kind, lo_w, hi_w) -> StableWindow:
     closed_lo = lo_kind == "domain" and not lo_open and lo is not None and bool(stable_fn(lo))
     closed_hi = hi_kind == "domain" and hi is not None and bool(stable_fn(hi))
     inside = ((lo is None or lo < p0 or (closed_lo and lo == p0)) and (hi is None or p0 < hi or (closed_hi and hi == p0)))
     return StableWindow(lo, hi, lo_kind, hi_kind, lo_w, hi_w, (closed_lo, closed_hi), inside)
 
 
-def _from_pieces(breaks, kinds, freqs, verdicts, p0, dom, lo_open, stable_fn, outer):
+def _from_pieces(breaks, kinds, freqs, verdicts, p0, lo_open, stable_fn, outer):
     """Windows from the pieces between ``breaks`` (with the outer ends ``outer``) and their
     verdicts; consecutive stable pieces stay apart (a root touches the axis between them)."""
     out = []
@@ -164,7 +164,7 @@ def _from_pieces(breaks, kinds, freqs, verdicts, p0, dom, lo_open, stable_fn, ou
         lo, hi = edges[i], edges[i + 1]
         lo = None if (lo is not None and math.isinf(lo)) else lo
         hi = None if (hi is not None and math.isinf(hi)) else hi
-        out.append(_window(lo, hi, p0, dom, lo_open, stable_fn, ekinds[i], ekinds[i + 1], efreqs[i], efreqs[i + 1]))
+        out.append(_window(lo, hi, p0, lo_open, stable_fn, ekinds[i], ekinds[i + 1], efreqs[i], efreqs[i + 1]))
     return out
 
 
@@ -222,43 +222,20 @@ def stable_intervals(cfg, path: str, max_ratio: float = 1e3) -> StableIntervals:
         max_ratio = MAX_DELAYED_RATIO
         notes.append(f"with delays each test point is a spectral eigenvalue problem: the search range is "
                      f"x{MAX_DELAYED_RATIO:g} either side of the configured value")
-    cands, how = _exact_candidates(make, p0, lo_dom, hi_dom)
-    if cands is not None:
-        if delayed:
-            lo_s, hi_s = _search_range(p0, lo_dom, hi_dom, max_ratio)
-        else:
-            lo_s = hi_s = None
-        lo, hi, lk, hk = _outer(lo_dom, hi_dom, lo_s, hi_s)
-        snap = 1e-12  # a crossing this close to a finite end is that end
-        lo_in = lo + snap * max(1.0, abs(lo)) if math.isfinite(lo) else lo
-        hi_in = hi - snap * max(1.0, abs(hi)) if math.isfinite(hi) else hi
-        pts = sorted((c for c in cands if lo_in < c[0] < hi_in), key=lambda c: (c[0], c[2] != "crossing", c[1]))
-        breaks, kinds, freqs = [], [], []
-        for p, w, kind in pts:  # one break per distinct value (the first: a crossing before a degree drop)
-            if breaks and abs(p - breaks[-1]) <= 1e-10 * max(1.0, abs(p)):
-                continue
-            breaks.append(p)
-            kinds.append("degree_drop" if kind == "degree_drop" else _kind_of(w))
-            freqs.append(w)
-        if delayed and len(breaks) + 1 > MAX_DELAYED_PIECES:
-            # keep the pieces nearest the configured value (in log distance for positive values)
-            dist = lambda p: abs(math.log(p / p0)) if (p > 0 and p0 > 0) else abs(p - p0)
-            keep = sorted(range(len(breaks)), key=lambda i: dist(breaks[i]))[: MAX_DELAYED_PIECES - 1]
-            i0, i1 = min(keep), max(keep)
-            notes.append(f"{len(breaks)} crossing values in the searched range; the {i1 - i0 + 1} nearest the "
-                         "configured value were classified, the list stops at the outermost of them")
-            if i0 > 0:
-                lo, lk = breaks[i0 - 1], "search_bound"
-            if i1 < len(breaks) - 1:
-                hi, hk = breaks[i1 + 1], "search_bound"
-            breaks, kinds, freqs = breaks[i0:i1 + 1], kinds[i0:i1 + 1], freqs[i0:i1 + 1]
-        edges = [lo] + breaks + [hi]
-        verdicts = [stable_fn(_interior(edges[i], edges[i + 1], p0)) for i in range(len(edges) - 1)]
-        if any(v is None for v in verdicts):
-            notes.append("the model refused the parameter at some test points; those pieces are not listed as stable")
-        wins = _from_pieces(breaks, kinds, [f if f is not None else None for f in freqs], [bool(v) for v in verdicts],
-                            p0, (lo_dom, hi_dom), lo_open, stable_fn, (lo, hi, lk, hk))
-        # a search bound is not a crossing: report it with no frequency
+    got = None
+    # the affine parts a, b are taken at the configured value; at an extreme one (K_h = 1e200) a is lost
+    # to rounding, which the check below sees: then at p = 1, the parameter's natural unit
+    refs = [p0] + ([1.0] if (lo_dom <= 1.0 <= hi_dom and p0 != 1.0) else [])
+    for ref in refs:
+        got = _exact_pieces(make, ref, p0, lo_dom, hi_dom, lo_open, delayed, max_ratio, stable_fn, bool(base.stable))
+        if got is None or got[-1]:
+            break
+        notes.append(f"the crossing values found from {path} = {ref:g} do not explain the verdict at the "
+                     "configured value (rounding at an extreme value)")
+        got = None
+    if got is not None:
+        wins, lo, hi, lk, hk, more, how, _ = got
+        notes += more
         exact = not delayed
         method = (f"Delta affine in {how}: imaginary-axis crossing values from Im(a(jw) conj b(jw)) = 0 and degree "
                   "drops cut the domain; each piece classified by the roots at an interior point")
@@ -289,6 +266,55 @@ def stable_intervals(cfg, path: str, max_ratio: float = 1e3) -> StableIntervals:
         notes.append(f"no stable value of {path} was found" + ("" if search == (None, None) else
                      f" in {search[0] if search[0] is not None else '-inf'} .. {search[1] if search[1] is not None else 'inf'}"))
     return StableIntervals(path, p0, bool(base.stable), wins, search, exact, method, tol, notes)
+
+
+def _exact_pieces(make, ref, p0, lo_dom, hi_dom, lo_open, delayed, max_ratio, stable_fn, stable0):
+    """The windows from the crossing values of ``Delta = a + p b`` (``a``, ``b`` taken around ``ref``).
+
+    Returns ``None`` when ``Delta`` is not affine in ``p`` or ``1/p``, else ``(windows, lo, hi,
+    lo_kind, hi_kind, notes, how, consistent)``; ``consistent`` is false when the piece holding
+    ``p0`` is classified unlike the verdict ``stable0`` at ``p0`` itself (candidates incomplete).
+    """
+    cands, how = _exact_candidates(make, ref, lo_dom, hi_dom)
+    if cands is None:
+        return None
+    notes = []
+    if delayed:
+        lo_s, hi_s = _search_range(p0, lo_dom, hi_dom, max_ratio)
+    else:
+        lo_s = hi_s = None
+    lo, hi, lk, hk = _outer(lo_dom, hi_dom, lo_s, hi_s)
+    snap = 1e-12  # a crossing this close to a finite end is that end
+    lo_in = lo + snap * max(1.0, abs(lo)) if math.isfinite(lo) else lo
+    hi_in = hi - snap * max(1.0, abs(hi)) if math.isfinite(hi) else hi
+    pts = sorted((c for c in cands if lo_in < c[0] < hi_in), key=lambda c: (c[0], c[2] != "crossing", c[1]))
+    breaks, kinds, freqs = [], [], []
+    for p, w, kind in pts:  # one break per distinct value (the first: a crossing before a degree drop)
+        if breaks and abs(p - breaks[-1]) <= 1e-10 * max(1.0, abs(p)):
+            continue
+        breaks.append(p)
+        kinds.append("degree_drop" if kind == "degree_drop" else _kind_of(w))
+        freqs.append(w)
+    if delayed and len(breaks) + 1 > MAX_DELAYED_PIECES:
+        # keep the pieces nearest the configured value (in log distance for positive values)
+        dist = lambda p: abs(math.log(p / p0)) if (p > 0 and p0 > 0) else abs(p - p0)
+        keep = sorted(range(len(breaks)), key=lambda i: dist(breaks[i]))[: MAX_DELAYED_PIECES - 1]
+        i0, i1 = min(keep), max(keep)
+        notes.append(f"{len(breaks)} crossing values in the searched range; the {i1 - i0 + 1} nearest the "
+                     "configured value were classified, the list stops at the outermost of them")
+        if i0 > 0:
+            lo, lk = breaks[i0 - 1], "search_bound"
+        if i1 < len(breaks) - 1:
+            hi, hk = breaks[i1 + 1], "search_bound"
+        breaks, kinds, freqs = breaks[i0:i1 + 1], kinds[i0:i1 + 1], freqs[i0:i1 + 1]
+    edges = [lo] + breaks + [hi]
+    verdicts = [stable_fn(_interior(edges[i], edges[i + 1], p0)) for i in range(len(edges) - 1)]
+    if any(v is None for v in verdicts):
+        notes.append("the model refused the parameter at some test points; those pieces are not listed as stable")
+    holding = [i for i in range(len(edges) - 1) if edges[i] < p0 < edges[i + 1]]
+    consistent = not holding or verdicts[holding[0]] == stable0
+    wins = _from_pieces(breaks, kinds, freqs, [bool(v) for v in verdicts], p0, lo_open, stable_fn, (lo, hi, lk, hk))
+    return wins, lo, hi, lk, hk, notes, how, consistent
 
 
 def _scan_points(p0, lo, hi, step):
@@ -331,9 +357,15 @@ def _scan_all(make, p0, lo, hi, lk, hk, lo_open, step, stable_fn):
         w = float(abs(complex(r[0]).imag))
         return 0.0 if w <= 1e-9 * max(1.0, abs(complex(r[0]))) else w
 
-    def cross(a, b):
-        pc = brentq(lambda p: _margin(make, p), a, b, xtol=1e-300, rtol=1e-10)
-        return pc, frequency(pc)
+    def cross(a, b, inside):
+        """The crossing between ``a`` and ``b`` (``inside`` is the stable one of the two); where the
+        model refuses a value on the way, the stable sample is reported as a search bound."""
+        try:
+            pc = brentq(lambda p: _margin(make, p), a, b, xtol=1e-300, rtol=1e-10)
+            w = frequency(pc)
+            return pc, _kind_of(w), w
+        except SEARCH_ERRORS:
+            return inside, "search_bound", None
 
     wins = []
     i = 0
@@ -350,15 +382,13 @@ def _scan_all(make, p0, lo, hi, lk, hk, lo_open, step, stable_fn):
         elif m[i - 1] is None:
             a, ak, aw = pts[i], "search_bound", None
         else:
-            pc, w = cross(pts[i - 1], pts[i])
-            a, ak, aw = pc, _kind_of(w), w
+            a, ak, aw = cross(pts[i - 1], pts[i], pts[i])
         if j == n - 1:
             b, bk, bw = (pts[-1], hk, None) if hk != "unbounded" else (None, hk, None)
         elif m[j + 1] is None:
             b, bk, bw = pts[j], "search_bound", None
         else:
-            pc, w = cross(pts[j], pts[j + 1])
-            b, bk, bw = pc, _kind_of(w), w
-        wins.append(_window(a, b, p0, None, lo_open, stable_fn, ak, bk, aw, bw))
+            b, bk, bw = cross(pts[j], pts[j + 1], pts[j])
+        wins.append(_window(a, b, p0, lo_open, stable_fn, ak, bk, aw, bw))
         i = j + 1
     return wins

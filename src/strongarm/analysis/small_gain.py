@@ -37,7 +37,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from .. import _poly
 from ..errors import AnalysisError
 from ..lti import TF, TFMatrix
 from ..models.compensators import Compensators
