@@ -186,9 +186,10 @@ def test_extreme_configured_value_still_gives_the_true_windows(part2):
     from strongarm.analysis.intervals import stable_intervals
 
     cfg = part2.with_value("compensator.Kh", 1e200)
-    ivs = stable_intervals(cfg, "compensator.Kh")
+    with np.errstate(over="ignore", invalid="ignore"):  # as the CLI runs: the roots at 1e200 overflow
+        ivs = stable_intervals(cfg, "compensator.Kh")
+        a = analyze(cfg, gain="compensator.Kh", include_variants=False)  # the verdict cross-check passes
     assert not ivs.stable_at_value
     assert [(w.lo, w.contains_value) for w in ivs.intervals] == [(0.0, False)]
     assert ivs.intervals[0].hi == pytest.approx(stable_interval(part2, "compensator.Kh").range[1], rel=1e-10)
-    a = analyze(cfg, gain="compensator.Kh", include_variants=False)  # the verdict cross-check passes
-    assert a.stable_intervals is ivs or len(a.stable_intervals.intervals) == 1
+    assert [(w.lo, w.contains_value) for w in a.stable_intervals.intervals] == [(0.0, False)]
