@@ -218,3 +218,23 @@ def test_variants_and_delay_study_are_cross_checked():
     assert contradictions(_analysis(delay=delay)) == []
     bad = contradictions(_analysis(stability=unstable, delay=delay))
     assert len(bad) == 1 and "equal-delay study" in bad[0]
+
+
+def test_small_gain_interval_inside_the_exact_one_with_delays(tmp_path):
+    """The issue's config with a well-damped H1 (zeta = 0.5): stable, and the small-gain condition
+    holds.  Its interval of human.K must lie inside the exact stable one; before the fix the grid
+    (0.01..100 rad/s) missed the ratio's rise near 263 rad/s and gave K < 105.2 against an exact
+    K < 103.56."""
+    from strongarm.analysis.consistency import interval_inside
+    from strongarm.analysis.exact import stable_interval
+
+    p = tmp_path / "damped.toml"
+    p.write_text((ISSUE_CONFIG % {"K": 10.0}).replace("den = [1.0, 0.5, 250000.0]", "den = [1.0, 500.0, 250000.0]"))
+    cfg = load_config(p)
+    exr = stable_interval(cfg, "human.K")
+    sgr = SG.small_gain_interval(cfg, "human.K")
+    assert exr.range is not None and sgr.range is not None
+    assert interval_inside(sgr.range, exr.range), (sgr.range, exr.range)
+    # at the small-gain end the sup ratio is 1 (to the interval's tolerance)
+    end = SG.small_gain(build_system(cfg.with_value("human.K", sgr.range[1])))
+    assert end.worst_ratio == pytest.approx(1.0, abs=1e-6)

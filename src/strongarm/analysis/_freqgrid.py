@@ -260,11 +260,45 @@ def _name_exponents(num, den, delays, taus, names):
 
 
 # ------------------------------------------------------------------ supremum
+def _dedupe(res, rtol=1e-3):
+    """Resonances closer than ``rtol`` in ``w0`` merged (the smallest damping kept)."""
+    out = []
+    for w0, z in sorted(res):
+        if out and abs(w0 - out[-1][0]) <= rtol * w0:
+            out[-1] = (out[-1][0], min(out[-1][1], z))
+        else:
+            out.append((w0, z))
+    return out
+
+
+def _zoom(fn, a: float, b: float, rounds: int = 6, n: int = 17) -> tuple[float, float]:
+    """Maximum of ``fn`` on ``[a, b]`` (rad/s): ``n`` log-spaced samples, then around the best
+    one again, ``rounds`` times (vectorised), then Brent's bounded method on the last bracket."""
+    la, lb = math.log10(a), math.log10(b)
+    best, xbest = -math.inf, la
+    for _ in range(rounds):
+        x = np.linspace(la, lb, n)
+        v = np.asarray(fn(10.0**x), float)
+        i = int(np.argmax(v))
+        if v[i] > best:
+            best, xbest = float(v[i]), float(x[i])
+        h = (lb - la) / (n - 1)
+        la, lb = max(la, x[i] - h), min(lb, x[i] + h)
+    f = lambda t: -float(np.asarray(fn(np.array([10.0**t])), float)[0])
+    res = minimize_scalar(f, bounds=(la, lb), method="bounded", options={"xatol": 1e-13 * max(1.0, abs(la))})
+    if -float(res.fun) > best:
+        best, xbest = -float(res.fun), float(res.x)
+    return best, 10.0**xbest
+
+
 def refined_sup(fn, grid: FrequencyGrid, values: np.ndarray, n_peaks: int = 8) -> tuple[float, float]:
-    """``(sup, w)`` of ``fn`` (vectorised, ``w`` in rad/s) from its ``values`` on ``grid``, refined
-    by bounded scalar maximisation (Brent, in ``log10 w``) around the ``n_peaks`` largest local
-    maxima of the grid and around every resonance ``w0 (1 +- 4 zeta)`` whose sampled values reach
-    half the grid maximum."""
+    """``(sup, w)`` of ``fn`` (vectorised, ``w`` in rad/s) from its ``values`` on ``grid``, refined by
+    bounded maximisation (:func:`_zoom`: vectorised zooming, then Brent in ``log10 w``) around the
+    ``n_peaks`` largest local maxima of the grid and around every resonance ``w0 (1 +- 4 zeta)``,
+    each where its sampled values reach half the grid maximum.  (The grid holds ``w0 (1 +- k zeta)``,
+    ``k = 1/4 .. 4``, so a resonance sampled below half the maximum cannot rise above it: its
+    half-power width is about ``2 zeta w0``; elsewhere the grid's 150 points per decade resolve
+    every peak of a function whose poles are at least 1 % damped.)"""
     w = grid.omega
     v = np.where(np.isfinite(values), values, np.inf)
     if np.any(np.isinf(v)):
@@ -278,21 +312,17 @@ def refined_sup(fn, grid: FrequencyGrid, values: np.ndarray, n_peaks: int = 8) -
         peaks.append(0)
     if v[-1] >= v[-2]:
         peaks.append(len(v) - 1)
-    peaks = sorted(peaks, key=lambda i: -v[i])[:n_peaks]
+    peaks = [i for i in sorted(peaks, key=lambda i: -v[i])[:n_peaks] if v[i] >= 0.5 * best]
     brackets = [(w[max(i - 1, 0)], w[min(i + 1, len(w) - 1)]) for i in peaks]
-    for w0, z in grid.resonances:
+    for w0, z in _dedupe(grid.resonances):
         a, b = max(w0 * (1 - 4 * z), w[0]), min(w0 * (1 + 4 * z), w[-1])
         inside = (w >= a) & (w <= b)
-        # the grid holds w0 (1 +- k zeta), k = 1/4 .. 4, so a resonance whose sampled peak is below
-        # half the grid maximum cannot rise above it (its half-power width is about 2 zeta w0)
         if a < b and np.any(inside) and np.max(v[inside]) >= 0.5 * best:
             brackets.append((a, b))
-    f = lambda x: -float(np.asarray(fn(np.array([10.0**x])), float)[0])
     for a, b in brackets:
         if not a < b:
             continue
-        res = minimize_scalar(f, bounds=(math.log10(a), math.log10(b)), method="bounded", options={"xatol": 1e-12})
-        val = -float(res.fun)
+        val, wv = _zoom(fn, a, b)
         if val > best:
-            best, wbest = val, 10.0 ** float(res.x)
+            best, wbest = val, wv
     return best, wbest
