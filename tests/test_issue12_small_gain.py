@@ -203,8 +203,13 @@ def test_small_gain_interval_must_lie_inside_the_exact_one():
     assert len(bad) == 1 and "not inside" in bad[0]
     bad = contradictions(_analysis(small_gain_range=_iv(0.0, None), exact_range=_iv(0.0, 81.0)))
     assert len(bad) == 1
-    bad = contradictions(_analysis(small_gain_range=_iv(0.0, 10.0), exact_range=_iv(None, None, holds=False)))
+    unstable = SimpleNamespace(stable=False, rightmost_root=complex(0.5, 3.0))
+    bad = contradictions(_analysis(stability=unstable, small_gain_range=_iv(0.0, 10.0),
+                                   exact_range=_iv(None, None, holds=False)))
     assert len(bad) == 1 and "not stable" in bad[0]
+    # an interval computed from a verdict unlike the report's own
+    bad = contradictions(_analysis(exact_range=_iv(None, None, holds=False)))
+    assert len(bad) == 1 and "the roots say the opposite" in bad[0]
 
 
 def test_variants_and_delay_study_are_cross_checked():

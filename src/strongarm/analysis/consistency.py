@@ -5,6 +5,7 @@ roots (``stability``), the small-gain condition (sufficient only, Part I eqs 32-
 intervals of a parameter on which each holds, the equal-delay study.  They are related:
 
 * small gain holds  =>  every root in the open left half-plane;
+* the intervals agree with the verdicts at the configured value they were computed from;
 * the small-gain interval of a parameter lies inside the exact stable interval containing the
   configured value (and the configured value is in it only when it is stable);
 * the stable intervals of a parameter contain the configured value exactly when it is stable,
@@ -60,6 +61,11 @@ def contradictions(a) -> list[str]:
         out.append(f"the small-gain condition holds (sup LHS/RHS {sg.worst_ratio:.6g}) but the exact analysis finds "
                    f"the unstable root {complex(st.rightmost_root):.6g}")
     sgr, exr = a.small_gain_range, a.exact_range
+    if exr is not None and bool(exr.holds_at_value) != bool(st.stable) and not _marginal(st.rightmost_root):
+        out.append(f"{a.gain}: the stable interval says the configured value is "
+                   f"{'stable' if exr.holds_at_value else 'unstable'}, the roots say the opposite")
+    if sgr is not None and sg is not None and bool(sgr.holds_at_value) != bool(sg.holds):
+        out.append(f"{a.gain}: the small-gain interval and the small-gain condition disagree at the configured value")
     if sgr is not None and sgr.range is not None:
         if exr is None or exr.range is None:
             out.append(f"{a.gain}: the small-gain condition holds on {sgr.range} but the configured value is not stable")

@@ -240,6 +240,10 @@ def small_gain(system: CoupledSystem, omega=None) -> SmallGainResult:
         rhs_fn = lambda w: both(w)[1]
         form = "mimo"
     notes += grid.notes
+    if any(v > 0 for v in delays.values()):
+        notes.append(f"with delays the supremum is sampled on {grid.omega.size} frequencies from {grid.omega[0]:.3g} to "
+                     f"{grid.omega[-1]:.3g} rad/s (including a linear grid resolving the delay ripple) and refined; "
+                     "beyond them the ratio is taken to follow its leading terms")
     r = ratio_fn(grid.omega)
     best_r, best_w = refined_sup(ratio_fn, grid, np.asarray(r, float))
     if limits[1] >= best_r and limits[1] > 0:
