@@ -119,9 +119,10 @@ def _tail_limit(ratio_fn, w_edge: float, toward: int, period: float | None = Non
 _NOMINAL: dict = {}
 
 
-def _nominal_stable(system: CoupledSystem) -> tuple[bool, list[str]]:
-    """Is the loop with ``H1 = H2 = 0`` stable (and its roots: the zeros of ``R``)?  Cached per (extender, human,
-    environment, delays): the blocks are immutable and compared by identity."""
+def _nominal_stable(system: CoupledSystem) -> tuple[bool, list[str], np.ndarray]:
+    """Is the loop with ``H1 = H2 = 0`` stable?  Also its roots (the zeros of ``R``, which the
+    frequency grid resolves).  Cached per (extender, human, environment, delays): the blocks are
+    immutable and compared by identity."""
     key = (system.extender, system.human, system.environment, tuple(sorted(system.delays.items())))
     if key in _NOMINAL:
         return _NOMINAL[key]
