@@ -17,6 +17,7 @@ __all__ = [
     "AnalysisError",
     "NotSupportedError",
     "NotApplicableError",
+    "InternalError",
 ]
 
 
@@ -70,4 +71,12 @@ class NotApplicableError(NotSupportedError, AttributeError):
     It is also an :class:`AttributeError`, so ``hasattr(system, "extender")`` stays a
     plain yes/no question while any other use is refused with a message (exit 2)
     instead of failing inside the analysis.
+    """
+
+
+class InternalError(RuntimeError):
+    """Two results of one analysis contradict each other (e.g. a sufficient condition holds
+    where the exact analysis finds an unstable root): a defect in strongarm, never the user's
+    input, so it is not a :class:`StrongarmError`.  The CLI reports it in one line as an
+    internal error (exit status 1); no verdict of that analysis is output.
     """

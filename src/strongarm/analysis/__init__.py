@@ -3,7 +3,9 @@ parameter path) and returns plain result objects; nothing here prints.
 
 :func:`analyze` runs the standard set (exact stability, small-gain condition,
 amplification, and the intervals of one parameter) for the CLI's
-``strongarm analyze``.
+``strongarm analyze``, and checks its verdicts against each other
+(:mod:`strongarm.analysis.consistency`): a contradiction raises
+:class:`~strongarm.errors.InternalError` instead of being reported.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from typing import Any
 from ..errors import StrongarmError
 
 from .amplification import AmplificationResult
+from .consistency import check_verdicts
 from .exact import IntervalResult, StabilityResult
 from .small_gain import SmallGainResult
 
@@ -45,6 +48,9 @@ class Analysis:
     amplification_slope : SlopeResult or None
         Static amplification against ``gain`` over its stable interval (Part II
         Fig. 12), when the system is stable and the static amplification is not 0.
+    stable_intervals : StableIntervals or None
+        Every stable interval of ``gain`` (on both sides of its value, also when the
+        configured value is unstable), each end with its kind and crossing frequency.
     """
 
     source: str
@@ -63,6 +69,7 @@ class Analysis:
     notes: list = field(default_factory=list)
     overrides: list = field(default_factory=list)
     amplification_slope: Any = None
+    stable_intervals: Any = None
 
 
 def analyze(cfg, gain: str | None = None, include_variants: bool = True, rate_hz: float | None = None) -> Analysis:
@@ -82,6 +89,7 @@ def analyze(cfg, gain: str | None = None, include_variants: bool = True, rate_hz
     from ..config import build_system, param_domain
     from .amplification import amplification
     from .exact import stability, stable_interval
+    from .intervals import stable_intervals
     from .small_gain import small_gain, small_gain_interval
 
     from ..system import QuasiPolynomialSystem
@@ -126,13 +134,14 @@ def analyze(cfg, gain: str | None = None, include_variants: bool = True, rate_hz
                 raise  # asked for (--rate): refused as `simulate --Ts` refuses it, not a note
             notes.append(f"sampled-loop analysis not done: {e}")
     gain = gain or cfg.model.analysis.gain
-    sgr = exr = slope = None
+    sgr = exr = slope = ivs = None
     if gain:
         param_domain(cfg, gain)  # unknown key or not a scalar model parameter -> ConfigError naming it
         if not blockless:
             sgr = small_gain_interval(cfg, gain)
         exr = stable_interval(cfg, gain)
-        for n in (sgr.notes if sgr else []) + exr.notes:
+        ivs = stable_intervals(cfg, gain)
+        for n in (sgr.notes if sgr else []) + exr.notes + ivs.notes:
             tagged = f"{gain}: {n}"
             if tagged not in notes:
                 notes.append(tagged)
@@ -159,7 +168,7 @@ def analyze(cfg, gain: str | None = None, include_variants: bool = True, rate_hz
                 small_gain_holds=vsg.holds if vsg else None,
                 static_amplification=vamp,
             )
-    return Analysis(
+    out = Analysis(
         source=cfg.source,
         title=cfg.model.title,
         variant=cfg.variant,
@@ -176,4 +185,7 @@ def analyze(cfg, gain: str | None = None, include_variants: bool = True, rate_hz
         notes=notes,
         overrides=[s if isinstance(s, str) else f"{s[0]}={s[1]}" for s in cfg.sets],
         amplification_slope=slope,
+        stable_intervals=ivs,
     )
+    check_verdicts(out)  # contradictory verdicts are a defect: raise InternalError, output none
+    return out
