@@ -1,0 +1,19 @@
+"""Identification: from a recording to a model with confidence intervals (issue 9).
+
+One concept a module: :mod:`.data` (reading and checking recordings),
+:mod:`.spectra` (Welch H1, coherence, the instrumented closed-loop estimate),
+:mod:`.models` (the parametric models, named by their config keys),
+:mod:`.fit` (weighted least squares, multi-start, covariance and intervals),
+:mod:`.bootstrap` (intervals by resampling segments), :mod:`.order`
+(AIC/BIC and held-out validation), :mod:`.quality` (VAF, NRMSE, whiteness),
+:mod:`.compare` (time-domain prediction), :mod:`.population` (several people),
+:mod:`.writeconfig` (a config with the fitted block), :mod:`.reproduce`
+(Part II App. A and the published arm parameters) and :mod:`.cli`.
+Results are dataclasses; nothing here prints or plots.
+"""
+
+from .data import FrequencyData, TimeData, load_data
+from .fit import FitResult, Parameter, fit
+from .models import Model, make_model
+
+__all__ = ["FrequencyData", "TimeData", "load_data", "FitResult", "Parameter", "fit", "Model", "make_model"]

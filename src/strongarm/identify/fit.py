@@ -1,0 +1,492 @@
+"""The fit engine: weighted least squares on a frequency response, with 95 % intervals.
+
+Residual of bin ``k`` (stacked as real and imaginary parts, :func:`scipy.optimize.least_squares`
+with the trust-region reflective method, bounds, analytic Jacobians where the model has one)::
+
+    complex:  e_k = w_k (H_model(j w_k) - H_k)
+    log:      e_k = w_k |H_k| log(H_model / H_k)       (log-magnitude and phase)
+
+Weights ``w_k``: ``sqrt(2) / std_k`` when the data give the std of each bin (then the
+real and imaginary residuals have unit variance), else from the coherence
+(``|H_k| sqrt((1 - gamma_k^2) / gamma_k^2)`` as the bin's relative error, Bendat & Piersol), else
+``1 / |H_k|`` (relative error).
+
+Parameters that must be ``> 0`` are fitted as ``log p`` (so their intervals are
+``exp(log p +- z sigma)``, never negative), ``>= 0`` ones and delays linearly
+within their bounds.  Several starts (the model's own initial estimates, then
+seeded random perturbations) guard against local minima; the best is kept and
+the result says how many starts reached it.
+
+Covariance: ``C = s^2 (J^T J)^-1`` from the Jacobian ``J`` at the solution (in
+the fitted coordinates), with ``s^2 = 1`` when the std of each bin is known
+(``sigma = "absolute"``) and ``s^2 = RSS / (2N - p)`` otherwise
+(``"scaled"``; then the interval uses Student's t with ``2N - p`` degrees of
+freedom).  The intervals are only as good as the linearisation: where
+parameters correlate strongly (a gain against a delay) the bootstrap over
+segments (:mod:`strongarm.identify.bootstrap`) gives intervals that do not rely on it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.stats import norm, t as student_t
+
+from ..errors import InputError
+from .data import FrequencyData
+from .models import Model, check_reference
+from .quality import Whiteness, nrmse, vaf_pct, whiteness
+
+__all__ = ["Parameter", "FitResult", "fit", "weights_for", "Transform"]
+
+_LOG_BOUND = 690.0
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A fitted (or fixed) parameter.
+
+    Attributes
+    ----------
+    name : str
+        Config key in the model's block.
+    value : float
+    ci95 : tuple of float
+        95 % interval ``(lo, hi)``; ``(value, value)`` when fixed.
+    std : float
+        Standard error (delta method for log-space parameters); 0 when fixed.
+    unit : str
+    fixed : bool
+    at_bound : bool
+        The estimate sits on a bound of its domain (the interval is then one-sided at best).
+    interval : str
+        How ``ci95`` was obtained: ``"jacobian"``, ``"jacobian (log)"``, ``"bootstrap"`` or ``"fixed"``.
+    """
+
+    name: str
+    value: float
+    ci95: tuple
+    std: float
+    unit: str
+    fixed: bool = False
+    at_bound: bool = False
+    interval: str = "jacobian"
+
+
+@dataclass
+class FitResult:
+    """The outcome of :func:`fit`.
+
+    Attributes
+    ----------
+    model : str
+        The model's name (``human.flesh_muscle``, ``tf:1/3``).
+    block : str
+        Config table of the parameters.
+    parameters : dict of str -> Parameter
+        Every parameter, fixed ones included, in the model's order.
+    free : list of str
+        The fitted ones.
+    correlation : numpy.ndarray
+        Correlation matrix of the free parameters (fitted coordinates).
+    cost : float
+        ``sum e^2`` at the solution.
+    dof : int
+        ``2 n_bins - len(free)``.
+    sigma : str
+        ``"absolute"`` or ``"scaled"`` (see the module docstring).
+    residual : str
+        ``"complex"`` or ``"log"``.
+    vaf_pct, nrmse : float
+        On the frequency response, weighted as in the fit.
+    whiteness : Whiteness
+        Of the weighted residual across bins.
+    n_bins : int
+    n_samples : int or None
+        Samples of the time series the response came from.
+    starts, starts_at_best : int
+        Starts run, and how many ended at the best cost.
+    notes : list of str
+    """
+
+    model: str
+    block: str
+    parameters: dict
+    free: list
+    correlation: np.ndarray
+    cost: float
+    dof: int
+    sigma: str
+    residual: str
+    vaf_pct: float
+    nrmse: float
+    whiteness: Whiteness
+    n_bins: int
+    n_samples: int | None
+    starts: int
+    starts_at_best: int
+    notes: list = field(default_factory=list)
+    data: FrequencyData | None = None
+    H_fit: np.ndarray | None = None
+    model_obj: Model | None = None
+    p: np.ndarray | None = None
+    theta: np.ndarray | None = None
+    cov_theta: np.ndarray | None = None
+    transform: "Transform | None" = None
+    weights: np.ndarray | None = None
+    time_vaf_pct: float | None = None
+    time_nrmse: float | None = None
+
+    def values(self) -> dict:
+        """``{name: value}`` of every parameter."""
+        return {k: v.value for k, v in self.parameters.items()}
+
+    def response(self, w) -> np.ndarray:
+        """The fitted model at ``w`` (rad/s)."""
+        return self.model_obj.response(self.p, np.asarray(w, float))
+
+    @property
+    def delay_s(self) -> dict:
+        """Fitted delays (s), by name."""
+        return {k: v.value for k, v in self.parameters.items()
+                if self.model_obj.params[self.model_obj.index(k)].domain == "delay" and not v.fixed}
+
+    @property
+    def order(self) -> tuple | None:
+        o = self.model_obj.options
+        return (o["nz"], o["np"]) if "nz" in o else None
+
+    def band(self, w, n: int = 300, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Pointwise 95 % band of ``|H|`` and phase (deg) at ``w`` from the parameter covariance.
+
+        Samples the fitted coordinates from ``N(theta, C)`` (``n`` draws), so it says what the
+        linearised intervals say; returns ``(mag_lo, mag_hi, phase_lo, phase_hi)``.
+        """
+        w = np.asarray(w, float)
+        rng = np.random.default_rng(seed)
+        C = self.cov_theta
+        if C is None or not np.all(np.isfinite(C)) or C.size == 0:
+            H = self.response(w)
+            return np.abs(H), np.abs(H), np.rad2deg(np.angle(H)), np.rad2deg(np.angle(H))
+        L = _psd_sqrt(C)
+        H0 = self.response(w)
+        mags, phs = [], []
+        for _ in range(n):
+            th = self.theta + L @ rng.standard_normal(self.theta.size)
+            th = np.clip(th, self.transform.lb, self.transform.ub)
+            H = self.model_obj.response(self.transform.to_p(th), w)
+            mags.append(np.abs(H))
+            phs.append(np.rad2deg(np.angle(H / H0)))
+        mags, phs = np.array(mags), np.array(phs)
+        ph0 = np.rad2deg(np.unwrap(np.angle(H0)))
+        return (np.percentile(mags, 2.5, axis=0), np.percentile(mags, 97.5, axis=0),
+                ph0 + np.percentile(phs, 2.5, axis=0), ph0 + np.percentile(phs, 97.5, axis=0))
+
+
+def _psd_sqrt(C):
+    vals, vecs = np.linalg.eigh((C + C.T) / 2)
+    return vecs * np.sqrt(np.maximum(vals, 0.0))
+
+
+class Transform:
+    """Between the full parameter vector ``p`` and the fitted coordinates ``theta`` (free, log where positive)."""
+
+    def __init__(self, model: Model, p_fixed: np.ndarray):
+        self.model = model
+        self.p_fixed = np.asarray(p_fixed, float)
+        self.free = np.flatnonzero(np.isnan(self.p_fixed))
+        doms = [model.params[i].domain for i in self.free]
+        self.log = np.array([d == "pos" for d in doms], bool)
+        lb, ub = [], []
+        for i, d in zip(self.free, doms):
+            prm = model.params[i]
+            if d == "pos":
+                lb.append(-_LOG_BOUND)
+                ub.append(_LOG_BOUND)
+            elif d in ("nonneg", "delay"):
+                lb.append(0.0)
+                ub.append(prm.hi)
+            else:
+                lb.append(-np.inf)
+                ub.append(np.inf)
+        self.lb, self.ub = np.array(lb), np.array(ub)
+
+    def to_p(self, theta) -> np.ndarray:
+        p = self.p_fixed.copy()
+        th = np.asarray(theta, float)
+        p[self.free] = np.where(self.log, np.exp(np.where(self.log, th, 0.0)), th)
+        return p
+
+    def to_theta(self, p) -> np.ndarray:
+        v = np.asarray(p, float)[self.free]
+        with np.errstate(divide="ignore"):
+            th = np.where(self.log, np.log(np.where(self.log, np.maximum(v, 1e-300), 1.0)), v)
+        return np.clip(th, self.lb, self.ub)
+
+    def dp_dtheta(self, theta) -> np.ndarray:
+        th = np.asarray(theta, float)
+        return np.where(self.log, np.exp(np.where(self.log, th, 0.0)), 1.0)
+
+
+def weights_for(data: FrequencyData) -> tuple[np.ndarray, str, bool]:
+    """``(w_k, how, absolute)``: the fit weights of each bin (see the module docstring)."""
+    H = data.H
+    absH = np.maximum(np.abs(H), 1e-300)
+    if data.std is not None:
+        absolute = data.segments is None  # a user's std is taken as known; one estimated from segments is not
+        how = "1/std of each bin" + ("" if absolute else " (estimated from the segments)")
+        return math.sqrt(2.0) / data.std, how, absolute
+    if data.coherence is not None:
+        g2 = np.clip(data.coherence, 1e-6, 0.999)
+        return 1.0 / (absH * np.sqrt((1 - g2) / g2)), "relative error from the coherence", False
+    return 1.0 / absH, "relative (1/|H|)", False
+
+
+def _residuals(model, tr, data, wt, kind):
+    w, H = data.w, data.H
+    jac_model = model.jacobian
+    if kind == "log":
+        wl = wt * np.abs(H)
+
+    def fun(th):
+        Hm = model.response(tr.to_p(th), w)
+        e = wt * (Hm - H) if kind == "complex" else wl * np.log(Hm / H)
+        return np.concatenate([e.real, e.imag])
+
+    if jac_model is None:
+        return fun, "2-point"
+
+    def jac(th):
+        p = tr.to_p(th)
+        Jc = jac_model(p, w)[:, tr.free] * tr.dp_dtheta(th)[None, :]
+        if kind == "complex":
+            Jc = wt[:, None] * Jc
+        else:
+            Jc = wl[:, None] * Jc / model.response(p, w)[:, None]
+        return np.vstack([Jc.real, Jc.imag])
+
+    return fun, jac
+
+
+def _perturb(rng, model, tr, theta0):
+    th = theta0.copy()
+    for k, i in enumerate(tr.free):
+        d = model.params[i].domain
+        if d == "pos":
+            th[k] += rng.uniform(-1.0, 1.0) * math.log(3.0)
+        elif d == "delay":
+            th[k] = rng.uniform(0.0, model.params[i].hi)
+        elif d == "nonneg":
+            th[k] = abs(th[k]) * math.exp(rng.uniform(-1.0, 1.0) * math.log(3.0))
+        else:
+            th[k] = th[k] * (1 + 0.3 * rng.standard_normal())
+    return np.clip(th, tr.lb, tr.ub)
+
+
+def fit(model: Model, data: FrequencyData, fixed: dict | None = None, n_starts: int = 4, seed: int = 0,
+        residual: str = "complex", starts: list | None = None, absolute: bool | None = None,
+        n_samples: int | None = None, method: str = "dogbox") -> FitResult:
+    """Fit ``model`` to ``data`` (see the module docstring).
+
+    Parameters
+    ----------
+    model : Model
+    data : FrequencyData
+    fixed : dict, optional
+        ``{name: value}`` of parameters held at a value.
+    n_starts : int
+        Starts in total (the model's initial estimates first, then random perturbations of the best).
+    seed : int
+        Seed of the perturbations (results are reproducible).
+    residual : str
+        ``"complex"`` or ``"log"``.
+    starts : list of arrays, optional
+        Full parameter vectors to start from instead of the model's estimates.
+    absolute : bool, optional
+        Override whether the weights are absolute (known std) or relative.
+    n_samples : int, optional
+        Recorded for the result (time-series source).
+    method : str
+        :func:`scipy.optimize.least_squares` method with bounds: ``"dogbox"`` (default: it
+        converges in far fewer evaluations than ``"trf"`` on the ill-conditioned valleys of
+        the delay models) or ``"trf"``.
+    """
+    if residual not in ("complex", "log"):
+        raise InputError(f"must be complex or log, got {residual!r}", "--residual")
+    if not (isinstance(n_starts, int) and n_starts >= 1):
+        raise InputError(f"must be an integer >= 1, got {n_starts!r}", "--starts")
+    fixed = dict(fixed or {})
+    p_fixed = np.full(len(model.params), np.nan)
+    for k, v in fixed.items():
+        i = model.index(k)
+        prm = model.params[i]
+        v = float(v)
+        if not math.isfinite(v):
+            raise InputError(f"must be finite, got {v}", f"--fix {k}")
+        if prm.domain == "pos" and v <= 0 or prm.domain in ("nonneg", "delay") and v < 0:
+            raise InputError(f"must be {'> 0' if prm.domain == 'pos' else '>= 0'}, got {v:g}", f"--fix {k}")
+        if prm.domain == "delay" and v > prm.hi:
+            raise InputError(f"{v:g} s is above --delay-max {prm.hi:g} s", f"--fix {k}")
+        p_fixed[i] = v / (model.scale[i] if model.scale is not None else 1.0)
+    for k, why in model.required_fixed.items():
+        if np.isnan(p_fixed[model.index(k)]):
+            raise InputError(why, f"--fix {k}")
+    n_free = int(np.isnan(p_fixed).sum())
+    if n_free == 0:
+        raise InputError("every parameter is fixed: nothing to fit", "--fix")
+    if 2 * data.n_bins <= n_free:
+        raise InputError(f"{data.n_bins} frequency bins (2 x {data.n_bins} real values) cannot determine "
+                         f"{n_free} parameters of {model.name}", "DATA")
+    if np.any(data.H == 0) and residual == "log":
+        raise InputError("the log residual needs a non-zero response at every bin", "DATA")
+    wt, how, abs_w = weights_for(data)
+    if absolute is not None:
+        abs_w = bool(absolute)
+    tr = Transform(model, p_fixed)
+    fun, jac = _residuals(model, tr, data, wt, residual)
+    cand = [np.asarray(s, float) for s in (starts if starts is not None else model.starts(data, p_fixed))]
+    notes: list[str] = list(data.notes)
+    if model.reference is not None and cand:
+        check_reference(model, cand[0], data.w)
+    thetas = [tr.to_theta(c) for c in cand][: max(1, n_starts)]
+    rng = np.random.default_rng(seed)
+    n_extra = max(0, n_starts - len(thetas))
+    kw = dict(method=method, jac=jac, bounds=(tr.lb, tr.ub), x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12)
+
+    def run(th0, budget):
+        th0 = np.clip(th0, tr.lb, tr.ub)
+        with np.errstate(all="ignore"):
+            f0 = fun(th0)
+        if not np.all(np.isfinite(f0)):
+            return None
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            r = least_squares(fun, th0, max_nfev=budget, **kw)
+        return r if np.isfinite(r.cost) else None
+
+    # stage 1: every start with a short budget; stage 2: the best few polished to convergence
+    short = 15 * (n_free + 1)
+    floor = 1e-24 * max(float(np.sum(np.abs(wt * data.H) ** 2)), 1e-300)  # rounding level of the cost
+    stage1 = []
+    for th0 in thetas:
+        r = run(th0, short)
+        if r is not None:
+            stage1.append(r)
+            if 2 * r.cost <= floor:
+                n_extra = 0
+                break  # the data are reproduced to rounding error: no start can do better
+    if not stage1:
+        raise InputError(f"no start of {model.name} gives a finite response on the data; check the model and "
+                         "the data's units", "--model")
+    best0 = min(stage1, key=lambda r: r.cost)
+    for _ in range(n_extra):
+        r = run(_perturb(rng, model, tr, best0.x), short)
+        if r is not None:
+            stage1.append(r)
+    stage1.sort(key=lambda r: r.cost)
+    polished = []
+    for r in stage1[:3]:
+        if r is not stage1[0] and r.cost > 10.0 * stage1[0].cost + 1e-300:
+            continue  # far above the best after stage 1: not worth polishing
+        rp = r if r.status > 0 else run(r.x, 400 * (n_free + 1))
+        polished.append(rp if rp is not None else r)
+    best = min(polished, key=lambda r: r.cost)
+    tol = 1e-6 * best.cost + 1e-20
+    at_best = sum(1 for r in polished if r.cost <= best.cost + tol) + sum(
+        1 for r in stage1[3:] if r.cost <= best.cost + tol)
+    results = stage1
+    if best.status == 0:
+        notes.append(f"the optimiser stopped at its evaluation limit ({best.nfev}) before its tolerances: "
+                     "the fit may not be converged")
+    theta = best.x
+    p = tr.to_p(theta)
+    if model.reference is not None:
+        check_reference(model, p, data.w)
+    e = best.fun
+    cost = float(np.sum(e**2))
+    m = e.size
+    dof = m - n_free
+    J = best.jac if not hasattr(best.jac, "toarray") else best.jac.toarray()
+    # covariance via an SVD of the column-equilibrated Jacobian
+    cn = np.linalg.norm(J, axis=0)
+    cn[cn == 0] = 1.0
+    U, sv, Vt = np.linalg.svd(J / cn, full_matrices=False)
+    rank_tol = sv.max() * max(J.shape) * np.finfo(float).eps * 1e3 if sv.size else 0.0
+    s2 = 1.0 if abs_w else (cost / dof if dof > 0 else float("inf"))
+    good = sv > rank_tol
+    inv_s2 = np.where(good, 1.0 / np.where(good, sv, 1.0) ** 2, np.inf)
+    with np.errstate(invalid="ignore"):
+        cov = (Vt.T * inv_s2) @ Vt if good.all() else np.full((n_free, n_free), np.inf)
+    cov = cov / cn[:, None] / cn[None, :] * s2
+    names = model.names
+    free_names = [names[i] for i in tr.free]
+    if not good.all() or (sv.size and sv.min() < 1e-10 * sv.max()):
+        v = Vt[-1] / cn
+        v = v / np.abs(v).max()
+        combo = " ".join(f"{c:+.3g} {free_names[k]}" for k, c in enumerate(v) if abs(c) > 0.05)
+        notes.append(f"not identifiable from these data: the direction ({combo}) changes the fit by almost "
+                     f"nothing (condition number {sv.max() / max(sv.min(), 1e-300):.3g}); fix one of these "
+                     "parameters or use richer data")
+    q = norm.ppf(0.975) if abs_w else student_t.ppf(0.975, max(dof, 1))
+    sd_th = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(sd_th, sd_th)
+    scale = model.scale if model.scale is not None else np.ones(len(names))
+    params: dict = {}
+    k_free = {int(i): k for k, i in enumerate(tr.free)}
+    for i, prm in enumerate(model.params):
+        val = float(p[i] * scale[i])
+        if i not in k_free:
+            params[prm.name] = Parameter(prm.name, val, (val, val), 0.0, prm.unit, fixed=True, interval="fixed")
+            continue
+        k = k_free[i]
+        sd = sd_th[k]
+        if prm.domain == "pos":
+            lo, hi = math.exp(theta[k] - q * sd) if np.isfinite(sd) else 0.0, \
+                math.exp(min(theta[k] + q * sd, _LOG_BOUND)) if np.isfinite(sd) else math.inf
+            params[prm.name] = Parameter(prm.name, val, (lo * scale[i], hi * scale[i]), float(val * sd), prm.unit,
+                                         interval="jacobian (log)")
+            continue
+        lo, hi = (p[i] - q * sd) * scale[i], (p[i] + q * sd) * scale[i]
+        bound = False
+        if prm.domain in ("nonneg", "delay"):
+            span = max(abs(p[i]), 1e-12)
+            bound = p[i] <= 1e-9 * span or (prm.domain == "delay" and p[i] >= prm.hi * (1 - 1e-9))
+            lo = max(lo, 0.0)
+            if prm.domain == "delay":
+                hi = min(hi, prm.hi)
+        if bound:
+            notes.append(f"{prm.name} = {val:.6g} is on a bound of its domain: its interval is one-sided and the "
+                         "Jacobian interval does not apply")
+        params[prm.name] = Parameter(prm.name, val, (float(lo), float(hi)), float(sd * scale[i]), prm.unit,
+                                     at_bound=bool(bound))
+    Hm = model.response(p, data.w)
+    wres = wt * (Hm - data.H)
+    big = np.argwhere(np.triu(np.abs(np.nan_to_num(corr)) > 0.95, 1))
+    if big.size:
+        pairs = ", ".join(f"{free_names[a]}~{free_names[b]} ({corr[a, b]:+.3f})" for a, b in big[:4])
+        notes.append(f"strongly correlated parameters: {pairs}; the Jacobian intervals rest on a linearisation "
+                     "(use --bootstrap N on time-series data for intervals that do not)")
+    if abs_w and dof > 0 and cost / dof > 4.0:
+        notes.append(f"chi^2/dof = {cost / dof:.3g} with the given std: the model does not explain the data to "
+                     "within its noise (or the std is too small); the intervals are too narrow")
+    if at_best < 2 and len(results) > 1:
+        notes.append(f"only 1 of {len(results)} starts reached the best fit: there may be other minima")
+    notes.append(f"weights: {how}; covariance {'absolute (known std)' if abs_w else 'scaled by the residual variance'}")
+    wh = whiteness(wres)
+    exact = cost <= 1e-20 * max(float(np.sum(np.abs(wt * data.H) ** 2)), 1e-300)
+    if exact:
+        notes.append("the model reproduces the data to rounding error (noise-free data?): the intervals "
+                     "and the whiteness test say nothing")
+    if not wh.white and not exact:
+        notes.append(f"the residuals are correlated across frequency (Ljung-Box p = {wh.p_value:.2g}): a model "
+                     "error, not only noise, remains")
+    return FitResult(
+        model=model.name, block=model.block, parameters=params, free=free_names,
+        correlation=np.nan_to_num(corr), cost=cost, dof=dof, sigma="absolute" if abs_w else "scaled",
+        residual=residual, vaf_pct=vaf_pct(data.H, Hm, wt), nrmse=nrmse(data.H, Hm, wt), whiteness=wh,
+        n_bins=data.n_bins, n_samples=n_samples, starts=len(results), starts_at_best=int(at_best), notes=notes,
+        data=data, H_fit=Hm, model_obj=model, p=p, theta=theta, cov_theta=cov, transform=tr, weights=wt,
+    )
