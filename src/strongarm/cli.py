@@ -1,6 +1,6 @@
 """strongarm: design, verify and simulate the controllers of human strength amplifiers.
 
-Commands: ``analyze | plot | simulate | delays | export-c | reproduce | examples``.
+Commands: ``analyze | plot | simulate | delays | export-c | reproduce | examples | identify``.
 
 Every error a user can cause exits with status 2 and one line on stderr
 (``strongarm: error: <field>: <problem>``), never a traceback.  Output files
@@ -25,6 +25,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .errors import ConfigError, StrongarmError
+from .identify import cli as identify_cli  # noqa: E402
 
 __all__ = ["main"]
 
@@ -209,6 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("examples", help="list the built-in example configs, or print one")
     e.add_argument("name", nargs="?", default=None)
+    identify_cli.add_parser(sub)
     return parser
 
 
@@ -465,6 +467,7 @@ def _main(argv) -> int:
             "export-c": cmd_export_c,
             "reproduce": cmd_reproduce,
             "examples": cmd_examples,
+            "identify": identify_cli.run,
         }[args.command]
         with _options({"delays": _DELAY_OPTIONS, "simulate": _SIM_OPTIONS}.get(args.command, {})):
             return handler(args)

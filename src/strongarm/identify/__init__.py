@@ -12,8 +12,15 @@ One concept a module: :mod:`.data` (reading and checking recordings),
 Results are dataclasses; nothing here prints or plots.
 """
 
-from .data import FrequencyData, TimeData, load_data
-from .fit import FitResult, Parameter, fit
-from .models import Model, make_model
+__all__ = ["FrequencyData", "TimeData", "load_data", "FitResult", "Parameter", "Model", "make_model"]  # fit: identify.fit.fit
 
-__all__ = ["FrequencyData", "TimeData", "load_data", "FitResult", "Parameter", "fit", "Model", "make_model"]
+_WHERE = {"FrequencyData": "data", "TimeData": "data", "load_data": "data", "FitResult": "fit",
+          "Parameter": "fit", "Model": "models", "make_model": "models"}
+
+
+def __getattr__(name):  # lazy: `strongarm identify`'s parser is built by every command, scipy is not needed there
+    if name in _WHERE:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    raise AttributeError(name)
