@@ -35,7 +35,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.stats import norm, t as student_t
 
-from ..errors import InputError
+from ..errors import InputError, ModelError
 from .data import FrequencyData
 from .models import Model, check_reference
 from .quality import Whiteness, nrmse, vaf_pct, whiteness
@@ -251,10 +251,23 @@ def _residuals(model, tr, data, wt, kind):
     if kind == "log":
         wl = wt * np.abs(H)
 
+    big = None
+
     def fun(th):
-        Hm = model.response(tr.to_p(th), w)
+        nonlocal big
+        try:
+            Hm = model.response(tr.to_p(th), w)
+        except ModelError:  # the block model refuses these values (e.g. a zero muscle impedance)
+            Hm = None
+        if Hm is None or not np.all(np.isfinite(Hm)):
+            if big is None:
+                big = 1e6 * np.sqrt(2.0 * H.size) * np.ones(2 * H.size)
+            return big  # a step there is rejected by the trust region
         e = wt * (Hm - H) if kind == "complex" else wl * np.log(Hm / H)
-        return np.concatenate([e.real, e.imag])
+        out = np.concatenate([e.real, e.imag])
+        if big is None:
+            big = np.full(out.size, 1e6 * max(1.0, float(np.abs(out).max())))
+        return out
 
     if jac_model is None:
         return fun, "2-point"
@@ -266,9 +279,20 @@ def _residuals(model, tr, data, wt, kind):
             Jc = wt[:, None] * Jc
         else:
             Jc = wl[:, None] * Jc / model.response(p, w)[:, None]
-        return np.vstack([Jc.real, Jc.imag])
+        out = np.vstack([Jc.real, Jc.imag])
+        if not np.all(np.isfinite(out)):  # at a singular point of the model: no direction from there
+            out = np.nan_to_num(out, nan=0.0, posinf=0.0, neginf=0.0)
+        return out
 
     return fun, jac
+
+
+def _valid(model, p, w) -> bool:
+    try:
+        with np.errstate(all="ignore"):
+            return bool(np.all(np.isfinite(model.response(p, w))))
+    except ModelError:
+        return False
 
 
 def _perturb(rng, model, tr, theta0):
@@ -360,10 +384,13 @@ def fit(model: Model, data: FrequencyData, fixed: dict | None = None, n_starts: 
         th0 = np.clip(th0, tr.lb, tr.ub)
         with np.errstate(all="ignore"):
             f0 = fun(th0)
-        if not np.all(np.isfinite(f0)):
+        if not np.all(np.isfinite(f0)) or not _valid(model, tr.to_p(th0), data.w):
             return None
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            r = least_squares(fun, th0, max_nfev=budget, **kw)
+        try:
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                r = least_squares(fun, th0, max_nfev=budget, **kw)
+        except np.linalg.LinAlgError:
+            return None
         return r if np.isfinite(r.cost) else None
 
     # stage 1: every start with a short budget; stage 2: the best few polished to convergence
@@ -409,6 +436,9 @@ def fit(model: Model, data: FrequencyData, fixed: dict | None = None, n_starts: 
     m = e.size
     dof = m - n_free
     J = best.jac if not hasattr(best.jac, "toarray") else best.jac.toarray()
+    if not np.all(np.isfinite(J)):
+        J = np.nan_to_num(J, nan=0.0, posinf=0.0, neginf=0.0)
+        notes.append("the Jacobian at the solution is not finite everywhere: the intervals are not reliable")
     # covariance via an SVD of the column-equilibrated Jacobian
     cn = np.linalg.norm(J, axis=0)
     cn[cn == 0] = 1.0

@@ -136,6 +136,10 @@ class Model:
 # --------------------------------------------------------------- helpers
 def _lstsq(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Least squares ``A x ~ b`` (complex rows split into real ones; columns equilibrated)."""
+    ok = np.all(np.isfinite(A), axis=1) & np.isfinite(b)
+    if ok.sum() < A.shape[1]:
+        return np.zeros(A.shape[1])
+    A, b = A[ok], b[ok]
     Ar = np.vstack([A.real, A.imag])
     br = np.concatenate([b.real, b.imag])
     scale = np.linalg.norm(Ar, axis=0)
@@ -234,10 +238,15 @@ def _human_flesh_muscle() -> Model:
                 continue
             wt = 1.0 / np.abs(I2[ok])
             A = np.column_stack([s[ok] ** 2, s[ok], np.ones(ok.sum())])
-            x = np.maximum(_lstsq(A * wt[:, None], I2[ok] * wt), 0.0)
+            x = _lstsq(A * wt[:, None], I2[ok] * wt)
+            # a negative estimate becomes a small positive one (a zero muscle impedance has no response)
+            wm = float(np.sqrt(w[0] * w[-1]))
+            mid = float(np.median(np.abs(I2[ok])))
+            x = np.maximum(x, [1e-3 * mid / wm**2, 1e-3 * mid / wm, 0.0])
             out.append(_fill(p_fixed, np.r_[I1, x]))
-        if not out:
-            out.append(_fill(p_fixed, np.array([top * 2, 1.0, 1.0, 0.0])))
+        wm = float(np.sqrt(w[0] * w[-1]))
+        mid = float(np.median(np.abs(H)))
+        out.append(_fill(p_fixed, np.array([top * 2, 0.5 * mid / wm**2, 0.5 * mid / wm, 0.0])))
         return out
 
     return Model("human.flesh_muscle", "human", params, response, starts, jacobian=jac,
