@@ -378,7 +378,7 @@ def fit(model: Model, data: FrequencyData, fixed: dict | None = None, n_starts: 
     thetas = [tr.to_theta(c) for c in cand][: max(1, n_starts)]
     rng = np.random.default_rng(seed)
     n_extra = max(0, n_starts - len(thetas))
-    kw = dict(method=method, jac=jac, bounds=(tr.lb, tr.ub), x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12)
+    kw = dict(method=method, jac=jac, bounds=(tr.lb, tr.ub), x_scale="jac", ftol=1e-10, xtol=1e-10, gtol=1e-10)
 
     def run(th0, budget):
         th0 = np.clip(th0, tr.lb, tr.ub)
@@ -414,9 +414,14 @@ def fit(model: Model, data: FrequencyData, fixed: dict | None = None, n_starts: 
             stage1.append(r)
     stage1.sort(key=lambda r: r.cost)
     polished = []
+    conv = [r.cost for r in stage1 if r.status > 0]
+    best_conv = min(conv) if conv else np.inf
     for r in stage1[:3]:
         if r is not stage1[0] and r.cost > 10.0 * stage1[0].cost + 1e-300:
             continue  # far above the best after stage 1: not worth polishing
+        if r.status == 0 and r.cost >= best_conv:
+            polished.append(r)  # a converged start is already at least as good
+            continue
         rp = r if r.status > 0 else run(r.x, 400 * (n_free + 1))
         polished.append(rp if rp is not None else r)
     best = min(polished, key=lambda r: r.cost)
@@ -439,30 +444,47 @@ def fit(model: Model, data: FrequencyData, fixed: dict | None = None, n_starts: 
     if not np.all(np.isfinite(J)):
         J = np.nan_to_num(J, nan=0.0, posinf=0.0, neginf=0.0)
         notes.append("the Jacobian at the solution is not finite everywhere: the intervals are not reliable")
-    # covariance via an SVD of the column-equilibrated Jacobian
-    cn = np.linalg.norm(J, axis=0)
-    cn[cn == 0] = 1.0
-    U, sv, Vt = np.linalg.svd(J / cn, full_matrices=False)
-    rank_tol = sv.max() * max(J.shape) * np.finfo(float).eps * 1e3 if sv.size else 0.0
-    s2 = 1.0 if abs_w else (cost / dof if dof > 0 else float("inf"))
-    good = sv > rank_tol
-    inv_s2 = np.where(good, 1.0 / np.where(good, sv, 1.0) ** 2, np.inf)
-    with np.errstate(invalid="ignore"):
-        cov = (Vt.T * inv_s2) @ Vt if good.all() else np.full((n_free, n_free), np.inf)
-    cov = cov / cn[:, None] / cn[None, :] * s2
     names = model.names
     free_names = [names[i] for i in tr.free]
-    if not good.all() or (sv.size and sv.min() < 1e-10 * sv.max()):
-        v = Vt[-1] / cn
-        v = v / np.abs(v).max()
-        combo = " ".join(f"{c:+.3g} {free_names[k]}" for k, c in enumerate(v) if abs(c) > 0.05)
-        notes.append(f"not identifiable from these data: the direction ({combo}) changes the fit by almost "
-                     f"nothing (condition number {sv.max() / max(sv.min(), 1e-300):.3g}); fix one of these "
-                     "parameters or use richer data")
+    s2 = 1.0 if abs_w else (cost / dof if dof > 0 else float("inf"))
     q = norm.ppf(0.975) if abs_w else student_t.ppf(0.975, max(dof, 1))
-    sd_th = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    with np.errstate(invalid="ignore", divide="ignore"):
+    # parameters on a bound, and parameters the fit does not depend on at all there (a reflex delay
+    # whose gain is 0), are left out of the covariance of the others
+    cn_all = np.linalg.norm(J, axis=0)
+    on_bound = np.zeros(n_free, bool)
+    for k, i in enumerate(tr.free):
+        prm = model.params[i]
+        if prm.domain in ("nonneg", "delay"):
+            on_bound[k] = p[i] <= 1e-9 * max(abs(p[i]), 1e-12) or (prm.domain == "delay" and p[i] >= prm.hi * (1 - 1e-9))
+    dead = cn_all <= 1e-10 * max(float(cn_all.max()) if cn_all.size else 0.0, 1e-300)
+    inner = ~on_bound & ~dead
+    cov = np.full((n_free, n_free), np.inf)
+    ii = np.flatnonzero(inner)
+    if ii.size:
+        Ji = J[:, ii]
+        cn = np.linalg.norm(Ji, axis=0)
+        U, sv, Vt = np.linalg.svd(Ji / cn, full_matrices=False)
+        rank_tol = sv.max() * max(Ji.shape) * np.finfo(float).eps * 1e3
+        good = sv > rank_tol
+        if good.all():
+            ci = (Vt.T / sv**2) @ Vt / cn[:, None] / cn[None, :] * s2
+            cov[np.ix_(ii, ii)] = ci
+        if not good.all() or sv.min() < 1e-10 * sv.max():
+            v = Vt[-1] / cn
+            v = v / np.abs(v).max()
+            combo = " ".join(f"{c:+.3g} {free_names[ii[k]]}" for k, c in enumerate(v) if abs(c) > 0.05)
+            notes.append(f"not identifiable from these data: the direction ({combo}) changes the fit by almost "
+                         f"nothing (condition number {sv.max() / max(sv.min(), 1e-300):.3g}); fix one of these "
+                         "parameters or use richer data")
+    for k in np.flatnonzero(dead):
+        notes.append(f"{free_names[k]} does not affect the fit at the solution (another parameter switches its "
+                     "term off): it is not identified, its interval is its whole domain")
+    # one-sided intervals of the parameters on a bound: conditional standard error of that parameter alone
+    sd_cond = np.where(cn_all > 0, np.sqrt(s2) / np.where(cn_all > 0, cn_all, 1.0), np.inf)
+    with np.errstate(invalid="ignore"):
+        sd_th = np.sqrt(np.maximum(np.diag(cov), 0.0))
         corr = cov / np.outer(sd_th, sd_th)
+    corr[~np.isfinite(corr)] = 0.0
     scale = model.scale if model.scale is not None else np.ones(len(names))
     params: dict = {}
     k_free = {int(i): k for k, i in enumerate(tr.free)}
@@ -472,26 +494,32 @@ def fit(model: Model, data: FrequencyData, fixed: dict | None = None, n_starts: 
             params[prm.name] = Parameter(prm.name, val, (val, val), 0.0, prm.unit, fixed=True, interval="fixed")
             continue
         k = k_free[i]
+        hi_dom = prm.hi if prm.domain == "delay" else math.inf
+        if dead[k]:
+            params[prm.name] = Parameter(prm.name, val, (0.0 if prm.domain != "real" else -math.inf, hi_dom),
+                                         math.inf, prm.unit, at_bound=bool(on_bound[k]), interval="not identified")
+            continue
+        if on_bound[k]:
+            sd = sd_cond[k]
+            at_lo = p[i] <= prm.hi / 2
+            lo, hi = (0.0, min(q * sd, hi_dom)) if at_lo else (max(prm.hi - q * sd, 0.0), prm.hi)
+            notes.append(f"{prm.name} = {val:.6g} is on a bound of its domain: its interval is one-sided (the "
+                         "conditional standard error, the others held)")
+            params[prm.name] = Parameter(prm.name, val, (float(lo * scale[i]), float(hi * scale[i])),
+                                         float(sd * scale[i]), prm.unit, at_bound=True, interval="one-sided")
+            continue
         sd = sd_th[k]
         if prm.domain == "pos":
-            lo, hi = math.exp(theta[k] - q * sd) if np.isfinite(sd) else 0.0, \
-                math.exp(min(theta[k] + q * sd, _LOG_BOUND)) if np.isfinite(sd) else math.inf
+            lo = math.exp(theta[k] - q * sd) if np.isfinite(sd) else 0.0
+            hi = math.exp(min(theta[k] + q * sd, _LOG_BOUND)) if np.isfinite(sd) else math.inf
             params[prm.name] = Parameter(prm.name, val, (lo * scale[i], hi * scale[i]), float(val * sd), prm.unit,
                                          interval="jacobian (log)")
             continue
         lo, hi = (p[i] - q * sd) * scale[i], (p[i] + q * sd) * scale[i]
-        bound = False
         if prm.domain in ("nonneg", "delay"):
-            span = max(abs(p[i]), 1e-12)
-            bound = p[i] <= 1e-9 * span or (prm.domain == "delay" and p[i] >= prm.hi * (1 - 1e-9))
             lo = max(lo, 0.0)
-            if prm.domain == "delay":
-                hi = min(hi, prm.hi)
-        if bound:
-            notes.append(f"{prm.name} = {val:.6g} is on a bound of its domain: its interval is one-sided and the "
-                         "Jacobian interval does not apply")
-        params[prm.name] = Parameter(prm.name, val, (float(lo), float(hi)), float(sd * scale[i]), prm.unit,
-                                     at_bound=bool(bound))
+            hi = min(hi, hi_dom)
+        params[prm.name] = Parameter(prm.name, val, (float(lo), float(hi)), float(sd * scale[i]), prm.unit)
     Hm = model.response(p, data.w)
     wres = wt * (Hm - data.H)
     big = np.argwhere(np.triu(np.abs(np.nan_to_num(corr)) > 0.95, 1))
