@@ -148,6 +148,19 @@ def _lstsq(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     return x
 
 
+def _lstsq_fast(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`_lstsq` by the normal equations of the equilibrated columns (for start estimates only)."""
+    Ar = np.vstack([A.real, A.imag])
+    br = np.concatenate([b.real, b.imag])
+    sc = np.linalg.norm(Ar, axis=0)
+    sc[sc == 0] = 1.0
+    An = Ar / sc
+    try:
+        return np.linalg.solve(An.T @ An, An.T @ br) / sc
+    except np.linalg.LinAlgError:
+        return _lstsq(A, b)
+
+
 def _fill(p_fixed: np.ndarray, values: np.ndarray) -> np.ndarray:
     out = np.array(p_fixed, float)
     free = np.isnan(out)
@@ -320,7 +333,7 @@ def _human_servo_reflex(delay_max: float) -> Model:
             V = np.column_stack([s**2, s, np.ones_like(s), np.exp(-s * d1), s * np.exp(-s * d2)])
             g = 1.0 / np.maximum(np.abs(H * V[:, 0]), 1e-300)
             for _ in range(3):
-                z = _lstsq(np.column_stack([V, -H[:, None] * V[:, 1:]]) * g[:, None], H * V[:, 0] * g)
+                z = _lstsq_fast(np.column_stack([V, -H[:, None] * V[:, 1:]]) * g[:, None], H * V[:, 0] * g)
                 a, b = z[:5], np.r_[1.0, z[5:]]
                 g = 1.0 / np.maximum(np.abs(V @ b), 1e-300)
             E = float(np.dot(a[idx], b[idx]) / np.dot(b[idx], b[idx])) if np.isnan(p_fixed[5]) else p_fixed[5]
@@ -329,6 +342,8 @@ def _human_servo_reflex(delay_max: float) -> Model:
             den = b[2] - a[2] / E
             J = la**2 * E / den if den > 0 else 1e-3
             J, B, K, KGp, KGv = J * a / E
+            if not np.all(np.isfinite([J, B, K, KGp, KGv])):
+                return np.inf, None
             J = max(J, 1e-9)
             K = max(K, 1e-3 * max(abs(KGp), abs(KGv), 1e-6))  # K <= 0: keep the reflex gains finite
             p = _fill(p_fixed, np.array([J, max(B, 0), K, max(KGp / K, 0), max(KGv / K, 0), E, la, d1, d2]))
