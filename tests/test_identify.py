@@ -335,8 +335,7 @@ def test_bootstrap_over_segments_gives_intervals_around_the_estimate():
 # ----------------------------------------------------------------- bad input
 def test_more_parameters_than_data_is_refused():
     w = np.array([1.0, 2.0])
-    with pytest.raises(InputError):
-        FrequencyData.__init__  # noqa: B018  (constructing is allowed; the fit refuses)
+    with pytest.raises(InputError, match="2 frequency bins .* cannot determine 8 parameters"):
         fit(make_model("human.servo_reflex"), FrequencyData(w, np.array([1 + 1j, 2 + 1j])), fixed={"la": 0.3})
 
 

@@ -199,3 +199,21 @@ def test_bad_data_exits_2_with_one_line(tmp_path, capsys):
     one_line_error(capsys, ["identify", ok, "--model", "human.flesh_muscle", "--fix", "I_m1=-3"], "must be > 0")
     one_line_error(capsys, ["identify", ok, "--model", "human.flesh_muscle", "--people-out",
                             str(tmp_path / "pp.csv")], "several DATA files")
+
+
+def test_servo_reflex_into_the_gadi_config_analyses_with_the_fitted_delays(tmp_path, capsys):
+    from strongarm.identify.models import servo_reflex_response
+
+    w = np.logspace(-1, 2, 120)
+    p = [0.1, 0.89, 4.0, 2.0, 0.3, 920.0, 0.35, 0.03, 0.06]
+    data = write_freq(tmp_path / "arm.csv", w, servo_reflex_response(p, w))
+    out = tmp_path / "gadi_fitted.toml"
+    # la is taken from the config (0.35 m): not identifiable from S_h
+    assert main(["identify", data, "--model", "human.servo_reflex", "--into", "gadi2013", "-o", str(out), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["parameters"]["la"]["fixed"] is True
+    assert d["delay_s"] == pytest.approx({"d1": 0.03, "d2": 0.06}, rel=1e-6)
+    h = load_config(out).model.human
+    assert (h.d1, h.d2, h.Gp) == pytest.approx((0.03, 0.06, 2.0), rel=1e-6)
+    assert main(["delays", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["configured_delays_s"] == pytest.approx({"d1": 0.03, "d2": 0.06})
