@@ -163,14 +163,18 @@ class FitResult:
         """Pointwise 95 % band of ``|H|`` and phase (deg) at ``w`` from the parameter covariance.
 
         Samples the fitted coordinates from ``N(theta, C)`` (``n`` draws), so it says what the
-        linearised intervals say; returns ``(mag_lo, mag_hi, phase_lo, phase_hi)``.
+        linearised intervals say (parameters on a bound or not identified are held at their
+        value); returns ``(mag_lo, mag_hi, phase_lo, phase_hi)``.
         """
         w = np.asarray(w, float)
         rng = np.random.default_rng(seed)
         C = self.cov_theta
-        if C is None or not np.all(np.isfinite(C)) or C.size == 0:
+        if C is None or C.size == 0 or not np.isfinite(C).any():
             H = self.response(w)
             return np.abs(H), np.abs(H), np.rad2deg(np.angle(H)), np.rad2deg(np.angle(H))
+        # parameters without a finite variance (on a bound, not identified) are held at their value
+        ok = np.isfinite(np.diag(C))
+        C = np.where(np.outer(ok, ok), np.nan_to_num(C, nan=0.0, posinf=0.0, neginf=0.0), 0.0)
         L = _psd_sqrt(C)
         H0 = self.response(w)
         mags, phs = [], []
