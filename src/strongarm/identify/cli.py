@@ -171,10 +171,11 @@ def identify_one(path, args, cfg=None, fixed=None):
     if name == "human.servo_reflex" and "la" not in fixed and cfg is not None \
             and getattr(cfg.model.human, "type", None) == "servo_reflex":
         fixed["la"] = cfg.model.human.la  # the arm length of the config (measured, not identifiable)
+    holdout = _holdout_split(extras["time"], freq, args) if name.startswith("tf:") else None
     if name.startswith("tf:") and args.select_order:
         nz, npl = parse_tf_order(name)
-        val = None
-        sel = select_order(freq, npl, delay=args.delay, delay_max=args.delay_max, validation=val, max_nz=nz,
+        est, val = holdout if holdout is not None else (freq, None)
+        sel = select_order(est, npl, delay=args.delay, delay_max=args.delay_max, validation=val, max_nz=nz,
                            seed=args.seed)
         extras["selection"] = sel
         name = f"tf:{sel.chosen[0]}/{sel.chosen[1]}"
@@ -188,7 +189,9 @@ def identify_one(path, args, cfg=None, fixed=None):
         nz, npl = result.order
         if sel is None and npl >= 2:
             # the over-fit check: this order against the smaller ones
-            sel = _sel(freq, npl, delay=args.delay, delay_max=args.delay_max, max_nz=nz, seed=args.seed)
+            est, val = holdout if holdout is not None else (freq, None)
+            sel = _sel(est, npl, delay=args.delay, delay_max=args.delay_max, validation=val, max_nz=nz,
+                       seed=args.seed)
             extras["selection"] = sel
         reasons = overfit_reasons(sel, nz, npl, result) if sel is not None else []
         extras["overfit"] = reasons
@@ -211,6 +214,33 @@ def identify_one(path, args, cfg=None, fixed=None):
         extras["comparison"] = cmp
         result.time_vaf_pct, result.time_nrmse = cmp.vaf_pct, cmp.nrmse
     return result, extras
+
+
+def _holdout_split(time_info, freq, args):
+    """For a time series: the response of the first two thirds (estimation) and of the last third
+    (validation), on the bins kept in ``freq``; None when the record is too short for that."""
+    if time_info is None:
+        return None
+    from .data import TimeData
+    from .spectra import default_nperseg, frf_from_time
+
+    data, inp, out, sign = time_info
+    n = data.n_samples
+    cut = (2 * n) // 3
+    nper = args.segment or default_nperseg(n)  # the bins of the full estimate
+    parts = []
+    for a, b in ((0, cut), (cut, n)):
+        sub = TimeData(data.t[a:b], {k: v[a:b] for k, v in data.signals.items()}, data.source)
+        try:
+            f = frf_from_time(sub, inp, out, instrument=args.instrument, nperseg=nper,
+                              noverlap=args.overlap, window=args.window, sign=sign)
+        except InputError:
+            return None
+        keep = np.isclose(f.w[:, None], freq.w[None, :], rtol=1e-12, atol=0).any(axis=1)
+        if keep.sum() < 3:
+            return None
+        parts.append(f.subset(keep))
+    return parts[0], parts[1]
 
 
 def result_to_json(result, extras=None) -> dict:

@@ -36,7 +36,7 @@ from scipy.signal import get_window
 from ..errors import InputError
 from .data import FrequencyData, TimeData
 
-__all__ = ["SegmentSpectra", "segment_spectra", "estimate_response", "frf_from_time"]
+__all__ = ["SegmentSpectra", "segment_spectra", "estimate_response", "frf_from_time", "default_nperseg"]
 
 
 @dataclass(frozen=True)
@@ -147,11 +147,19 @@ def estimate_response(seg: SegmentSpectra, source: str = "") -> FrequencyData:
     H, coh, std = seg.estimate()
     ok = np.isfinite(H) & np.isfinite(std) & (std > 0)
     kind = "instrumented S_ry/S_rx" if seg.R is not None else "H1 = S_xy/S_xx"
+    dw = float(seg.w[0])
     notes = (f"frequency response estimated from the time series by Welch's method ({kind}), "
-             f"{seg.n_segments} segments; std per bin from the segment residuals",)
+             f"{seg.n_segments} segments, resolution {dw:.4g} rad/s; std per bin from the segment residuals; "
+             f"dynamics below about {3 * dw:.3g} rad/s are seen only through the window's leakage (biased): "
+             "use a longer --segment to resolve them",)
     seg_ok = seg.subset(ok)
     return FrequencyData(w=seg.w[ok], H=H[ok], coherence=coh[ok], std=std[ok], source=source,
                          n_avg=seg.n_segments, segments=seg_ok, notes=notes)
+
+
+def default_nperseg(n: int) -> int:
+    """The power of two giving about 16 half-overlapping segments of ``n`` samples (at least 64)."""
+    return min(max(64, 2 ** int(np.floor(np.log2(max(n / 8.5, 64))))), n)
 
 
 def frf_from_time(data: TimeData, input_col: str, output_col: str, instrument: str | None = None,
@@ -170,8 +178,7 @@ def frf_from_time(data: TimeData, input_col: str, output_col: str, instrument: s
     if r is not None and np.ptp(r) == 0:
         raise InputError(f"{data.source}: the instrument column {instrument!r} is constant", "--instrument")
     if nperseg is None:
-        nperseg = max(64, 2 ** int(np.floor(np.log2(max(data.n_samples / 8.5, 64)))))
-        nperseg = min(nperseg, data.n_samples)
+        nperseg = default_nperseg(data.n_samples)
     seg = segment_spectra(x, y, data.dt, nperseg, noverlap, window, r=r, sign=sign)
     if seg.n_segments < 2:
         raise InputError(f"{data.source}: one segment only; a shorter --segment is needed for coherence", "--segment")
