@@ -363,3 +363,33 @@ def test_part2_appendix_a_and_published_arm_parameters_round_trip():
     assert max(r.rel_error for r in rows) < 1e-6
     assert {"I_m1", "gamma", "phi", "J", "B", "K", "Gp", "Gv", "E", "d1", "d2"} <= {r.quantity for r in rows}
     assert "| `omega_e` |" in rows_markdown(rows)
+
+
+def test_servo_reflex_from_the_fad_simulator():
+    """Gadi et al.'s device with reflex delays d1 = 25 ms, d2 = 50 ms, the person passive (theta_vd = 0),
+    a random load on the block; S_h = -f_eh/y_e from the simulator (RK4, 1 ms, 60 s).  The estimated
+    response is within 1 % of the block model's (median over the bins), and the fit returns the flesh
+    stiffness E, the arm inertia J and the velocity-reflex delay d2 to within 2 %.  The position-reflex
+    term K Gp e^{-s d1} is not resolved at this accuracy: the fit puts Gp on its bound and says so."""
+    from scipy.signal import butter, sosfilt
+
+    from strongarm.config import load_example
+    from strongarm.sim.engine import simulate
+    from strongarm.sim.inputs import Signal
+    from strongarm.sim.run import config_model
+
+    cfg = load_example("gadi2013", sets=["human.d1=0.025", "human.d2=0.05"])
+    dt, T = 1e-3, 60.0
+    t = np.arange(0, T + dt / 2, dt)
+    r = 50 * sosfilt(butter(4, 2 * 20 * dt, output="sos"), np.random.default_rng(0).standard_normal(t.size))
+    res = simulate(config_model(cfg, None), Signal("csv", {}, (t, 0 * t)), Signal("csv", {}, (t, r)),
+                   duration=T, dt=dt, initial="rest")
+    f = frf_from_time(TimeData(res.t, dict(res.signals), "sim"), "y_e", "f_eh", nperseg=4096, sign=-1)
+    f = f.subset((f.coherence > 0.5) & (f.w < 2 * np.pi * 15))
+    p = [0.1, 0.89, 4.0, 2.0, 0.3, 920.0, 0.35, 0.025, 0.05]
+    assert np.median(np.abs(f.H / sh_servo_block(p, f.w) - 1)) < 0.01
+    rr = fit(make_model("human.servo_reflex"), f, fixed={"la": 0.35})
+    for k, v in (("E", 920.0), ("J", 0.1), ("d2", 0.05)):
+        assert rr.parameters[k].value == pytest.approx(v, rel=0.02), k
+    if rr.parameters["Gp"].at_bound:
+        assert any("Gp" in n and "bound" in n for n in rr.notes)
