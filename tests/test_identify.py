@@ -159,7 +159,7 @@ def test_intervals_cover_the_truth_90_to_99_percent():
     n = 200
     for _ in range(n):
         d = FrequencyData(w, H0 + _noise(rng, std, w.size), std=std)
-        r = fit(m, d, n_starts=1, starts=[p])
+        r = fit(m, d, n_starts=1)
         for k, name in enumerate(names):
             lo, hi = r.parameters[name].ci95
             hits[k] += lo <= p[k] <= hi
@@ -178,7 +178,7 @@ def test_scaled_intervals_cover_with_unknown_noise():
     n = 200
     for _ in range(n):
         H = H0 * (1 + _noise(rng, 0.03, w.size))
-        r = fit(m, FrequencyData(w, H), n_starts=1, starts=[p])
+        r = fit(m, FrequencyData(w, H), n_starts=1)
         assert r.sigma == "scaled"
         for k, name in enumerate(["I", "B", "K"]):
             lo, hi = r.parameters[name].ci95
