@@ -398,7 +398,7 @@ def fit(model: Model, data: FrequencyData, fixed: dict | None = None, n_starts: 
         return r if np.isfinite(r.cost) else None
 
     # stage 1: every start with a short budget; stage 2: the best few polished to convergence
-    short = 15 * (n_free + 1)
+    short = 8 * (n_free + 1)
     floor = 1e-24 * max(float(np.sum(np.abs(wt * data.H) ** 2)), 1e-300)  # rounding level of the cost
     stage1 = []
     for th0 in thetas:
