@@ -24,6 +24,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from .design import cli as design_cli
 from .errors import ConfigError, StrongarmError
 
 __all__ = ["main"]
@@ -209,6 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("examples", help="list the built-in example configs, or print one")
     e.add_argument("name", nargs="?", default=None)
+    design_cli.add_parser(sub)
     return parser
 
 
@@ -465,6 +467,7 @@ def _main(argv) -> int:
             "export-c": cmd_export_c,
             "reproduce": cmd_reproduce,
             "examples": cmd_examples,
+            "design": design_cli.run,
         }[args.command]
         with _options({"delays": _DELAY_OPTIONS, "simulate": _SIM_OPTIONS}.get(args.command, {})):
             return handler(args)

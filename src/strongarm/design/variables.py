@@ -79,6 +79,11 @@ def parse_tune(text: str, cfg, option: str = "--tune") -> Variable:
         raise ConfigError(e.message, field) from None
     if lo < dlo or (lo == dlo and lo_open) or hi > dhi:
         raise ConfigError(f"the bounds [{lo:g}, {hi:g}] leave the parameter's domain {domain_text(dlo, dhi, lo_open)}", field)
+    for v in (lo, hi):  # the schema must accept the value (an integer key, a cross-field rule)
+        try:
+            cfg.with_value(key, float(v))
+        except ConfigError as e:
+            raise ConfigError(f"cannot take {v:g}: {e}", field) from None
     log = lo > 0 and hi / lo >= 10.0
     return Variable(key, lo, hi, log)
 

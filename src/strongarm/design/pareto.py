@@ -1,0 +1,70 @@
+"""The Pareto front of worst-case amplification against the delay margin.
+
+Epsilon-constraint sweep: the delay margin ``D`` is fixed at each of ``N``
+values and the objective maximised under it (:func:`robust_search`), from the
+largest ``D`` down, each search warm-started at the previous design.  Lowering
+``D`` only enlarges the feasible set, so the previous design stays feasible and
+the front is monotone by construction: a search that returns less than the
+previous point keeps the previous design (said in the point's notes).  Every
+point is certified and re-verified on its own (:func:`certify`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .certificate import certify
+from .requirements import DelayMargin
+from .search import InfeasibleError, robust_search
+
+__all__ = ["ParetoPoint", "pareto_front", "delay_values"]
+
+
+@dataclass(frozen=True)
+class ParetoPoint:
+    """One point: the delay margin required, the design and its certificate."""
+
+    delay_margin_s: float
+    objective: float
+    design: dict
+    certificate: object
+    notes: tuple = field(default=())
+
+
+def delay_values(D: float, n: int) -> np.ndarray:
+    """The ``n`` delay margins swept: ``D/2 .. 3D/2`` (s), largest first."""
+    return np.linspace(1.5 * D, 0.5 * D, n) if n > 1 else np.array([D])
+
+
+def pareto_front(prob, start: dict, D: float, n: int, verify: bool = True, verify_samples: int = 32):
+    """``(points, notes)``: the front over :func:`delay_values` (infeasible margins left out, noted)."""
+    idx = [i for i, r in enumerate(prob.requirements) if isinstance(r, DelayMargin)]
+    if not idx:
+        raise ValueError("pareto_front needs a DelayMargin requirement")
+    j = idx[0]
+    points: list[ParetoPoint] = []
+    notes: list[str] = []
+    warm = dict(start)
+    for Dk in delay_values(D, n):
+        reqs = list(prob.requirements)
+        reqs[j] = DelayMargin(prob.builder, D=float(Dk))
+        p = replace(prob, requirements=reqs)
+        try:
+            res = robust_search(p, warm)
+        except InfeasibleError as e:
+            notes.append(f"delay margin {Dk:.6g} s: infeasible ({e.message})")
+            continue
+        design, pnotes = res.design, list(res.notes)
+        if points:
+            prev = points[-1]
+            prev_val = min(p.objective.value(prev.design, q) for q in res.active)
+            ok_prev = all(min(r.evaluate(prev.design, q) for q in res.active) >= 0 for r in reqs)
+            if ok_prev and prev_val > res.objective:
+                design = dict(prev.design)
+                pnotes.append("the search found less than the previous (stricter) point's design, which is kept")
+        cert = certify(p, design, verify=verify, verify_samples=verify_samples, notes=pnotes)
+        points.append(ParetoPoint(float(Dk), float(cert.objective["value"]), design, cert, tuple(pnotes)))
+        warm = design
+    return points, notes
