@@ -31,6 +31,8 @@ def designed_raw(cfg, design: dict) -> dict:
     raw.pop("variants", None)
     for k, v in design.items():
         apply_override(raw, k, float(v))
+    if design and isinstance(raw.get("title"), str):
+        raw["title"] = raw["title"] + " [designed: " + ", ".join(f"{k} = {v:.6g}" for k, v in design.items()) + "]"
     return raw
 
 

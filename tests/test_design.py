@@ -1,0 +1,150 @@
+"""Robust design (issue 8): the acceptance tests of the search, the adversary and the Pareto front."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from strongarm.analysis.delays import single_delay
+from strongarm.analysis.exact import parametric, stability, stable_interval
+from strongarm.config import build_system, load_example
+from strongarm.design.adversary import worst_person
+from strongarm.design.builder import Builder
+from strongarm.design.objectives import Static
+from strongarm.design.pareto import pareto_front
+from strongarm.design.requirements import DelayMargin, Sampled, Stability
+from strongarm.design.search import InfeasibleError, Problem, robust_search
+from strongarm.design.uncertainty import UncertaintySet, parse_human
+from strongarm.design.variables import parse_tune
+
+
+def _problem(cfg, tunes, reqs, humans=(), seed=0):
+    b = Builder(cfg)
+    variables = [parse_tune(t, cfg) for t in tunes]
+    uset = UncertaintySet(tuple(parse_human(h, cfg) for h in humans))
+    return Problem(b, variables, uset, Static(b), [r(b) for r in reqs], seed=seed)
+
+
+def test_part2_one_variable_equals_the_end_of_the_exact_stable_interval(part2_constrained):
+    iv = stable_interval(part2_constrained, "compensator.Kh")
+    assert iv.end_kind[1] == "crossing"
+    prob = _problem(part2_constrained, ["compensator.Kh=1:200"], [Stability])
+    res = robust_search(prob, {"compensator.Kh": 15.0})
+    assert res.converged
+    assert res.design["compensator.Kh"] == pytest.approx(iv.range[1], rel=1e-6)
+    assert res.design["compensator.Kh"] <= iv.range[1]  # on the stable side
+    assert stability(build_system(part2_constrained.with_value("compensator.Kh", res.design["compensator.Kh"]))).stable
+
+
+def test_part2_abscissa_margin_shrinks_the_interval_to_where_the_abscissa_is_minus_sigma(part2_constrained):
+    sigma = 0.5
+    make = parametric(part2_constrained, "compensator.Kh")
+    iv = stable_interval(part2_constrained, "compensator.Kh")
+    # independent: the rightmost root's real part against Kh, root-found
+    ref = brentq(lambda k: stability(make(k)).rightmost_root.real + sigma, 15.0, iv.range[1], xtol=1e-12)
+    prob = _problem(part2_constrained, ["compensator.Kh=1:200"],
+                    [lambda b: Stability(b, sigma_min=sigma)])
+    res = robust_search(prob, {"compensator.Kh": 15.0})
+    assert res.design["compensator.Kh"] == pytest.approx(ref, rel=1e-6)
+    assert res.design["compensator.Kh"] < iv.range[1]
+
+
+def _bisect(f, a, b, n=60):
+    fa = f(a)
+    for _ in range(n):
+        m = 0.5 * (a + b)
+        if (f(m) >= 0) == (fa >= 0):
+            a, fa = m, f(m)
+        else:
+            b = m
+    return 0.5 * (a + b)
+
+
+@pytest.mark.parametrize("D", [0.15, 0.16, 0.17])
+def test_gadi_largest_KA_with_critical_delay_at_least_D_agrees_with_bisection(gadi, D):
+    def crit(KA):
+        return single_delay(build_system(gadi.with_value("controller.KA", float(KA))).force_characteristic).critical_delay_s
+
+    ref = _bisect(lambda k: crit(k) - D, 50.0, 300.0)
+    prob = _problem(gadi, ["controller.KA=1:300"], [Stability, lambda b: DelayMargin(b, D=D)])
+    res = robust_search(prob, {"controller.KA": 125.0})
+    assert res.design["controller.KA"] == pytest.approx(ref, rel=1e-6)
+    assert crit(res.design["controller.KA"]) >= D
+
+
+def test_adversary_finds_an_interior_worst_person(gadi):
+    """The spectral abscissa of Gadi's device against the velocity-reflex delay d2 peaks inside
+    [0, 0.08] s: the worst person of this box is not a vertex."""
+    b = Builder(gadi)
+    uset = UncertaintySet((parse_human("human.d2=0:0.08", gadi), parse_human("human.K=-10%:+10%", gadi)))
+    req = Stability(b)
+    design = {"controller.KA": 125.0}
+    wc = worst_person(lambda p: req.evaluate(design, p), uset, seed=0)
+    vertices = [req.evaluate(design, uset.point({}, u)) for u in uset.vertex_units()]
+    assert wc.where == "interior" and not wc.at_vertex
+    assert 0.0 < wc.person["human.d2"] < 0.08
+    assert wc.value < min(vertices) - 1.0  # far worse than every vertex
+    # no point of a grid is worse than what the adversary found (to the grid's resolution)
+    grid = [req.evaluate(design, {"human.d2": d2, "human.K": K})
+            for d2 in np.linspace(0, 0.08, 17) for K in np.linspace(3.6, 4.4, 3)]
+    assert wc.value <= min(grid) + 1e-6
+
+
+def test_pareto_front_is_monotone_and_every_point_is_reverified(gadi):
+    prob = _problem(gadi, ["controller.KA=1:300"], [Stability, lambda b: DelayMargin(b, D=0.12)])
+    pts, notes = pareto_front(prob, {"controller.KA": 125.0}, 0.12, 3, verify_samples=4)
+    assert len(pts) == 3, notes  # D = 0.18, 0.12, 0.06 s
+    D = [p.delay_margin_s for p in pts]
+    obj = [p.objective for p in pts]
+    assert D == sorted(D, reverse=True)
+    assert all(b >= a for a, b in zip(obj, obj[1:]))  # less delay margin, at least as much amplification
+    for p in pts:
+        c = p.certificate
+        assert c.holds
+        assert c.verified.spectral["unstable"] == 0 and c.verified.spectral["people"] >= 1
+        assert c.verified.simulated["unstable"] == 0
+        assert next(r for r in c.requirements if r.name.startswith("delay margin")).margin >= 0
+
+
+def test_search_is_deterministic_for_a_seed(gadi):
+    def go(seed):
+        prob = _problem(gadi, ["controller.KA=1:300", "controller.Kd=10:200"],
+                        [Stability, lambda b: DelayMargin(b, D=0.16)], seed=seed)
+        prob.popsize, prob.maxiter = 5, 8
+        return robust_search(prob, {"controller.KA": 125.0, "controller.Kd": 65.0})
+
+    a, b = go(3), go(3)
+    assert a.design == b.design and a.objective == b.objective and a.evaluations == b.evaluations
+
+
+def test_robust_design_meets_the_requirement_at_the_worst_person(gadi):
+    prob = _problem(gadi, ["controller.KA=1:300"], [Stability, lambda b: DelayMargin(b, D=0.13)],
+                    humans=["human.K=-20%:+20%"])
+    prob.popsize, prob.maxiter = 5, 15
+    res = robust_search(prob, {"controller.KA": 125.0})
+    dm = prob.requirements[1]
+    assert dm.evaluate(res.design, {"human.K": 4.8}) == pytest.approx(0.0, abs=1e-9)  # the stiffest arm binds
+    for K in np.linspace(3.2, 4.8, 5):
+        assert dm.evaluate(res.design, {"human.K": float(K)}) >= 0
+    # the nominal design alone would be too optimistic for the box
+    nominal = _problem(gadi, ["controller.KA=1:300"], [Stability, lambda b: DelayMargin(b, D=0.13)])
+    assert robust_search(nominal, {"controller.KA": 125.0}).design["controller.KA"] > res.design["controller.KA"]
+
+
+def test_infeasible_names_the_binding_requirement_and_best_margin(gadi):
+    prob = _problem(gadi, ["controller.KA=1:300"], [Stability, lambda b: DelayMargin(b, D=0.5)])
+    with pytest.raises(InfeasibleError, match=r"meets delay margin \(equal delays up to 0.5 s\) for the nominal person: best margin -0\.\d+ s \(at controller.KA = "):
+        robust_search(prob, {"controller.KA": 125.0})
+
+
+def test_sampled_requirement_agrees_with_the_sampled_analysis(gadi):
+    from strongarm.analysis.sampled import sampled_stability
+
+    b = Builder(gadi)
+    for rate in (1000.0, 50.0):
+        r = Sampled(b, rate_hz=rate)
+        m = r.evaluate({"controller.KA": 125.0}, {})
+        s = sampled_stability(build_system(gadi), 1.0 / rate)
+        assert (m > 0) == s.stable
+        assert m == pytest.approx(1.0 - s.spectral_radius, abs=1e-15)
