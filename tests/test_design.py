@@ -147,4 +147,6 @@ def test_sampled_requirement_agrees_with_the_sampled_analysis(gadi):
         m = r.evaluate({"controller.KA": 125.0}, {})
         s = sampled_stability(build_system(gadi), 1.0 / rate)
         assert (m > 0) == s.stable
-        assert m == pytest.approx(1.0 - s.spectral_radius, abs=1e-15)
+        assert m == pytest.approx(1.0 - s.spectral_radius, abs=1e-11)
+    # at the boundary the analysis' verdict decides: a designed rate-limited gain is one export-c accepts
+    from strongarm.design.search import robust_search  # noqa: F401  (the CLI test exports such a design)

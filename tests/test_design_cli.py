@@ -40,12 +40,22 @@ def test_json_has_the_documented_keys_and_the_written_config_is_complete(tmp_pat
     assert a.stability.stable
     assert a.amplification.static == pytest.approx(d["objective"]["value"], rel=1e-12)
     # and the other commands too
-    for cmd in (["delays", str(out), "--json"], ["simulate", str(out), "--json", "--duration", "1"]):
+    for cmd in (["simulate", str(out), "--json", "--duration", "1"],):
         p = subprocess.run([sys.executable, "-m", "strongarm.cli", *cmd], capture_output=True, text=True)
         assert p.returncode == 0, p.stderr
+    # at the continuous stability edge the 1 kHz sampled loop is unstable: export-c refuses it ...
     p = subprocess.run([sys.executable, "-m", "strongarm.cli", "export-c", str(out), "-o", str(tmp_path / "c")],
                        capture_output=True, text=True)
-    assert p.returncode == 0, p.stderr
+    assert p.returncode == 2 and "sampled closed loop is unstable" in p.stderr
+    # ... and a design that requires the sampled loop at 1 kHz has a smaller K_h
+    out2 = tmp_path / "design_1khz.toml"
+    code, stdout, err = run("kazerooni_part2", "--variant", "constrained", "--tune", "compensator.Kh=1:200",
+                            "--rate", "1000", "--json", "-o", str(out2))
+    assert code == 0, err
+    d2 = json.loads(stdout)
+    assert d2["design"]["compensator.Kh"] < Kh
+    assert [r["name"] for r in d2["requirements"]] == ["stability", "sampled loop (1000 Hz, zoh)"]
+    assert d2["requirements"][1]["holds"] and d2["requirements"][1]["method"] == "exact"
     # never overwrites without --force
     code, _, err = run("kazerooni_part2", "--variant", "constrained", "--tune", "compensator.Kh=1:200", "-o", str(out))
     assert code == 2 and "--force" in err
@@ -81,8 +91,9 @@ def test_bad_requests_exit_2_with_one_line(args, message):
 def test_people_table_every_row_is_checked(tmp_path):
     f = tmp_path / "people.csv"
     f.write_text("human.K,human.B\n3.0,0.8\n4.5,1.0\n4.0,0.89\n")
+    toml = tmp_path / "fad.toml"
     code, out, err = run("gadi2013", "--tune", "controller.KA=1:300", "--people", str(f), "--delay-margin", "0.13",
-                         "--json", "--samples", "3")
+                         "--json", "--samples", "3", "-o", str(toml))
     assert code == 0, err
     d = json.loads(out)
     dm = next(r for r in d["requirements"] if r["name"].startswith("delay margin"))
@@ -90,3 +101,12 @@ def test_people_table_every_row_is_checked(tmp_path):
     assert dm["worst_person"] == {"human.K": 4.5, "human.B": 1.0}
     assert dm["margin"] == pytest.approx(0.0, abs=1e-9)
     assert d["verified"]["simulated"]["samples"] == 3 and d["verified"]["simulated"]["unstable"] == 0
+    # the designed config goes to the delay analysis as it is: its critical delay is at least D for the
+    # configured (nominal) person, who is softer than the worst row
+    p = subprocess.run([sys.executable, "-m", "strongarm.cli", "delays", str(toml), "--json"], capture_output=True,
+                       text=True)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["critical_delay_s"] >= 0.13
+    p = subprocess.run([sys.executable, "-m", "strongarm.cli", "export-c", str(toml), "-o", str(tmp_path / "c")],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr

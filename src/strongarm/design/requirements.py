@@ -237,7 +237,10 @@ class Sampled(Requirement):
 
         r = sampled_stability(self.builder.system(design, person), 1.0 / self.rate_hz, self.discretization,
                               self.prewarp_rad_s, self.computation_delay)
-        return 1.0 - float(r.spectral_radius)
+        m = 1.0 - float(r.spectral_radius)
+        if (m > 0) != bool(r.stable):  # the analysis' verdict (|z| < 1 - 1e-12) decides the sign
+            m = max(abs(m), 1e-300) * (1 if r.stable else -1)
+        return m
 
     def describe(self):
         return (f"the loop with the controller discretised ({self.discretization}) at {self.rate_hz:g} Hz is stable: "
