@@ -92,21 +92,24 @@ def test_people_table_every_row_is_checked(tmp_path):
     f = tmp_path / "people.csv"
     f.write_text("human.K,human.B\n3.0,0.8\n4.5,1.0\n4.0,0.89\n")
     toml = tmp_path / "fad.toml"
-    code, out, err = run("gadi2013", "--tune", "controller.KA=1:300", "--people", str(f), "--delay-margin", "0.13",
-                         "--json", "--samples", "3", "-o", str(toml))
+    code, out, err = run("gadi2013", "--tune", "controller.KA=1:300", "--people", str(f), "--delay-margin", "0.14",
+                         "--rate", "1000", "--json", "--samples", "3", "-o", str(toml))
     assert code == 0, err
     d = json.loads(out)
     dm = next(r for r in d["requirements"] if r["name"].startswith("delay margin"))
     assert dm["method"] == "exact" and dm["where"] == "table"  # a finite table: every row analysed exactly
     assert dm["worst_person"] == {"human.K": 4.5, "human.B": 1.0}
-    assert dm["margin"] == pytest.approx(0.0, abs=1e-9)
+    assert dm["margin"] >= 0
+    sl = next(r for r in d["requirements"] if r["name"].startswith("sampled loop"))
+    # here the 1 kHz loop binds (KA below its bound, the sampled margin at the boundary)
+    assert d["design"]["controller.KA"] < 300 and sl["margin"] == pytest.approx(0.0, abs=1e-9)
     assert d["verified"]["simulated"]["samples"] == 3 and d["verified"]["simulated"]["unstable"] == 0
     # the designed config goes to the delay analysis as it is: its critical delay is at least D for the
     # configured (nominal) person, who is softer than the worst row
     p = subprocess.run([sys.executable, "-m", "strongarm.cli", "delays", str(toml), "--json"], capture_output=True,
                        text=True)
     assert p.returncode == 0, p.stderr
-    assert json.loads(p.stdout)["critical_delay_s"] >= 0.13
+    assert json.loads(p.stdout)["critical_delay_s"] >= 0.14
     p = subprocess.run([sys.executable, "-m", "strongarm.cli", "export-c", str(toml), "-o", str(tmp_path / "c")],
                        capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
