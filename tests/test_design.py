@@ -150,3 +150,17 @@ def test_sampled_requirement_agrees_with_the_sampled_analysis(gadi):
         assert m == pytest.approx(1.0 - s.spectral_radius, abs=1e-11)
     # at the boundary the analysis' verdict decides: a designed rate-limited gain is one export-c accepts
     from strongarm.design.search import robust_search  # noqa: F401  (the CLI test exports such a design)
+
+
+def test_part1_alpha_under_small_gain_equals_the_end_of_the_small_gain_interval(part1):
+    """Part I designs alpha by the small-gain condition: the smallest alpha (most amplification)
+    it allows is the lower end of analyze's small-gain interval."""
+    from strongarm.analysis.small_gain import small_gain_interval
+    from strongarm.design.requirements import SmallGain
+
+    iv = small_gain_interval(part1, "compensator.alpha")
+    assert iv.end_kind[0] == "crossing"
+    prob = _problem(part1, ["compensator.alpha=0.05:2"], [Stability, SmallGain])
+    res = robust_search(prob, {"compensator.alpha": 0.5})
+    assert res.design["compensator.alpha"] == pytest.approx(iv.range[0], rel=1e-6)
+    assert res.design["compensator.alpha"] >= iv.range[0]

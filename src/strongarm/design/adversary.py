@@ -52,8 +52,8 @@ class WorstCase:
     where: str
 
 
-def worst_person(f, uset, seed: int = 0, best_vertices: int = 2, random_starts: int = 2,
-                 maxfev_per_dim: int = 25, xatol: float = 1e-4) -> WorstCase:
+def worst_person(f, uset, seed: int = 0, best_vertices: int = 1, random_starts: int = 1,
+                 maxfev_per_dim: int = 20, xatol: float = 1e-4) -> WorstCase:
     """Minimise ``f(person)`` over ``uset`` (see the module docstring).
 
     Parameters

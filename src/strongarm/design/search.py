@@ -80,7 +80,7 @@ class Problem:
     requirements: list
     seed: int = 0
     popsize: int = 8
-    maxiter: int = 30
+    maxiter: int = 25
     max_rounds: int = 6
     xtol: float = 1e-12
     progress: object = None
@@ -144,7 +144,11 @@ class _Scorer:
             if failed and stop_at_first:
                 out.append(None)
                 continue
-            m = min(r.evaluate(design, p) for p in self.active)
+            m = math.inf
+            for p in self.active:  # the first person failing is enough to rank an infeasible point
+                m = min(m, r.evaluate(design, p))
+                if m < 0 and stop_at_first:
+                    break
             if m > self.best_margin[r.name][0]:
                 self.best_margin[r.name] = (m, dict(design))
             out.append(m / r.scale)
@@ -325,6 +329,8 @@ def _raise_infeasible(prob: Problem, sc: _Scorer, active: list):
     if worst is None:  # pragma: no cover - the search reported infeasible, so one requirement failed
         raise InfeasibleError("no design in the bounds meets the requirements", "--tune")
     r, m, d = worst
+    if d is not None:  # the search may have stopped at the first failing person: the full figure there
+        m = min(r.evaluate(d, p) for p in active)
     who = "the nominal person" if len(active) == 1 else f"{len(active)} people of the set"
     raise InfeasibleError(f"no design in the bounds meets {r.name} for {who}: best margin {m:.6g} {r.unit}"
                           + (f" (at {_fmt(d)})" if d else ""), "--tune")
