@@ -6,10 +6,11 @@ worse) the adversary
 1. evaluates every vertex of the box (all ``2^n`` up to
    :data:`~strongarm.design.uncertainty.MAX_VERTEX_DIM` parameters) and its centre,
    for every row of a people table;
-2. runs a bounded Nelder-Mead minimisation (derivative-free: margins are
-   maxima over roots and have kinks where the rightmost root changes) from the
-   best vertices, the centre and ``random_starts`` uniform points drawn from a
-   generator seeded by ``seed``;
+2. evaluates ``random_starts`` uniform points drawn from a generator seeded by
+   ``seed`` and runs a bounded Nelder-Mead minimisation (derivative-free:
+   margins are maxima over roots and have kinks where the rightmost root
+   changes) from the ``local_searches`` lowest of the best vertices, the
+   centre and the random points;
 3. returns the lowest value seen and the person where it was seen.
 
 Vertices alone are not enough: the spectral abscissa of Gadi et al.'s device
@@ -42,7 +43,8 @@ class WorstCase:
     at_vertex : bool
         The worst person is a vertex of the box (or a table row with no box).
     where : str
-        ``"vertex"``, ``"centre"``, ``"interior"`` or ``"table"``.
+        ``"vertex"``, ``"centre"``, ``"interior"``, ``"table"`` (a row, no box) or ``"nominal"``
+        (no uncertainty).
     """
 
     person: dict
@@ -52,8 +54,8 @@ class WorstCase:
     where: str
 
 
-def worst_person(f, uset, seed: int = 0, best_vertices: int = 1, random_starts: int = 1,
-                 maxfev_per_dim: int = 20, xatol: float = 1e-4) -> WorstCase:
+def worst_person(f, uset, seed: int = 0, best_vertices: int = 2, random_starts: int = 2, local_searches: int = 2,
+                 maxfev_per_dim: int = 15, xatol: float = 1e-4) -> WorstCase:
     """Minimise ``f(person)`` over ``uset`` (see the module docstring).
 
     Parameters
@@ -64,7 +66,9 @@ def worst_person(f, uset, seed: int = 0, best_vertices: int = 1, random_starts: 
     seed : int
         Seeds the random starts (the result is deterministic for a given seed).
     best_vertices, random_starts : int
-        Local searches start from this many best vertices, the centre, and this many random points.
+        Candidate starts: this many best vertices, the centre, and this many random points.
+    local_searches : int
+        Local searches run from this many of the candidates (the lowest).
     maxfev_per_dim : int
         Evaluations per local search and per free box parameter.
     xatol : float
@@ -80,7 +84,7 @@ def worst_person(f, uset, seed: int = 0, best_vertices: int = 1, random_starts: 
             v = f(uset.point(row, []))
             count += 1
             if v < best[0]:
-                best = (v, uset.point(row, []), "table" if row else "vertex")
+                best = (v, uset.point(row, []), "table" if row else "nominal")
             continue
         V = uset.vertex_units(rng)
         vals = []
@@ -96,7 +100,16 @@ def worst_person(f, uset, seed: int = 0, best_vertices: int = 1, random_starts: 
         count += 1
         if vc < best[0]:
             best = (vc, uset.point(row, c), "centre")
-        starts = [V[int(j)] for j in order[:best_vertices]] + [c] + [rng.uniform(0, 1, n) for _ in range(random_starts)]
+        R = [rng.uniform(0, 1, n) for _ in range(random_starts)]
+        vr = [f(uset.point(row, u)) for u in R]
+        count += len(R)
+        for v_, u_ in zip(vr, R):
+            if v_ < best[0]:
+                best = (v_, uset.point(row, u_), "interior")
+        # local searches from the lowest of: the best vertices, the centre, the random points
+        cands = [(vals[int(j)], V[int(j)]) for j in order[:best_vertices]] + [(vc, c)] + list(zip(vr, R))
+        cands.sort(key=lambda t: t[0])
+        starts = [u for _, u in cands[:local_searches]]
         for u0 in starts:
             # a start at a vertex: pull it 5 % inside so the simplex is not degenerate on the faces
             u0 = 0.05 + 0.9 * np.asarray(u0, float)
@@ -115,7 +128,7 @@ def worst_person(f, uset, seed: int = 0, best_vertices: int = 1, random_starts: 
                 on_vertex = bool(np.all((u <= 1e-9) | (u >= 1 - 1e-9)))
                 best = (float(res.fun), uset.point(row, u), "vertex" if on_vertex else "interior")
     v, person, where = best
-    return WorstCase(person=person, value=float(v), evaluations=count, at_vertex=where in ("vertex", "table"),
+    return WorstCase(person=person, value=float(v), evaluations=count, at_vertex=where in ("vertex", "table", "nominal"),
                      where=where)
 
 

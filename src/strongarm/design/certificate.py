@@ -142,7 +142,7 @@ def certify(prob, design: dict, *, verify: bool = True, verify_samples: int = 64
         ))
     wo = worst_person(lambda p: prob.objective.value(design, p), uset, seed=prob.seed)
     objective = {"kind": prob.objective.kind, "value": float(wo.value), "unit": prob.objective.unit,
-                 "method": "sampled" if uset.free else "exact"}
+                 "method": "sampled" if uset.free else prob.objective.method}
     allnotes = list(notes) + list(prob.objective.notes)
     if uset.free:
         allnotes.append("over the box the requirements are checked at its vertices and by local searches from "

@@ -39,6 +39,7 @@ class Objective:
     kind: str = ""
     unit: str = ""
     notes: list = field(default_factory=list)
+    method: str = "exact"
 
     def _value(self, design, person) -> float:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -84,6 +85,7 @@ class Band(Objective):
     points: int = 80
     kind: str = "band"
     unit: str = "min |f_en/f_eh| on [0, w_b]"
+    method: str = "sampled"
 
     def __post_init__(self):
         self.kind = f"band:{self.w_b:g}"

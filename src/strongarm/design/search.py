@@ -25,8 +25,9 @@ therefore located by root-finding, not by the best point of a sample.
 *Robust loop:* the adversary (:mod:`strongarm.design.adversary`) looks for the
 worst person of the whole set for every requirement and for the objective; each
 violating person (and a person with a lower objective) is added to the active
-set and the search repeats, warm-started, until the adversary finds no
-violation (or ``max_rounds``).
+set and the search repeats, warm-started (the last design is in the new
+population, which runs a third of the generations), until the adversary finds
+no violation (or ``max_rounds``).
 """
 
 from __future__ import annotations
@@ -241,8 +242,10 @@ def _outer(prob: Problem, active: list, obj_ref: float, warm: np.ndarray | None,
         if prob.progress is not None:
             prob.progress(round_ * prob.maxiter + gens["k"], prob.max_rounds * prob.maxiter)
 
+    # later rounds start from the last design (in the population) with a few added people: fewer generations
+    gens_max = prob.maxiter if round_ == 0 else max(5, prob.maxiter // 3)
     res = differential_evolution(
-        sc.score, [(0.0, 1.0)] * n, seed=prob.seed + 7919 * round_, popsize=prob.popsize, maxiter=prob.maxiter,
+        sc.score, [(0.0, 1.0)] * n, seed=prob.seed + 7919 * round_, popsize=prob.popsize, maxiter=gens_max,
         tol=1e-10, atol=0.0, polish=False, init="latinhypercube", x0=warm, updating="immediate", workers=1,
         callback=cb,
     )
