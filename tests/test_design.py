@@ -164,3 +164,20 @@ def test_part1_alpha_under_small_gain_equals_the_end_of_the_small_gain_interval(
     res = robust_search(prob, {"compensator.alpha": 0.5})
     assert res.design["compensator.alpha"] == pytest.approx(iv.range[0], rel=1e-6)
     assert res.design["compensator.alpha"] >= iv.range[0]
+
+
+def test_fixed_amplification_maximise_the_delay_margin_round_trips_gadi(gadi):
+    """The other way round: |f_en/f_eh| >= its value at K_A = 125, maximise the equal-delay critical
+    delay; it falls with K_A above the jump, so the design is K_A = 125 and d_crit 0.15993 s."""
+    from strongarm.analysis.amplification import static_amplification
+    from strongarm.design.objectives import DelayMarginObjective
+    from strongarm.design.requirements import AmplificationFloor
+
+    A = static_amplification(build_system(gadi))
+    b = Builder(gadi)
+    prob = Problem(b, [parse_tune("controller.KA=1:300", gadi)], UncertaintySet(), DelayMarginObjective(b),
+                   [Stability(b), AmplificationFloor(b, A=A)])
+    res = robust_search(prob, {"controller.KA": 200.0})
+    assert res.design["controller.KA"] == pytest.approx(125.0, rel=1e-6)
+    assert res.objective == pytest.approx(single_delay(build_system(gadi).force_characteristic).critical_delay_s,
+                                          rel=1e-6)

@@ -29,8 +29,11 @@ def add_parser(sub) -> None:
     p.add_argument("--human", action="append", default=[], metavar="KEY=LO:HI|KEY=-P%:+P%",
                    help="an uncertain parameter of the person (or load, environment), e.g. human.K=-50%%:+50%%")
     p.add_argument("--people", default=None, metavar="FILE.csv", help="a table of people, columns named as config keys")
-    p.add_argument("--objective", default="static", metavar="static|band:W|load_share",
-                   help="what to maximise in the worst case (default static |f_en/f_eh|)")
+    p.add_argument("--objective", default="static", metavar="static|band:W|load_share|delay_margin",
+                   help="what to maximise in the worst case (default static |f_en/f_eh|); delay_margin: the "
+                        "equal-delay critical delay, with --amplification A fixing the amplification")
+    p.add_argument("--amplification", type=float, default=None, metavar="A",
+                   help="require static |f_en/f_eh| >= A for every person (with --objective delay_margin)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--delay-margin", type=float, default=None, metavar="D",
                    help="stable for equal reflex delays d1 = d2 up to D seconds")
@@ -66,7 +69,7 @@ def design_from_args(args, progress=None):
     from .builder import Builder
     from .certificate import certify
     from .objectives import parse_objective
-    from .requirements import DelayBox, DelayMargin, Limits, Sampled, SmallGain, Stability
+    from .requirements import AmplificationFloor, DelayBox, DelayMargin, Limits, Sampled, SmallGain, Stability
     from .search import Problem, nominal_person, robust_search
     from .uncertainty import UncertaintySet, load_people, parse_human
     from .variables import parse_tune
@@ -123,6 +126,13 @@ def design_from_args(args, progress=None):
         sm = cfg.model.simulation
         reqs.append(Sampled(b, rate_hz=_num(args.rate, "--rate"), discretization=args.discretization or sm.discretization,
                             prewarp_rad_s=sm.prewarp_rad_s, computation_delay=bool(args.compute_delay)))
+    if args.amplification is not None:
+        reqs.insert(1, AmplificationFloor(b, A=_num(args.amplification, "--amplification")))
+    elif objective.kind == "delay_margin":
+        raise ConfigError("maximising the delay margin needs a fixed amplification: give --amplification A",
+                          "--objective")
+    if objective.kind == "delay_margin" and args.delay_margin is not None:
+        raise ConfigError("a delay margin is the objective here; drop --delay-margin", "--delay-margin")
     if args.small_gain:
         reqs.append(SmallGain(b))
     if args.limits:

@@ -11,6 +11,11 @@
     scalar minimisation (so a dip narrower than the grid spacing is located,
     but one between two grid points that both lie above it can be missed --
     said in the notes).
+:class:`DelayMarginObjective`
+    The other way round (a fixed amplification, see
+    :class:`strongarm.design.requirements.AmplificationFloor`): the equal-delay
+    critical delay ``d_crit`` (s) of :func:`strongarm.analysis.delays.single_delay`,
+    capped at ``cap_s`` when the system is stable for every delay.
 :class:`LoadShare`
     The share of a held load the device carries, ``1 - |f_eh / f_ext|`` at DC
     (the person's share ``|f_eh / f_ext|`` is computed by
@@ -30,7 +35,7 @@ import numpy as np
 
 from ..errors import ConfigError, StrongarmError
 
-__all__ = ["Objective", "Static", "Band", "LoadShare", "parse_objective"]
+__all__ = ["Objective", "Static", "Band", "LoadShare", "DelayMarginObjective", "parse_objective"]
 
 
 @dataclass
@@ -130,9 +135,33 @@ class LoadShare(Objective):
         return "the device carries no share of the load"
 
 
+@dataclass
+class DelayMarginObjective(Objective):
+    cap_s: float = 10.0
+    kind: str = "delay_margin"
+    unit: str = "s (equal-delay critical delay)"
+
+    def _value(self, design, person):
+        from ..analysis.delays import single_delay
+
+        system = self.builder.system(design, person)
+        names = sorted(system.force_characteristic.delay_names_used())
+        if not names:
+            raise ConfigError("the model has no reflex delays, so there is no delay margin to maximise", "--objective")
+        r = single_delay(system.force_characteristic, {n: 1 for n in names})
+        if not r.stable_at_zero:
+            return 0.0
+        return self.cap_s if r.critical_delay_s is None else min(self.cap_s, float(r.critical_delay_s))
+
+    def zero_hint(self):
+        return "the configured design is not stable at zero delay"
+
+
 def parse_objective(text: str, builder) -> Objective:
-    """``static``, ``band:W`` (W in rad/s) or ``load_share``."""
+    """``static``, ``band:W`` (W in rad/s), ``load_share`` or ``delay_margin``."""
     t = (text or "static").strip()
+    if t == "delay_margin":
+        return DelayMarginObjective(builder)
     if t == "static":
         return Static(builder)
     if t == "load_share":
@@ -145,4 +174,4 @@ def parse_objective(text: str, builder) -> Objective:
         if not (w > 0 and math.isfinite(w)):
             raise ConfigError(f"band:W needs W > 0 (rad/s), got {w:g}", "--objective")
         return Band(builder, w_b=w)
-    raise ConfigError(f"expected static, band:W or load_share, got {t!r}", "--objective")
+    raise ConfigError(f"expected static, band:W, load_share or delay_margin, got {t!r}", "--objective")

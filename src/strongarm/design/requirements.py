@@ -54,6 +54,7 @@ __all__ = [
     "Sampled",
     "SmallGain",
     "Limits",
+    "AmplificationFloor",
     "REFUSED",
 ]
 
@@ -307,6 +308,27 @@ class Limits(Requirement):
 
     def describe(self):
         return "command peak and rate within [simulation.limits] during the config's manoeuvre (simulated)"
+
+
+@dataclass
+class AmplificationFloor(Requirement):
+    """Static ``|f_en/f_eh|`` at least ``A`` (for maximising a margin at a fixed amplification)."""
+
+    A: float = 1.0
+    name: str = "amplification"
+    unit: str = "|f_en/f_eh| / A - 1"
+
+    def __post_init__(self):
+        self.name = f"amplification (static |f_en/f_eh| >= {self.A:g})"
+        self.tolerance = 1e-12
+
+    def _margin(self, design, person):
+        from ..analysis.amplification import static_amplification
+
+        return static_amplification(self.builder.system(design, person)) / self.A - 1.0
+
+    def describe(self):
+        return f"static amplification |f_en/f_eh| at least {self.A:g} (the DC limit of the closed-loop force ratio)"
 
 
 def _without_limits(cfg):
