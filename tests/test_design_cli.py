@@ -113,3 +113,18 @@ def test_people_table_every_row_is_checked(tmp_path):
     p = subprocess.run([sys.executable, "-m", "strongarm.cli", "export-c", str(toml), "-o", str(tmp_path / "c")],
                        capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
+
+
+def test_pareto_json_and_figure(tmp_path):
+    png = tmp_path / "front.png"
+    code, out, err = run("gadi2013", "--tune", "controller.KA=1:300", "--delay-margin", "0.12", "--pareto", "2",
+                         "--samples", "2", "--json", "--png", str(png))
+    assert code == 0, err
+    d = json.loads(out)
+    P = d["pareto"]
+    assert [p["delay_margin_s"] for p in P] == pytest.approx([0.18, 0.06])
+    assert P[0]["objective"] <= P[1]["objective"]
+    for p in P:
+        assert set(p) >= {"delay_margin_s", "objective", "design"} and p["holds"]
+        assert p["verified"]["spectral"]["unstable"] == 0 and p["verified"]["simulated"]["unstable"] == 0
+    assert png.stat().st_size > 1000

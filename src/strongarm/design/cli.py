@@ -146,6 +146,10 @@ def design_from_args(args, progress=None):
     prob = Problem(b, variables, uset, objective, reqs, seed=int(args.seed), progress=progress)
     pareto = None
     notes = []
+    delay_keys = [k for k in uset.keys if k.split(".")[-1] in ("d1", "d2")]
+    if delay_keys and any(isinstance(r, (DelayMargin, DelayBox)) for r in reqs):
+        notes.append(f"the delay requirements vary the reflex delays themselves; the uncertain {', '.join(delay_keys)} "
+                     "count only in the stability requirement")
     if args.pareto:
         from .pareto import pareto_front
 
@@ -195,8 +199,9 @@ def _text(d: dict) -> str:
          f"  objective:  {d['objective']['kind']} = {d['objective']['value']:.6g} ({d['objective']['unit']}, worst case, "
          f"{d['objective']['method']})", "  worst person for the objective: " + fmt(d["worst_person"]), "  requirements:"]
     for r in d["requirements"]:
+        where = "" if r["where"] == "nominal" else f"; worst at {r['where']}: {fmt(r['worst_person'])}"
         L.append(f"    [{'holds' if r['holds'] else 'FAILS'}] {r['name']}: margin {r['margin']:.6g} {r['unit']} "
-                 f"({r['method']}; worst at {r['where']}: {fmt(r['worst_person'])})")
+                 f"({r['method']}{where})")
     v = d.get("verified")
     if v:
         L.append(f"  re-verified: spectral {v['spectral']['unstable']} unstable of {v['spectral']['people']} people; "
