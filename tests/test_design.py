@@ -181,3 +181,15 @@ def test_fixed_amplification_maximise_the_delay_margin_round_trips_gadi(gadi):
     assert res.design["controller.KA"] == pytest.approx(125.0, rel=1e-6)
     assert res.objective == pytest.approx(single_delay(build_system(gadi).force_characteristic).critical_delay_s,
                                           rel=1e-6)
+
+
+def test_a_design_bound_by_the_sampled_loop_is_stable_by_the_sampled_analysis(part2_constrained):
+    """Regression: the margin was 1 - max|z| while the analysis calls a loop stable only for
+    max|z| < 1 - 1e-12, so the boundary search returned designs the analysis (and export-c) reject."""
+    from strongarm.analysis.sampled import sampled_stability
+
+    prob = _problem(part2_constrained, ["compensator.Kh=1:200"], [Stability, lambda b: Sampled(b, rate_hz=1000.0)])
+    res = robust_search(prob, {"compensator.Kh": 15.0})
+    s = sampled_stability(build_system(part2_constrained.with_value("compensator.Kh", res.design["compensator.Kh"])),
+                          1e-3)
+    assert s.stable and s.spectral_radius == pytest.approx(1.0, abs=1e-9)  # on the boundary, on its stable side
