@@ -15,10 +15,10 @@ baseline: an ``N x N x N`` grid of designs (the same unit coordinates, log scale
 for the same variables), each checked at the 8 vertices of the box, the best
 design whose every check holds.
 
-Prints both wall times (one process, the machine as it is), both objectives, and
-the ratio; and, since a grid's error shrinks like its step ``1/(N-1)``, the grid
-size whose step would match strongarm's objective accuracy and its extrapolated
-time.  Targets (issue 8): strongarm under 60 s on 2 cores, at least 10x faster
+Prints wall and CPU times of both (one process; on a shared machine the CPU time
+is the figure to compare), both objectives, and the CPU ratio; and, since a grid's
+shortfall shrinks like its step ``1/(N-1)``, the grid sizes that would come within
+1 % and within 1e-6 of strongarm's objective and their extrapolated CPU times.  Targets (issue 8): strongarm under 60 s on 2 cores, at least 10x faster
 than the grid at equal accuracy.
 """
 
@@ -68,35 +68,37 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
 
     prob = problem(a.seed)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = robust_search(prob, {"controller.KA": 125.0, "controller.Kd": 65.0, "controller.Kp": 45.0})
-    t_sa = time.perf_counter() - t0
+    t_sa, c_sa = time.perf_counter() - t0, time.process_time() - c0
     ok, obj_sa = at_vertices(prob, res.design)
-    print(f"strongarm design: {t_sa:8.2f} s  objective {obj_sa:.8g} (vertex-feasible: {ok})  "
+    print(f"strongarm design: {t_sa:8.2f} s wall, {c_sa:8.2f} s CPU  objective {obj_sa:.8g} (vertex-feasible: {ok})  "
           f"{res.evaluations} search evaluations, {res.rounds} round(s); design "
           + ", ".join(f"{k} = {v:.6g}" for k, v in res.design.items()))
 
     gp = problem(a.seed)  # fresh caches: the grid pays for its own analyses
     N = a.grid
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     best = (0.0, None)
     for u in itertools.product(np.linspace(0, 1, N), repeat=len(gp.variables)):
         d = decode(gp.variables, np.array(u))
         ok, v = at_vertices(gp, d)
         if ok and v > best[0]:
             best = (v, d)
-    t_grid = time.perf_counter() - t0
-    print(f"grid {N}^3 at 8 vertices: {t_grid:8.2f} s  objective {best[0]:.8g}; design "
+    t_grid, c_grid = time.perf_counter() - t0, time.process_time() - c0
+    print(f"grid {N}^3 at 8 vertices: {t_grid:8.2f} s wall, {c_grid:8.2f} s CPU  objective {best[0]:.8g}; design "
           + (", ".join(f"{k} = {v:.6g}" for k, v in best[1].items()) if best[1] else "none feasible"))
-    print(f"ratio grid / strongarm (this grid): {t_grid / t_sa:.3g}x")
+    print(f"ratio grid / strongarm (this grid, CPU): {c_grid / c_sa:.3g}x")
     gap = (obj_sa - best[0]) / obj_sa if obj_sa else float("nan")
     print(f"grid's objective below strongarm's by {100 * gap:.3g} % at step {1 / (N - 1):.3g}")
     if gap > 0:
-        # error ~ step: the step that would reach strongarm's boundary accuracy (1e-6 relative)
-        n_eq = (N - 1) * gap / 1e-6 + 1
-        t_eq = t_grid * (n_eq / N) ** 3
-        print(f"grid for 1e-6 relative accuracy: ~{n_eq:.3g} points per variable, ~{t_eq:.3g} s "
-              f"(extrapolated), ratio ~{t_eq / t_sa:.3g}x; target: strongarm < 60 s and >= 10x")
+        # the grid's shortfall ~ its step: the grid that would come within 1 % and within 1e-6 of strongarm
+        for acc in (1e-2, 1e-6):
+            n_eq = (N - 1) * gap / acc + 1
+            c_eq = c_grid * (n_eq / N) ** 3
+            print(f"grid within {acc:g} of strongarm's objective: ~{n_eq:.3g} points per variable, ~{c_eq:.3g} s CPU "
+                  f"(extrapolated), ratio ~{c_eq / c_sa:.3g}x")
+    print("targets (issue 8): strongarm < 60 s on 2 cores; >= 10x faster than the grid at equal accuracy")
     return 0
 
 
