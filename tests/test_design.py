@@ -193,3 +193,33 @@ def test_a_design_bound_by_the_sampled_loop_is_stable_by_the_sampled_analysis(pa
     s = sampled_stability(build_system(part2_constrained.with_value("compensator.Kh", res.design["compensator.Kh"])),
                           1e-3)
     assert s.stable and s.spectral_radius == pytest.approx(1.0, abs=1e-9)  # on the boundary, on its stable side
+
+
+def test_fixed_order_compensator_by_zeros_poles_gain(tmp_path):
+    """A transfer-function H1 given by gain, zeros and poles: its entries are design variables,
+    a pole's bounds must stay in the open left half-plane, and the design is stable."""
+    import shutil
+    from pathlib import Path
+
+    from strongarm.config import load_config
+    from strongarm.design.paths import get_value
+    from strongarm.errors import ConfigError
+
+    src = Path(__file__).parent / "data" / "design_leadlag.toml"
+    cfg = load_config(src)
+    with pytest.raises(ConfigError, match=r"--tune compensator.H1.poles\[0\]: a pole must stay in the open left"):
+        parse_tune("compensator.H1.poles[0]=-50:1", cfg)
+    with pytest.raises(ConfigError, match=r"--tune compensator.H1.gain\[0\]: compensator.H1.gain has no element 0"):
+        parse_tune("compensator.H1.gain[0]=1:2", cfg)
+    v = parse_tune("compensator.H1.poles[1]=-2000:-50", cfg)
+    assert v.log and v.from_unit(0.0) == -2000.0 and v.from_unit(1.0) == -50.0
+    assert v.from_unit(v.to_unit(-300.0)) == pytest.approx(-300.0, rel=1e-12)
+    prob = _problem(cfg, ["compensator.H1.gain=100:100000", "compensator.H1.poles[1]=-2000:-50"], [Stability])
+    prob.popsize, prob.maxiter = 5, 10
+    res = robust_search(prob, {"compensator.H1.gain": 4915.2, "compensator.H1.poles[1]": -100.0})
+    assert -2000.0 <= res.design["compensator.H1.poles[1]"] <= -50.0
+    b = prob.builder
+    c = b.config(res.design, {})
+    assert get_value(c.raw, "compensator.H1.poles[1]") == res.design["compensator.H1.poles[1]"]
+    assert stability(b.system(res.design, {})).stable
+    assert res.objective > Static(b).value({"compensator.H1.gain": 4915.2, "compensator.H1.poles[1]": -100.0}, {})

@@ -45,14 +45,15 @@ class Builder:
         """The base config with ``design`` then ``person`` applied (validated)."""
         import copy
 
-        from ..config import LoadedConfig, apply_override, validate
+        from ..config import LoadedConfig, validate
+        from .paths import set_value
 
         k = (_key(design), _key(person))
         c = self._cfgs.get(k)
         if c is None:
             raw = copy.deepcopy(self.cfg.raw)
             for path, v in list(design.items()) + list(person.items()):
-                apply_override(raw, path, float(v))
+                set_value(raw, path, float(v))
             c = LoadedConfig(raw, validate(raw, self.cfg.source), self.cfg.source, self.cfg.variant, self.cfg.sets)
             self._put(self._cfgs, k, c)
         return c

@@ -158,7 +158,14 @@ def certify(prob, design: dict, *, verify: bool = True, verify_samples: int = 64
         for row in uset.rows():
             people += [uset.point(row, u) for u in uset.vertex_units(rng)]
         people += uset.samples(verify_samples, rng) if uset.free else []
-        ver = Verification(spectral=_spectral(prob, design, people), simulated=_simulated(prob, design, verify_samples))
+        from ..errors import StrongarmError
+
+        try:
+            sim = _simulated(prob, design, verify_samples)
+        except StrongarmError as e:  # e.g. a config with no manoeuvre to simulate
+            sim = {"samples": 0, "unstable": None, "undecided": None, "method": f"not run: {e}"}
+            allnotes.append(f"the simulated re-verification was not run: {e}")
+        ver = Verification(spectral=_spectral(prob, design, people), simulated=sim)
         if ver.spectral["unstable"]:
             allnotes.append(f"re-verification FAILED: {ver.spectral['unstable']} of {ver.spectral['people']} people "
                             "unstable by the spectral method")

@@ -137,7 +137,9 @@ def design_from_args(args, progress=None):
         reqs.append(SmallGain(b))
     if args.limits:
         reqs.append(Limits(b))
-    start = {v.key: min(v.hi, max(v.lo, float(cfg.raw_value(v.key)))) for v in variables}
+    from .paths import get_value
+
+    start = {v.key: min(v.hi, max(v.lo, float(get_value(cfg.raw, v.key)))) for v in variables}
     nominal = nominal_person(uset, cfg, uset.rows()[0])
     # refuse requests that cannot apply before searching (one line naming the option)
     objective.check(start, nominal)

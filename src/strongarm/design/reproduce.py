@@ -45,7 +45,7 @@ def _design(cfg, tune: str, reqs, seed: int):
     b = Builder(cfg)
     v = parse_tune(tune, cfg)
     prob = Problem(b, [v], UncertaintySet(), Static(b), [r(b) for r in reqs], seed=seed)
-    start = {v.key: float(cfg.raw_value(v.key))}
+    start = {v.key: float(cfg.raw_value(v.key))}  # plain scalar keys here
     res = robust_search(prob, start)
     cert = certify(prob, res.design, verify_samples=1)
     paper_obj = prob.objective.value(start, {})

@@ -2,7 +2,10 @@
 
 ``--tune compensator.Kh=1:200`` names a scalar numeric config key (the same
 dotted paths ``--set`` takes, :func:`strongarm.config.get_path`) and its search
-interval.  The interval must lie inside the key's domain as the config schema
+interval; ``compensator.H1.poles[0]`` / ``.zeros[0]`` (one index) names a real pole
+or zero of a transfer-function compensator given by ``zeros``/``poles``/``gain`` --
+a fixed-order compensator -- and a pole's bounds must lie in the open left
+half-plane (``hi < 0``) so the compensator itself is stable.  The interval must lie inside the key's domain as the config schema
 states it (:func:`strongarm.config.param_domain`: a gain ``>= 0``, a mass ``> 0``).
 A positive interval spanning a decade or more is searched in ``log`` scale
 (the compensator gains of the seed papers span 1e-4..1e3); otherwise linearly.
@@ -21,7 +24,7 @@ from ..errors import ConfigError
 __all__ = ["Variable", "parse_tune", "encode", "decode"]
 
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
-_RANGE = re.compile(rf"^\s*([A-Za-z_][\w.]*)\s*=\s*({_NUM})\s*:\s*({_NUM})\s*$")
+_RANGE = re.compile(rf"^\s*([A-Za-z_][\w.]*(?:\[\d+\])?)\s*=\s*({_NUM})\s*:\s*({_NUM})\s*$")
 
 
 @dataclass(frozen=True)
@@ -35,7 +38,8 @@ class Variable:
     lo, hi : float
         Search bounds, in the key's own units (``lo < hi``).
     log : bool
-        Searched in ``log10`` (positive bounds spanning at least a decade).
+        Searched in log scale (bounds of one sign spanning at least a decade: gains, or the
+        real poles of a compensator, ``-2000:-50``).
     """
 
     key: str
@@ -43,17 +47,25 @@ class Variable:
     hi: float
     log: bool = False
 
+    def _t(self, v: float) -> float:
+        # log scale: log v for positive bounds, -log(-v) for negative ones (both increasing in v)
+        return math.log(v) if self.lo > 0 else -math.log(-v)
+
     def to_unit(self, v: float) -> float:
         """Value -> ``[0, 1]`` search coordinate."""
         if self.log:
-            return (math.log(v) - math.log(self.lo)) / (math.log(self.hi) - math.log(self.lo))
+            return (self._t(v) - self._t(self.lo)) / (self._t(self.hi) - self._t(self.lo))
         return (v - self.lo) / (self.hi - self.lo)
 
     def from_unit(self, u: float) -> float:
         """``[0, 1]`` search coordinate -> value (clipped to the bounds)."""
         u = min(1.0, max(0.0, float(u)))
+        if u == 0.0 or u == 1.0:  # the bounds themselves, exactly
+            return self.lo if u == 0.0 else self.hi
         if self.log:
-            return float(min(self.hi, max(self.lo, math.exp(math.log(self.lo) + u * (math.log(self.hi) - math.log(self.lo))))))
+            t = self._t(self.lo) + u * (self._t(self.hi) - self._t(self.lo))
+            v = math.exp(t) if self.lo > 0 else -math.exp(-t)
+            return float(min(self.hi, max(self.lo, v)))
         return float(self.lo + u * (self.hi - self.lo))
 
 
@@ -73,19 +85,48 @@ def parse_tune(text: str, cfg, option: str = "--tune") -> Variable:
     field = f"{option} {key}"
     if not (math.isfinite(lo) and math.isfinite(hi)) or not lo < hi:
         raise ConfigError(f"the bounds must be finite with lo < hi, got {lo:g}:{hi:g}", field)
-    try:
-        dlo, dhi, lo_open = param_domain(cfg, key)
-    except ConfigError as e:
-        raise ConfigError(e.message, field) from None
+    from .paths import get_value, split_index
+
+    base, index = split_index(key)
+    if index is None:
+        try:
+            dlo, dhi, lo_open = param_domain(cfg, key)
+        except ConfigError as e:
+            raise ConfigError(e.message, field) from None
+    else:  # a real zero or pole of a zeros/poles/gain transfer function
+        leaf = base.rsplit(".", 1)[-1]
+        try:
+            v = get_value(cfg.raw, key)
+        except ConfigError as e:
+            raise ConfigError(e.message, field) from None
+        if leaf not in ("zeros", "poles") or isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ConfigError("an indexed key must name a real entry of a transfer function's zeros or poles", field)
+        # a pole stays in the open left half-plane, so the compensator itself is stable
+        dlo, dhi, lo_open = (-math.inf, 0.0, True) if leaf == "poles" else (-math.inf, math.inf, True)
+        if leaf == "poles" and hi >= 0:
+            raise ConfigError(f"a pole must stay in the open left half-plane (hi < 0), got hi = {hi:g}", field)
     if lo < dlo or (lo == dlo and lo_open) or hi > dhi:
         raise ConfigError(f"the bounds [{lo:g}, {hi:g}] leave the parameter's domain {domain_text(dlo, dhi, lo_open)}", field)
     for v in (lo, hi):  # the schema must accept the value (an integer key, a cross-field rule)
         try:
-            cfg.with_value(key, float(v))
+            _with(cfg, key, float(v))
         except ConfigError as e:
             raise ConfigError(f"cannot take {v:g}: {e}", field) from None
     log = lo > 0 and hi / lo >= 10.0
+    if lo < 0 and hi < 0 and hi / lo <= 0.1:  # negative poles spanning decades: log of |value|
+        log = True
     return Variable(key, lo, hi, log)
+
+
+def _with(cfg, key: str, value: float) -> None:
+    import copy
+
+    from ..config import validate
+    from .paths import set_value
+
+    raw = copy.deepcopy(cfg.raw)
+    set_value(raw, key, value)
+    validate(raw, cfg.source)
 
 
 def encode(variables, design: dict) -> np.ndarray:
