@@ -45,6 +45,8 @@ def set_value(raw: dict, key: str, value) -> None:
     if i is None:
         apply_override(raw, base, value)
         return
-    lst = list(get_value(raw, base) if False else get_path(raw, base))
+    lst = list(get_path(raw, base))
+    if i >= len(lst):
+        raise ConfigError(f"{base} has no element {i}", key)
     lst[i] = value
     apply_override(raw, base, lst)
