@@ -223,3 +223,20 @@ def test_fixed_order_compensator_by_zeros_poles_gain(tmp_path):
     assert get_value(c.raw, "compensator.H1.poles[1]") == res.design["compensator.H1.poles[1]"]
     assert stability(b.system(res.design, {})).stable
     assert res.objective > Static(b).value({"compensator.H1.gain": 4915.2, "compensator.H1.poles[1]": -100.0}, {})
+
+
+def test_certificate_labels_box_checks_sampled_and_never_proved(gadi):
+    from strongarm.design.certificate import certify
+
+    prob = _problem(gadi, ["controller.KA=1:300"], [Stability, lambda b: DelayMargin(b, D=0.12)],
+                    humans=["human.d2=0:0.08"])
+    cert = certify(prob, {"controller.KA": 125.0}, verify=False)
+    assert [r.method for r in cert.requirements] == ["sampled", "sampled"]
+    assert [r.evaluation_method for r in cert.requirements] == ["exact", "exact"]
+    assert cert.objective["method"] == "sampled"
+    assert any("not a proof" in n for n in cert.notes)
+    assert cert.seed == 0 and {"numpy", "scipy", "strongarm", "python"} <= set(cert.versions)
+    assert cert.tolerances["stability"] == 1e-9
+    # nominal only: the requirement's own label
+    nom = _problem(gadi, ["controller.KA=1:300"], [Stability])
+    assert certify(nom, {"controller.KA": 125.0}, verify=False).requirements[0].method == "exact"

@@ -144,6 +144,10 @@ def certify(prob, design: dict, *, verify: bool = True, verify_samples: int = 64
     objective = {"kind": prob.objective.kind, "value": float(wo.value), "unit": prob.objective.unit,
                  "method": "sampled" if uset.free else prob.objective.method}
     allnotes = list(notes) + list(prob.objective.notes)
+    try:  # what the model itself cancels or assumes (hidden integrators, realisation poles ...)
+        allnotes += [n for n in prob.builder.system(design, {}).all_notes() if n not in allnotes]
+    except AttributeError:  # pragma: no cover - a system type without notes
+        pass
     if uset.free:
         allnotes.append("over the box the requirements are checked at its vertices and by local searches from "
                         "several starts (the adversary): 'sampled', not a proof for every person of the box")
