@@ -25,7 +25,6 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .errors import ConfigError, StrongarmError
-from .identify import cli as identify_cli  # noqa: E402
 
 __all__ = ["main"]
 
@@ -224,6 +223,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("examples", help="list the built-in example configs, or print one")
     e.add_argument("name", nargs="?", default=None)
+    from .design import cli as design_cli
+    from .identify import cli as identify_cli
+
+    design_cli.add_parser(sub)
     identify_cli.add_parser(sub)
     return parser
 
@@ -474,6 +477,18 @@ def cmd_examples(args) -> int:
     return 0
 
 
+def _run_design(args) -> int:
+    from .design import cli as design_cli
+
+    return design_cli.run(args)
+
+
+def _run_identify(args) -> int:
+    from .identify import cli as identify_cli
+
+    return identify_cli.run(args)
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     with warnings.catch_warnings(), np.errstate(all="warn", under="ignore"):  # numpy's default, whoever calls
@@ -501,7 +516,8 @@ def _main(argv) -> int:
             "export-c": cmd_export_c,
             "reproduce": cmd_reproduce,
             "examples": cmd_examples,
-            "identify": identify_cli.run,
+            "identify": _run_identify,
+            "design": _run_design,
         }[args.command]
         with _options({"delays": _DELAY_OPTIONS, "simulate": _SIM_OPTIONS}.get(args.command, {})):
             return handler(args)
