@@ -1,6 +1,6 @@
 """strongarm: design, verify and simulate the controllers of human strength amplifiers.
 
-Commands: ``analyze | plot | simulate | delays | export-c | reproduce | examples``.
+Commands: ``analyze | plot | simulate | delays | export-c | reproduce | examples | serve``.
 
 Every error a user can cause exits with status 2 and one line on stderr
 (``strongarm: error: <field>: <problem>``), never a traceback.  Output files
@@ -209,6 +209,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("examples", help="list the built-in example configs, or print one")
     e.add_argument("name", nargs="?", default=None)
+
+    from .serve import cli as serve_cli
+
+    serve_cli.add_parser(sub, _config_arg)
     return parser
 
 
@@ -439,6 +443,12 @@ def cmd_examples(args) -> int:
     return 0
 
 
+def cmd_serve(args) -> int:
+    from .serve import cli as serve_cli
+
+    return serve_cli.run(args, DEFAULT_EXAMPLE)
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     with warnings.catch_warnings(), np.errstate(all="warn", under="ignore"):  # numpy's default, whoever calls
@@ -465,6 +475,7 @@ def _main(argv) -> int:
             "export-c": cmd_export_c,
             "reproduce": cmd_reproduce,
             "examples": cmd_examples,
+            "serve": cmd_serve,
         }[args.command]
         with _options({"delays": _DELAY_OPTIONS, "simulate": _SIM_OPTIONS}.get(args.command, {})):
             return handler(args)

@@ -1,0 +1,316 @@
+"""The web designer's server: one page, one WebSocket, the CLI's analyses behind both.
+
+Protocol (JSON over ``/ws``).  The page sends ``{"id", "op", "params", "rate_hz", ...}``
+where ``params`` maps config keys to numbers (applied to the given config as
+``--set`` overrides, through the same validation as the CLI) and ``op`` is one of
+
+``cheap``      verdicts, poles, small-gain sides, amplification, one simulated run
+               (recomputed on every slider event; a newer ``cheap`` request
+               supersedes one still queued, so the page only ever waits for the newest);
+``intervals``  the exact and small-gain interval of every slider key (on release);
+``locus``      the root locus over one key (on release);
+``map``        the two-delay map (on release);
+``cancel``     stop a running heavy task (``slot``).
+
+Heavy ops run in :class:`~strongarm.serve.worker.Background` child processes;
+a newer request for the same op terminates the older one.  Every reply echoes
+``id`` and ``op``; the page draws a reply only if its ``id`` is the newest it
+sent for that op, so it never shows an answer for parameters no longer on
+screen.  Errors come back as ``{"ok": false, "error": {"field", "message",
+"text"}}`` with the text the CLI prints after ``strongarm: error:``.
+
+Safety: the WebSocket's ``Origin`` must be this server's own address (a page
+from elsewhere cannot drive it); every message is a pydantic model
+(:class:`Request`) and every value goes through the config loader; the cost of
+each request is bounded by :data:`strongarm.serve.panels.LIMITS`; the server
+reads the given config and writes only the files the user saves (new ``.toml``
+files below the folder it was started in; an existing file only after the
+page confirms).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+import warnings
+from importlib import resources
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from fastapi import FastAPI, WebSocket, WebSocketDisconnect
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from ..config import load_config
+from ..errors import ConfigError, StrongarmError
+from ..report.jsonout import clean
+from . import panels
+from .worker import Background, Cancelled, TaskError
+
+__all__ = ["create_app", "Request", "SaveRequest"]
+
+HEAVY = ("intervals", "locus", "map")
+
+
+class _Msg(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Request(_Msg):
+    """One message from the page."""
+
+    id: int = Field(ge=0)
+    op: Literal["cheap", "intervals", "locus", "map", "cancel"]
+    params: dict[str, float] = Field(default_factory=dict)
+    rate_hz: float | None = None
+    key: str | None = None  # locus: the parameter; intervals: the key to do first; cancel: the slot
+    keys: list[str] | None = Field(default=None, max_length=500)  # intervals: these keys only (default: all)
+    lo: float | None = None
+    hi: float | None = None
+    points: int | None = None
+    scale: Literal["log", "linear"] = "log"
+    d1_max: float | None = None
+    d2_max: float | None = None
+
+
+class SaveRequest(_Msg):
+    """``POST /api/save``: write the page's design as a new config file."""
+
+    params: dict[str, float] = Field(default_factory=dict)
+    path: str
+    overwrite: bool = False
+
+
+def _error(e: Exception) -> dict:
+    if isinstance(e, StrongarmError):
+        return {"field": e.field, "message": e.message, "text": str(e)}
+    if isinstance(e, TaskError):
+        return {"field": e.field, "message": e.message, "text": str(e)}
+    if isinstance(e, ValidationError):
+        err = e.errors()[0]
+        loc = [str(p) for p in err["loc"]]
+        if len(loc) > 1 and loc[0] == "params":  # a slider value: the config key is the field
+            loc = loc[1:]
+        field = ".".join(loc) or "message"
+        return {"field": field, "message": err["msg"], "text": f"{field}: {err['msg']}"}
+    if isinstance(e, (np.linalg.LinAlgError, OverflowError, FloatingPointError)):
+        msg = f"numerical failure ({type(e).__name__}: {e}); are the parameters in a physical range?"
+        return {"field": None, "message": msg, "text": msg}
+    msg = f"internal error: {type(e).__name__}: {e}"
+    return {"field": None, "message": msg, "text": msg}
+
+
+class _Design:
+    """The config the server was started with, and how page values become a config."""
+
+    def __init__(self, source: str, variant: str | None, root: Path):
+        base = load_config(source, (), variant)
+        self.source = base.source
+        self.name = source
+        self.variant = variant
+        self.root = root.resolve()
+        self.base = base
+        self.tunables = panels.tunables(base)
+        self.keys = {t["key"] for t in self.tunables}
+        self.base_values = {t["key"]: t["value"] for t in self.tunables}
+
+    def sets(self, params: dict) -> list:
+        for k, v in params.items():
+            if k not in self.keys:
+                raise ConfigError("not a tunable parameter of this config", k)
+            if not math.isfinite(v):
+                raise ConfigError(f"must be a finite number (got {v})", k)
+        return [(k, float(v)) for k, v in params.items() if self.base_values.get(k) != float(v)]
+
+    def config(self, params: dict):
+        return load_config(self.source, self.sets(params), self.variant)
+
+    def save_path(self, text: str) -> Path:
+        p = Path(text)
+        if p.is_absolute() or ".." in p.parts or not p.parts:
+            raise ConfigError("give a file name inside the folder the server was started in", "path")
+        p = (self.root / p).resolve()
+        if self.root not in p.parents:
+            raise ConfigError("give a file name inside the folder the server was started in", "path")
+        return p
+
+
+def create_app(source: str = "kazerooni_part2", variant: str | None = None, root: str | Path = ".") -> FastAPI:
+    """The designer's FastAPI application for one config (a TOML file or a built-in example)."""
+    design = _Design(source, variant, Path(root))
+    background = Background()
+    static = resources.files("strongarm.serve") / "static"
+    @contextlib.asynccontextmanager
+    async def lifespan(app):
+        yield
+        background.close()  # no child outlives the server
+
+    app = FastAPI(title="strongarm designer", docs_url=None, redoc_url=None, openapi_url=None, lifespan=lifespan)
+    app.state.design = design
+    app.state.background = background
+    app.mount("/static", StaticFiles(directory=str(static)), name="static")
+
+    @app.get("/")
+    def index():
+        return FileResponse(str(static / "index.html"), media_type="text/html")
+
+    @app.get("/api/init")
+    def init():
+        cfg = design.base
+        sm = cfg.model.simulation
+        return clean({
+            "source": design.name,
+            "path": design.source,
+            "title": cfg.model.title,
+            "units": getattr(cfg.model, "units", "") or "",
+            "variant": design.variant,
+            "model": cfg.model.model,
+            "tunables": design.tunables,
+            "gain": cfg.model.analysis.gain if cfg.model.analysis else None,
+            "rate_hz": (1.0 / sm.Ts) if (sm is not None and sm.Ts) else None,
+            "limits": panels.LIMITS,
+        })
+
+    @app.post("/api/save")
+    def save(req: dict):
+        from ..configfile import write
+
+        try:
+            body = SaveRequest.model_validate(req)
+            cfg = design.config(body.params)
+            path = design.save_path(body.path)
+            if path.exists() and not body.overwrite:
+                return JSONResponse(status_code=409, content={"ok": False, "exists": True, "error": {
+                    "field": "path", "message": f"{body.path} exists", "text": f"path: {body.path} exists"}})
+            header = (f"Saved by the strongarm designer from {design.name}"
+                      + (f" (variant {design.variant})" if design.variant else "") + ".\n"
+                      + "Equivalent: " + panels.cli_line(design.name, body.params, design.base_values))
+            raw = {k: v for k, v in cfg.raw.items()}
+            write(raw, path, force=body.overwrite, header=header, field="path")
+        except (StrongarmError, ValidationError) as e:
+            return JSONResponse(status_code=422, content={"ok": False, "error": _error(e)})
+        return {"ok": True, "path": str(path.relative_to(design.root))}
+
+    @app.get("/api/cli")
+    def cli(params: str = "", rate_hz: float | None = None):
+        import json
+
+        try:
+            p = json.loads(params) if params else {}
+            if not isinstance(p, dict):
+                raise ConfigError("must be a JSON object", "params")
+            design.sets(p)
+        except (StrongarmError, ValueError) as e:
+            return JSONResponse(status_code=422, content={"ok": False, "error": _error(e)})
+        return {"ok": True, "line": panels.cli_line(design.name, p, design.base_values, rate_hz)}
+
+    def _allowed(ws: WebSocket) -> bool:
+        origin = ws.headers.get("origin")
+        if origin is None:
+            return False
+        server = ws.scope.get("server") or ("127.0.0.1", 80)
+        port = server[1]
+        hosts = {server[0], "127.0.0.1", "localhost", "[::1]"}
+        return origin in {f"http://{h}:{port}" for h in hosts}
+
+    def _compute(op: str, req: Request):
+        cfg = design.config(req.params)
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return panels.cheap(cfg, req.rate_hz)
+
+    def _heavy_args(req: Request) -> tuple[str, dict]:
+        if req.op == "intervals":  # the moved key first, then the others
+            wanted = [t["key"] for t in design.tunables] if req.keys is None else list(dict.fromkeys(req.keys))
+            for k in wanted:
+                if k not in design.keys:
+                    raise ConfigError("not a tunable parameter of this config", k)
+            first = [k for k in (req.key,) if k in wanted]
+            return "intervals", {"keys": first + [k for k in wanted if k not in first]}
+        if req.op == "locus":
+            if req.key is None or req.lo is None or req.hi is None:
+                raise ConfigError("needs key, lo and hi", "locus")
+            return "locus", {"key": req.key, "lo": req.lo, "hi": req.hi, "n": req.points or 200, "scale": req.scale}
+        return "delay_map", {"d1_max": req.d1_max, "d2_max": req.d2_max, "n": req.points or 40}
+
+    @app.websocket("/ws")
+    async def ws_endpoint(ws: WebSocket):
+        if not _allowed(ws):
+            await ws.close(code=1008)
+            return
+        await ws.accept()
+        pending: dict = {"cheap": None}
+        wake = asyncio.Event()
+        send_lock = asyncio.Lock()
+        tasks: dict[str, asyncio.Task] = {}
+
+        async def send(msg):
+            async with send_lock:
+                try:
+                    await ws.send_json(clean(msg))
+                except (WebSocketDisconnect, RuntimeError):  # the page has gone: nobody to tell
+                    pass
+
+        async def cheap_loop():
+            while True:
+                await wake.wait()
+                wake.clear()
+                req = pending["cheap"]
+                pending["cheap"] = None
+                if req is None:
+                    continue
+                try:
+                    data = await asyncio.to_thread(_compute, "cheap", req)
+                    await send({"id": req.id, "op": "cheap", "ok": True, "data": data})
+                except Exception as e:  # noqa: BLE001 - every error goes to the page
+                    await send({"id": req.id, "op": "cheap", "ok": False, "error": _error(e)})
+
+        async def heavy(req: Request):
+            async def progress(done, total, partial):
+                await send({"id": req.id, "op": req.op, "ok": True, "progress": [done, total], "partial": partial})
+
+            try:
+                fn, kwargs = _heavy_args(req)
+                sets = design.sets(req.params)
+                data = await background.run(req.op, fn, design.source, design.variant, sets, kwargs,
+                                            on_progress=progress if req.op == "intervals" else None)
+                await send({"id": req.id, "op": req.op, "ok": True, "data": data})
+            except Cancelled:
+                await send({"id": req.id, "op": req.op, "ok": False, "cancelled": True})
+            except Exception as e:  # noqa: BLE001
+                await send({"id": req.id, "op": req.op, "ok": False, "error": _error(e)})
+
+        loop_task = asyncio.create_task(cheap_loop())
+        try:
+            while True:
+                raw = await ws.receive_json()
+                try:
+                    req = Request.model_validate(raw)
+                except ValidationError as e:
+                    rid = raw.get("id") if isinstance(raw, dict) else None
+                    await send({"id": rid, "op": raw.get("op") if isinstance(raw, dict) else None,
+                                "ok": False, "error": _error(e)})
+                    continue
+                if req.op == "cheap":
+                    pending["cheap"] = req  # supersedes a queued one
+                    wake.set()
+                elif req.op == "cancel":
+                    slot = req.key or ""
+                    if slot in tasks and not tasks[slot].done():
+                        background.cancel(slot)
+                else:
+                    old = tasks.get(req.op)
+                    if old is not None and not old.done():
+                        background.cancel(req.op)
+                    tasks[req.op] = asyncio.create_task(heavy(req))
+        except WebSocketDisconnect:
+            pass
+        finally:
+            loop_task.cancel()
+            for slot in list(tasks):
+                background.cancel(slot)
+
+    return app

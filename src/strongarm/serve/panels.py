@@ -1,0 +1,270 @@
+"""What the web designer shows, computed by the analyses the CLI runs.
+
+Every function here takes a loaded config (the server applies the page's
+slider values to the given config exactly as ``--set`` does, through
+:func:`strongarm.config.load_config`) and returns a plain JSON-able dict.
+Nothing is re-derived: the verdicts are :func:`strongarm.analysis.analyze`
+serialised by :func:`strongarm.report.jsonout.analysis_to_json` (the very object
+``strongarm analyze --json`` prints), the intervals are
+:func:`~strongarm.analysis.exact.stable_interval` and
+:func:`~strongarm.analysis.small_gain.small_gain_interval`, the delay map is
+:func:`~strongarm.analysis.delays.stability_grid` (rightmost roots on a grid)
+with the exact crossing curves of :func:`~strongarm.analysis.delay_study.delay_map`,
+and the run is :func:`~strongarm.sim.run.simulate_config`.
+
+The cost of every request is bounded here (grid sizes, locus points, run
+length), whatever the page asks: see :data:`LIMITS`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigError, StrongarmError
+
+__all__ = ["LIMITS", "tunables", "verdicts", "intervals", "locus", "delay_map", "simulation", "cheap", "cli_line"]
+
+#: Upper bounds on the work one request may ask for.
+LIMITS = {
+    "locus_points": 400,
+    "map_points": 80,
+    "sim_duration_s": 60.0,
+    "sim_steps": 200_000,
+    "plot_points": 1500,
+    "rate_hz": 1e6,
+}
+
+# tables whose scalar numbers are model parameters a slider may move
+_MODEL_TABLES = ("extender", "human", "environment", "compensator", "device", "controller", "quasipolynomial")
+
+
+def _walk(node: Any, prefix: str):
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _walk(v, f"{prefix}.{k}" if prefix else str(k))
+    elif isinstance(node, (int, float)) and not isinstance(node, bool):
+        yield prefix, float(node)
+
+
+def _slider_range(value: float, lo: float, hi: float, lo_open: bool, is_delay: bool) -> tuple[float, float, str]:
+    """A slider's span around ``value`` inside the domain ``[lo, hi]``: a decade each way on a
+    log scale for positive values, a linear span for zero or signed ones."""
+    if value > 0 and lo >= 0:
+        a, b = value / 10.0, value * 10.0
+        if math.isfinite(hi):
+            b = min(b, hi)
+        if is_delay:  # a delay slider starts at zero
+            return 0.0, max(b, 0.3), "linear"
+        return a, b, "log"
+    if is_delay:
+        return 0.0, 0.3, "linear"
+    if value == 0 and lo >= 0:
+        return lo, (hi if math.isfinite(hi) else 1.0), "linear"
+    span = max(1.0, 10.0 * abs(value))
+    a = max(lo, value - span) if math.isfinite(lo) else value - span
+    b = min(hi, value + span) if math.isfinite(hi) else value + span
+    return a, b, "linear"
+
+
+def tunables(cfg) -> list[dict]:
+    """Every scalar model parameter of the config, with its domain and a slider span.
+
+    A key is tunable when :func:`strongarm.config.param_domain` accepts it (a
+    scalar field of a model table); the span is a starting view, not a limit:
+    the page accepts any value inside the domain.
+    """
+    from ..config import build_system, param_domain
+
+    names = set()
+    try:
+        names = set(build_system(cfg).force_characteristic.names)
+    except StrongarmError:
+        pass
+    out = []
+    for table in _MODEL_TABLES:
+        if table not in cfg.raw:
+            continue
+        for key, value in _walk(cfg.raw[table], table):
+            try:
+                lo, hi, lo_open = param_domain(cfg, key)
+            except ConfigError:
+                continue
+            leaf = key.split(".")[-1]
+            a, b, scale = _slider_range(value, lo, hi, lo_open, leaf in names)
+            out.append({
+                "key": key, "value": value, "domain": [lo, hi], "lo_open": lo_open,
+                "min": a, "max": b, "scale": scale, "delay": leaf in names,
+            })
+    return out
+
+
+def _sampled(a) -> dict | None:
+    return None if a.sampled is None else {"stable": a.sampled.stable, "spectral_radius": a.sampled.spectral_radius}
+
+
+def verdicts(cfg, rate_hz: float | None = None) -> dict:
+    """The ``strongarm analyze --json --no-variants [--rate HZ]`` object of ``cfg``, plus the
+    curves the page draws from the same results (the small-gain sides and the amplification
+    over frequency)."""
+    from ..analysis import analyze
+    from ..report.jsonout import analysis_to_json
+
+    if rate_hz is not None and not (math.isfinite(rate_hz) and 0 < rate_hz <= LIMITS["rate_hz"]):
+        raise ConfigError(f"must be > 0 and at most {LIMITS['rate_hz']:g}, got {rate_hz}", "--rate")
+    a = analyze(cfg, gain=None, include_variants=False, rate_hz=rate_hz)
+    out = {"analysis": analysis_to_json(a)}
+    sg = a.small_gain
+    if sg is not None:
+        out["bound"] = _curves(sg.omega, {"lhs": sg.lhs, "rhs": sg.rhs}) | {"form": sg.form}
+    amp = a.amplification
+    if amp is not None:
+        out["amplification_curve"] = _curves(amp.omega, {"ratio": amp.ratio})
+    return out
+
+
+def _curves(x, ys: dict) -> dict:
+    x = np.asarray(x, float)
+    idx = _thin(len(x), LIMITS["plot_points"])
+    return {"x": _finite(x[idx])} | {k: _finite(np.asarray(v, float)[idx]) for k, v in ys.items()}
+
+
+def _thin(n: int, m: int) -> np.ndarray:
+    return np.arange(n) if n <= m else np.unique(np.linspace(0, n - 1, m).round().astype(int))
+
+
+def _finite(a: np.ndarray) -> list:
+    return [float(v) if math.isfinite(v) else None for v in np.asarray(a, float).ravel()]
+
+
+def _iv(iv) -> dict | None:
+    from ..report.jsonout import _interval
+
+    return None if iv is None else _interval(iv)
+
+
+def intervals(cfg, keys, progress=None) -> dict:
+    """Exact stable and small-gain intervals of each key (``strongarm analyze --gain KEY``).
+
+    ``progress(done, total, {key: entry})`` is called after each key, so a page can paint
+    the intervals as they come."""
+    from ..analysis.exact import stable_interval
+    from ..analysis.small_gain import small_gain_interval
+    from ..config import build_system
+    from ..system import QuasiPolynomialSystem
+
+    blockless = isinstance(build_system(cfg), QuasiPolynomialSystem)
+    out = {}
+    for key in keys:
+        entry: dict = {}
+        try:
+            entry["exact"] = _iv(stable_interval(cfg, key))
+        except StrongarmError as e:
+            entry["exact_error"] = str(e)
+        if not blockless:
+            try:
+                entry["small_gain"] = _iv(small_gain_interval(cfg, key))
+            except StrongarmError as e:
+                entry["small_gain_error"] = str(e)
+        out[key] = entry
+        if progress is not None:
+            progress(len(out), len(keys), {key: entry})
+    return out
+
+
+def locus(cfg, key: str, lo: float, hi: float, n: int = 200, scale: str = "log") -> dict:
+    """Force-loop poles at ``n`` values of ``key`` over ``[lo, hi]`` (Part II Fig. 11)."""
+    from ..analysis.exact import has_active_delays, root_locus
+    from ..config import build_system, param_domain
+
+    param_domain(cfg, key)
+    if has_active_delays(build_system(cfg)):
+        raise ConfigError("the system has non-zero delays: infinitely many poles, no root locus "
+                          "(use the delay map)", "locus")
+    n = int(n)
+    if not 2 <= n <= LIMITS["locus_points"]:
+        raise ConfigError(f"must be between 2 and {LIMITS['locus_points']}, got {n}", "locus.points")
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ConfigError("needs finite lo < hi", "locus.range")
+    vals = np.geomspace(lo, hi, n) if (scale == "log" and lo > 0) else np.linspace(lo, hi, n)
+    rl = root_locus(cfg, key, vals)
+    return {
+        "key": key,
+        "values": _finite(rl.values),
+        "roots": [[[float(z.real), float(z.imag)] for z in r] for r in rl.roots],
+    }
+
+
+def delay_map(cfg, d1_max: float | None = None, d2_max: float | None = None, n: int = 40) -> dict:
+    """The two-delay map: rightmost-root verdicts on an ``n x n`` grid (the shading) and the
+    exact crossing curves (Gadi et al. Fig. 4)."""
+    from ..analysis import delays as D
+    from ..analysis import delay_study
+    from ..config import build_system
+
+    n = int(n)
+    if not 4 <= n <= LIMITS["map_points"]:
+        raise ConfigError(f"must be between 4 and {LIMITS['map_points']}, got {n}", "map.points")
+    system = build_system(cfg)
+    m = delay_study.delay_map(system, d1_max, d2_max, points=200)
+    g = D.stability_grid(system.force_characteristic, np.linspace(0.0, m.d1_max, n),
+                         np.linspace(0.0, m.d2_max, n), names=m.names)
+    return {
+        "names": list(m.names),
+        "d1_max": m.d1_max,
+        "d2_max": m.d2_max,
+        "grid": {"d1_s": _finite(g.d1_s), "d2_s": _finite(g.d2_s),
+                 "stable": np.asarray(g.stable, bool).tolist(), "max_real": [_finite(r) for r in g.max_real]},
+        "curves": [{"d1": _finite(c.points[:, 0]), "d2": _finite(c.points[:, 1])} for c in m.curves],
+        "configured": {k: float(system.delays.get(k, 0.0)) for k in m.names},
+        "notes": list(m.notes) + list(g.notes),
+    }
+
+
+def simulation(cfg, duration: float | None = None) -> dict:
+    """The config's manoeuvre (its ``[simulation]`` table), as ``strongarm simulate --json`` runs it,
+    with the signals thinned to at most ``LIMITS['plot_points']`` samples for drawing."""
+    from ..sim.run import settings, simulate_config
+
+    st = settings(cfg)
+    dur = st["duration"] if duration is None else float(duration)
+    if not (math.isfinite(dur) and 0 < dur <= LIMITS["sim_duration_s"]):
+        raise ConfigError(f"must be > 0 and at most {LIMITS['sim_duration_s']:g} s in the designer, got {dur:g}",
+                          "simulation.duration")
+    if dur / st["dt"] > LIMITS["sim_steps"]:
+        raise ConfigError(f"{dur / st['dt']:.0f} steps is more than the designer runs "
+                          f"({LIMITS['sim_steps']}); raise simulation.dt or shorten the run", "simulation.dt")
+    run = simulate_config(cfg, duration=duration)
+    r = run.result
+    idx = _thin(len(r.t), LIMITS["plot_points"])
+    sig = {k: _finite(np.asarray(v)[idx]) for k, v in r.signals.items() if np.ndim(v) == 1}
+    inp = {k: _finite(np.asarray(v)[idx]) for k, v in r.inputs.items() if np.ndim(v) == 1}
+    from ..report.jsonout import clean
+
+    return {"t": _finite(r.t[idx]), "signals": sig, "inputs": inp, "summary": clean(run.summary)}
+
+
+def cheap(cfg, rate_hz: float | None = None, with_sim: bool = True) -> dict:
+    """What the page recomputes on every slider event: the verdicts and curves and one run."""
+    out = verdicts(cfg, rate_hz)
+    if with_sim and cfg.model.model != "quasipolynomial":
+        try:
+            out["simulation"] = simulation(cfg)
+        except StrongarmError as e:
+            out["simulation_error"] = str(e)
+    return out
+
+
+def cli_line(source: str, params: dict, base: dict, rate_hz: float | None = None) -> str:
+    """The ``strongarm analyze`` command that reproduces the page's design."""
+    import shlex
+
+    sets = [f"--set {k}={_num(v)}" for k, v in params.items() if base.get(k) != v]
+    rate = [f"--rate {_num(rate_hz)}"] if rate_hz else []
+    return " ".join(["strongarm", "analyze", shlex.quote(source)] + sets + rate)
+
+
+def _num(v: float) -> str:
+    return repr(float(v)) if not float(v).is_integer() else f"{float(v):.1f}"

@@ -1,0 +1,546 @@
+// strongarm designer page: sliders -> WebSocket requests -> panels.  Plain JS, no build step.
+// Every reply carries the id of its request; a panel draws a reply only when that id is the newest
+// request sent for its op, and is greyed ("stale") until then, so no panel ever shows an answer for
+// parameters other than those on screen.
+"use strict";
+
+const S = {
+  init: null, values: {}, base: {}, rate: null,
+  ids: { cheap: 0, intervals: 0, locus: 0, map: 0 }, next: 1,
+  latest: {}, undo: [], redo: [], compare: null,
+  cheap: null, locus: null, map: null, intervals: null,
+  ws: null, queue: [], plots: {}, drag: null,
+  perf: { sent: {}, painted: {} },  // op -> id -> performance.now(); read by benchmarks/serve.py
+};
+window.__sa = S;
+
+const $ = (id) => document.getElementById(id);
+const fmt = (v, p = 4) => (v === null || v === undefined) ? "none" : (Math.abs(v) >= 1e5 || (Math.abs(v) < 1e-3 && v !== 0)) ? v.toExponential(p - 1) : Number(v.toPrecision(p)).toString();
+
+// ------------------------------------------------------------------ connection
+function connect() {
+  const ws = new WebSocket(`ws://${location.host}/ws`);
+  S.ws = ws;
+  ws.onopen = () => { for (const m of S.queue) ws.send(JSON.stringify(m)); S.queue = []; };
+  ws.onmessage = (ev) => onReply(JSON.parse(ev.data));
+  ws.onclose = () => showGlobalError("connection to the server closed; reload the page when it runs again");
+}
+
+function send(op, extra = {}) {
+  const id = S.next++;
+  S.latest[op] = id;
+  const msg = Object.assign({ id, op, params: Object.assign({}, S.values), rate_hz: S.rate }, extra);
+  S.perf.sent[op] = S.perf.sent[op] || {};
+  S.perf.sent[op][id] = performance.now();
+  markStale(op, true);
+  if (S.ws && S.ws.readyState === 1) S.ws.send(JSON.stringify(msg)); else S.queue.push(msg);
+  return id;
+}
+
+function onReply(r) {
+  if (r.id !== S.latest[r.op]) return;  // superseded: never drawn
+  if (r.cancelled) return;
+  if (r.progress) {  // intervals arrive key by key
+    if (r.op === "intervals") { S.intervals = Object.assign(S.intervalsFor === r.id ? S.intervals : {}, r.partial); S.intervalsFor = r.id; paintIntervals(); }
+    return;
+  }
+  markStale(r.op, false);
+  clearFieldErrors();
+  if (!r.ok) { showError(r.error); if (r.op === "cheap") S.cheap = null; return; }
+  hideGlobalError();
+  if (r.op === "cheap") { S.cheap = r.data; drawCheap(); }
+  else if (r.op === "intervals") { S.intervals = r.data; S.intervalsFor = r.id; paintIntervals(); }
+  else if (r.op === "locus") { S.locus = r.data; drawLocus(); }
+  else if (r.op === "map") { S.map = r.data; drawMap(); }
+  S.perf.painted[r.op] = S.perf.painted[r.op] || {};
+  S.perf.painted[r.op][r.id] = performance.now();
+}
+
+function markStale(op, on) {
+  const els = { cheap: ["badges", "panel-bound", "panel-amp", "panel-sim"], locus: ["panel-locus"], map: ["panel-map"], intervals: [] }[op] || [];
+  for (const e of els) { const el = $(e); if (el) el.classList.toggle("stale", on); }
+}
+
+function showError(err) {
+  const key = err && err.field;
+  const row = key && document.querySelector(`.slider[data-key="${CSS.escape(key)}"]`);
+  if (row) { row.classList.add("bad"); row.querySelector(".err").textContent = err.text; }
+  else showGlobalError(err ? err.text : "error");
+}
+function clearFieldErrors() {
+  for (const row of document.querySelectorAll(".slider.bad")) { row.classList.remove("bad"); row.querySelector(".err").textContent = ""; }
+}
+function showGlobalError(t) { const e = $("global-error"); e.textContent = t; e.hidden = false; }
+function hideGlobalError() { $("global-error").hidden = true; }
+
+// ------------------------------------------------------------------ sliders
+const POS = 1000;
+function toPos(t, v) {
+  if (t.scale === "log" && v > 0) return Math.round(POS * Math.log(v / t.min) / Math.log(t.max / t.min));
+  return Math.round(POS * (v - t.min) / (t.max - t.min));
+}
+function fromPos(t, p) {
+  if (t.scale === "log") return t.min * Math.pow(t.max / t.min, p / POS);
+  return t.min + (t.max - t.min) * p / POS;
+}
+const round = (v) => Number(v.toPrecision(6));
+
+function buildSliders() {
+  const box = $("sliders");
+  for (const t of S.init.tunables) {
+    const row = document.createElement("div");
+    row.className = "slider"; row.dataset.key = t.key;
+    row.innerHTML = `<div class="key">${t.key}</div><div class="row"><input type="range" min="0" max="${POS}" step="1" aria-label="${t.key}"><input type="number" step="any" aria-label="${t.key} value"></div><div class="iv"></div><div class="err"></div>`;
+    box.appendChild(row);
+    const range = row.querySelector("input[type=range]"), num = row.querySelector("input[type=number]");
+    t.range = range; t.num = num; t.row = row;
+    range.addEventListener("input", () => setValue(t.key, round(fromPos(t, +range.value)), "slide"));
+    range.addEventListener("change", () => release());
+    num.addEventListener("change", () => {
+      const v = Number(num.value);
+      if (num.value.trim() === "" || !Number.isFinite(v)) { showError({ field: t.key, text: `${t.key}: must be a number` }); return; }
+      fit(t, v); setValue(t.key, v, "type"); release();
+    });
+  }
+  const sel = $("locus-key");
+  for (const t of S.init.tunables) if (!t.delay) { const o = document.createElement("option"); o.value = o.textContent = t.key; sel.appendChild(o); }
+  const g = S.init.gain; if (g && [...sel.options].some(o => o.value === g)) sel.value = g;
+  sel.addEventListener("change", () => requestLocus());
+}
+
+function fit(t, v) {  // re-centre a slider whose typed value is outside its span
+  if (v >= t.min && v <= t.max) return;
+  if (t.scale === "log" && v > 0) { t.min = v / 10; t.max = v * 10; } else { const s = Math.max(1, Math.abs(v)); t.min = v - s; t.max = v + s; }
+  if (t.domain[0] > t.min) t.min = t.lo_open && t.scale === "log" ? Math.max(t.domain[0], v / 10) : t.domain[0];
+  if (t.domain[1] < t.max) t.max = t.domain[1];
+}
+
+function tun(key) { return S.init.tunables.find(t => t.key === key); }
+
+function syncSlider(t) {
+  const v = S.values[t.key];
+  t.range.value = String(Math.max(0, Math.min(POS, toPos(t, v))));
+  if (document.activeElement !== t.num) t.num.value = String(v);
+}
+
+function setValue(key, v, how) {
+  S.values[key] = v; S.lastKey = key;
+  const t = tun(key); if (t) syncSlider(t);
+  onChange();
+}
+
+function onChange() {
+  writeUrl();
+  updateCli();
+  send("cheap");
+  drawPoints();
+}
+
+function snapshot() { return JSON.stringify({ values: S.values, rate: S.rate }); }
+let lastCommitted = null;
+function release() {
+  const snap = snapshot();
+  if (lastCommitted !== null && snap !== lastCommitted) { S.undo.push(lastCommitted); S.redo = []; }
+  lastCommitted = snap;
+  updateUndo();
+  send("intervals", { key: S.lastKey || null });
+  requestLocus();
+  requestMap();
+}
+
+function restore(snap) {
+  const o = JSON.parse(snap);
+  S.values = o.values; S.rate = o.rate;
+  $("rate").value = S.rate ? String(S.rate) : "";
+  for (const t of S.init.tunables) { fit(t, S.values[t.key]); syncSlider(t); }
+  lastCommitted = snap;
+  onChange(); send("intervals"); requestLocus(); requestMap(); updateUndo();
+}
+function updateUndo() { $("undo").disabled = !S.undo.length; $("redo").disabled = !S.redo.length; }
+
+function paintIntervals() {
+  for (const t of S.init.tunables) {
+    if (!(t.key in S.intervals)) { t.row.querySelector(".iv").textContent = "intervals: computing…"; continue; }
+    const e = S.intervals[t.key];
+    const parts = [];
+    const paint = [];
+    const ends = (iv) => iv && iv.range ? iv.range.map(x => x === null ? null : x) : null;
+    const ex = ends(e.exact), sg = ends(e.small_gain);
+    if (e.exact) parts.push(`stable: ${ivText(ex, e.exact.closed)}`); else if (e.exact_error) parts.push(`stable: ${e.exact_error}`);
+    if (e.small_gain) parts.push(`small gain: ${ivText(sg, e.small_gain.closed)}`); else if (e.small_gain_error) parts.push(`small gain: n/a`);
+    t.row.querySelector(".iv").textContent = parts.join(" · ");
+    t.row.dataset.stable = JSON.stringify(ex); t.row.dataset.smallGain = JSON.stringify(sg);
+    const pct = (x, dflt) => x === null ? dflt : Math.max(0, Math.min(100, 100 * toPos(t, x) / POS));
+    let bg = "#ddd";
+    const layers = [];
+    if (sg) layers.push(`linear-gradient(to right, transparent ${pct(sg[0], 0)}%, #1e88e5 ${pct(sg[0], 0)}%, #1e88e5 ${pct(sg[1], 100)}%, transparent ${pct(sg[1], 100)}%) center / 100% 40% no-repeat`);
+    if (ex) layers.push(`linear-gradient(to right, #ef9a9a ${pct(ex[0], 0)}%, #81c784 ${pct(ex[0], 0)}%, #81c784 ${pct(ex[1], 100)}%, #ef9a9a ${pct(ex[1], 100)}%)`);
+    else if (e.exact) layers.push("#ef9a9a");
+    t.range.style.background = layers.length ? layers.join(", ") : bg;
+  }
+}
+function ivText(r, closed) {
+  if (!r) return "none (unstable at this value)";
+  const c = closed || [false, false];
+  return `${c[0] ? "[" : "("}${r[0] === null ? "-inf" : fmt(r[0], 6)}, ${r[1] === null ? "inf" : fmt(r[1], 6)}${c[1] ? "]" : ")"}`;
+}
+
+// ------------------------------------------------------------------ URL, CLI line, rate
+function writeUrl() {
+  const q = new URLSearchParams();
+  for (const [k, v] of Object.entries(S.values)) if (S.base[k] !== v) q.set(k, String(v));
+  if (S.rate) q.set("rate", String(S.rate));
+  const s = q.toString();
+  history.replaceState(null, "", s ? `?${s}` : location.pathname);
+}
+function readUrl() {
+  const q = new URLSearchParams(location.search);
+  for (const [k, v] of q) {
+    if (k === "rate") { const r = Number(v); if (r > 0) S.rate = r; continue; }
+    if (k in S.values && Number.isFinite(Number(v))) S.values[k] = Number(v);
+  }
+}
+function updateCli() {
+  const sets = Object.entries(S.values).filter(([k, v]) => S.base[k] !== v).map(([k, v]) => `--set ${k}=${Number.isInteger(v) ? v.toFixed(1) : String(v)}`);
+  const rate = S.rate ? [`--rate ${Number.isInteger(S.rate) ? S.rate.toFixed(1) : S.rate}`] : [];
+  $("cli-line").textContent = ["strongarm", "analyze", S.init.source, ...sets, ...rate].join(" ");
+}
+
+// ------------------------------------------------------------------ verdicts and curves
+function badge(id, state, val, margin) {
+  const b = $(id); b.classList.remove("ok", "bad", "na"); b.classList.add(state);
+  b.querySelector(".val").textContent = val; b.querySelector(".margin").textContent = margin || "";
+}
+
+function drawCheap() {
+  const d = S.cheap, a = d.analysis;
+  const rr = a.rightmost_root;
+  badge("badge-stable", a.stable ? "ok" : "bad", a.stable ? "STABLE" : "UNSTABLE", rr ? `rightmost root ${fmt(rr[0])} ${rr[1] >= 0 ? "+" : "-"} ${fmt(Math.abs(rr[1]))}j /s` : "");
+  const sg = a.small_gain;
+  if (sg.holds === null || sg.holds === undefined) badge("badge-sg", "na", "n/a", "");
+  else badge("badge-sg", sg.holds ? "ok" : "bad", sg.holds ? "HOLDS" : "FAILS", `sup LHS/RHS ${fmt(sg.worst_ratio)}${sg.worst_frequency_rad_s === null ? "" : ` at ${fmt(sg.worst_frequency_rad_s)} rad/s`}`);
+  const dl = a.delay;
+  if (!dl) badge("badge-delay", "na", "no delays", "");
+  else {
+    const cd = dl.critical_delay_s;
+    badge("badge-delay", dl.stable_at_configured_delays ? "ok" : "bad", cd === null ? (dl.stable_for_all_delays ? "any delay" : "unstable at 0") : `${fmt(cd)} s`,
+      `equal delays d1 = d2; at the configured delays ${dl.stable_at_configured_delays ? "stable" : "UNSTABLE"}`);
+  }
+  const sm = a.sampled;
+  if (!sm) badge("badge-sampled", "na", S.rate ? "n/a" : "continuous", S.rate ? "" : "set a rate (Hz)");
+  else badge("badge-sampled", sm.stable ? "ok" : "bad", sm.stable ? "STABLE" : "UNSTABLE", `at ${fmt(sm.rate_hz)} Hz, spectral radius ${fmt(sm.spectral_radius, 6)}`);
+  const amp = a.amplification;
+  if (!amp) badge("badge-amp", "na", "n/a", "");
+  else badge("badge-amp", a.stable ? "ok" : "na", amp.static === null ? "inf" : fmt(amp.static), amp.load_share !== null && amp.load_share !== undefined ? `person carries ${fmt(100 * amp.load_share)} % of the load` : (a.stable ? "" : "formal: the system is unstable"));
+  $("note-bound").textContent = d.bound ? (d.bound.form === "siso" ? "LHS |G_e H1 S_h + G_e H2 E_n| against RHS |1 + S_eh S_h + S_en E_n| (Part I ineq. 35)" : "sigma_max of LHS against sigma_min of RHS (Part I ineq. 34)") : "no small-gain condition for this config";
+  drawLine("bound", "plot-bound", d.bound, [["lhs", "LHS", "#1565c0"], ["rhs", "RHS", "#212121"]], true);
+  drawLine("amp", "plot-amp", d.amplification_curve, [["ratio", "|f_en/f_eh|", "#c62828"]], true);
+  $("note-amp").textContent = !amp ? "" : amp.static === 0 ? "f_en = 0 for this environment (free space): nothing to amplify; give a constrained environment" : `DC ${amp.static === null ? "inf" : fmt(amp.static)} (excitation ${amp.excitation})`;
+  drawSim();
+  drawPoints();
+}
+
+function curveData(c, cols, ref) {
+  if (!c) return null;
+  const data = [c.x];
+  for (const [k] of cols) data.push(c[k]);
+  return data;
+}
+
+function drawLine(name, el, c, cols, logxy) {
+  const box = $(el);
+  if (!c) { if (S.plots[name]) { S.plots[name].destroy(); delete S.plots[name]; } box.textContent = "not available for this config"; return; }
+  const ref = S.compare && S.compare.cheap && (name === "bound" ? S.compare.cheap.bound : S.compare.cheap.amplification_curve);
+  let x = c.x, ys = cols.map(([k]) => c[k]), labels = cols.map(([, l]) => l), colors = cols.map(([, , col]) => col);
+  let dash = cols.map(() => null);
+  if (ref) {  // overlay the stored design, resampled onto this grid
+    for (const [k, l] of cols) { ys.push(resample(ref.x, ref[k], x)); labels.push(`${l} (stored)`); colors.push("#9e9e9e"); dash.push([5, 4]); }
+  }
+  const data = [x, ...ys];
+  const key = `${name}:${labels.join("|")}`;
+  if (S.plots[name] && S.plots[name]._key === key) { S.plots[name].setData(data); return; }
+  if (S.plots[name]) S.plots[name].destroy();
+  box.textContent = "";
+  const opts = {
+    width: 460, height: 240,
+    scales: { x: { time: false, distr: logxy ? 3 : 1 }, y: { distr: logxy ? 3 : 1 } },
+    series: [{ label: "w (rad/s)" }, ...labels.map((l, i) => ({ label: l, stroke: colors[i], width: 1.5, dash: dash[i] || undefined, spanGaps: false }))],
+    axes: [{ label: "frequency (rad/s)", values: tickFmt }, { label: "magnitude", values: tickFmt, size: 60 }],
+    legend: { show: true },
+  };
+  const u = new uPlot(opts, data, box); u._key = key; S.plots[name] = u;
+}
+
+function tickFmt(u, vals) { return vals.map(v => v === null ? "" : fmt(v, 2)); }
+
+function resample(xs, ys, x) {
+  const out = new Array(x.length).fill(null);
+  let j = 0;
+  for (let i = 0; i < x.length; i++) {
+    while (j < xs.length - 2 && xs[j + 1] < x[i]) j++;
+    if (x[i] >= xs[0] && x[i] <= xs[xs.length - 1] && ys[j] !== null && ys[j + 1] !== null) {
+      const f = (x[i] - xs[j]) / ((xs[j + 1] - xs[j]) || 1);
+      out[i] = ys[j] + f * (ys[j + 1] - ys[j]);
+    }
+  }
+  return out;
+}
+
+function drawSim() {
+  const sim = S.cheap.simulation;
+  if (!sim) { $("note-sim").textContent = S.cheap.simulation_error || "no simulation for this config"; return; }
+  const units = (S.init.units || "").split(",").map(s => s.trim());
+  const fu = units[0] ? ` (${units[0]})` : "";
+  const forces = [["f_eh", "#1565c0"], ["f_en", "#c62828"]].filter(([k]) => sim.signals[k]);
+  const inputs = Object.keys(sim.inputs);
+  const fdata = [sim.t, ...forces.map(([k]) => sim.signals[k])];
+  const flabels = forces.map(([k]) => k);
+  const fcol = forces.map(([, c]) => c);
+  const ref = S.compare && S.compare.cheap && S.compare.cheap.simulation;
+  const fdash = forces.map(() => null);
+  if (ref) for (const [k] of forces) if (ref.signals[k]) { fdata.push(resample(ref.t, ref.signals[k], sim.t)); flabels.push(`${k} (stored)`); fcol.push("#9e9e9e"); fdash.push([5, 4]); }
+  linePlot("simf", "plot-sim-f", fdata, flabels, fcol, fdash, "time (s)", `force${fu}`);
+  const pu = units[1] ? ` (${units[1]}, ${units[1]}/s)` : "";
+  const ys = [["y_e", "#212121"], ["v_e", "#2e7d32"]].filter(([k]) => sim.signals[k]);
+  linePlot("simy", "plot-sim-y", [sim.t, ...ys.map(([k]) => sim.signals[k])], ys.map(([k]) => k), ys.map(([, c]) => c), [], "time (s)", `position, velocity${pu}`);
+  const cmd = ["u_e"].filter(k => sim.signals[k]);
+  linePlot("simu", "plot-sim-u", [sim.t, ...inputs.map(k => sim.inputs[k]), ...cmd.map(k => sim.signals[k])],
+    [...inputs.map(k => `input ${k}`), ...cmd.map(k => `command ${k}`)], [...inputs.map(() => "#ef6c00"), ...cmd.map(() => "#6a1b9a")], [], "time (s)", "input, command u_e");
+  const s = sim.summary || {};
+  $("note-sim").textContent = `bounded: ${s.bounded === null || s.bounded === undefined ? "undetermined" : s.bounded}` + (s.notes && s.notes.length ? ` · ${s.notes[0]}` : "");
+}
+
+function linePlot(name, el, data, labels, colors, dash, xl, yl) {
+  const key = `${name}:${labels.join("|")}`;
+  if (S.plots[name] && S.plots[name]._key === key) { S.plots[name].setData(data); return; }
+  if (S.plots[name]) S.plots[name].destroy();
+  const box = $(el); box.textContent = "";
+  const u = new uPlot({
+    width: 940, height: 200, scales: { x: { time: false } },
+    series: [{ label: xl }, ...labels.map((l, i) => ({ label: l, stroke: colors[i], width: 1.2, dash: dash[i] || undefined }))],
+    axes: [{ label: xl }, { label: yl, values: tickFmt, size: 60 }],
+  }, data, box);
+  u._key = key; S.plots[name] = u;
+}
+
+// ------------------------------------------------------------------ root locus (canvas, draggable poles)
+function requestLocus() {
+  const key = $("locus-key").value;
+  if (!key) return;
+  const t = tun(key);
+  if (S.cheap && S.cheap.analysis && S.cheap.analysis.delay && Object.values(S.cheap.analysis.delay.configured_delays_s || {}).some(v => v > 0)) {
+    $("note-locus").textContent = "the configured delays are non-zero: infinitely many poles, no root locus (see the delay map)";
+  }
+  send("locus", { key, lo: t.min, hi: t.max, points: 200, scale: t.scale });
+}
+
+function view(canvas, xs, ys, pad = 36) {
+  let x0 = Math.min(...xs), x1 = Math.max(...xs), y0 = Math.min(...ys), y1 = Math.max(...ys);
+  if (!(x1 > x0)) { x0 -= 1; x1 += 1; } if (!(y1 > y0)) { y0 -= 1; y1 += 1; }
+  const mx = 0.06 * (x1 - x0), my = 0.06 * (y1 - y0); x0 -= mx; x1 += mx; y0 -= my; y1 += my;
+  const W = canvas.width, H = canvas.height;
+  return {
+    x0, x1, y0, y1, pad,
+    px: (x) => pad + (W - pad - 8) * (x - x0) / (x1 - x0),
+    py: (y) => H - pad + (pad + 8 - H) * (y - y0) / (y1 - y0),
+    ix: (p) => x0 + (p - pad) * (x1 - x0) / (W - pad - 8),
+    iy: (q) => y0 + (q - H + pad) * (y1 - y0) / (pad + 8 - H),
+  };
+}
+
+function axes(ctx, v, xl, yl) {
+  const c = ctx.canvas; ctx.strokeStyle = "#999"; ctx.fillStyle = "#444"; ctx.font = "10px sans-serif"; ctx.lineWidth = 1;
+  ctx.strokeRect(v.pad, 8, c.width - v.pad - 8, c.height - v.pad - 8);
+  for (let i = 0; i <= 4; i++) {
+    const x = v.x0 + (v.x1 - v.x0) * i / 4, y = v.y0 + (v.y1 - v.y0) * i / 4;
+    ctx.fillText(fmt(x, 3), v.px(x) - 12, c.height - v.pad + 12);
+    ctx.fillText(fmt(y, 3), 2, v.py(y) + 3);
+  }
+  ctx.fillText(xl, c.width / 2 - 20, c.height - 4);
+  ctx.save(); ctx.translate(10, c.height / 2); ctx.rotate(-Math.PI / 2); ctx.fillText(yl, -20, 0); ctx.restore();
+}
+
+function drawLocus() {
+  const cv = $("locus"), ctx = cv.getContext("2d");
+  ctx.clearRect(0, 0, cv.width, cv.height);
+  const L = S.locus; if (!L) return;
+  const pts = []; for (const r of L.roots) for (const z of r) pts.push(z);
+  const cur = (S.cheap && S.cheap.analysis.poles) || [];
+  const all = pts.concat(cur);
+  // clip the view to where the poles are: the locus may run off to large |s|
+  const re = all.map(z => z[0]), im = all.map(z => z[1]);
+  const q = (a, f) => { const s = [...a].sort((x, y) => x - y); return s[Math.min(s.length - 1, Math.max(0, Math.round(f * (s.length - 1))))]; };
+  const v = view(cv, [q(re, 0.02), q(re, 0.98), 0, ...cur.map(z => z[0])], [q(im, 0.02), q(im, 0.98), ...cur.map(z => z[1])]);
+  S.locusView = v;
+  axes(ctx, v, "Re s (1/s)", "Im s (rad/s)");
+  ctx.strokeStyle = "#e0e0e0"; ctx.beginPath(); ctx.moveTo(v.px(0), 8); ctx.lineTo(v.px(0), cv.height - v.pad); ctx.stroke();
+  const n = L.roots.length;
+  L.roots.forEach((r, i) => {
+    ctx.fillStyle = `hsl(${220 - 200 * i / Math.max(1, n - 1)}, 60%, 55%)`;
+    for (const z of r) { const x = v.px(z[0]), y = v.py(z[1]); if (x > v.pad && x < cv.width && y > 0 && y < cv.height - v.pad) ctx.fillRect(x - 1, y - 1, 2, 2); }
+  });
+  drawPoles(ctx, v, cur);
+}
+
+function drawPoles(ctx, v, cur) {
+  ctx.strokeStyle = "#d50000"; ctx.lineWidth = 2;
+  for (const z of cur) {
+    const x = v.px(z[0]), y = v.py(z[1]);
+    ctx.beginPath(); ctx.moveTo(x - 5, y - 5); ctx.lineTo(x + 5, y + 5); ctx.moveTo(x + 5, y - 5); ctx.lineTo(x - 5, y + 5); ctx.stroke();
+  }
+  ctx.lineWidth = 1;
+}
+
+function nearestLocusValue(mx, my) {
+  const v = S.locusView, L = S.locus; let best = null, bd = Infinity;
+  L.roots.forEach((r, i) => { for (const z of r) { const dx = v.px(z[0]) - mx, dy = v.py(z[1]) - my, d = dx * dx + dy * dy; if (d < bd) { bd = d; best = i; } } });
+  return best === null ? null : L.values[best];
+}
+
+function setupLocusDrag() {
+  const cv = $("locus");
+  const at = (e) => { const r = cv.getBoundingClientRect(); return [(e.clientX - r.left) * cv.width / r.width, (e.clientY - r.top) * cv.height / r.height]; };
+  cv.addEventListener("mousedown", (e) => {
+    if (!S.locus || !S.locusView || !S.cheap) return;
+    const [mx, my] = at(e), v = S.locusView;
+    const near = (S.cheap.analysis.poles || []).some(z => Math.hypot(v.px(z[0]) - mx, v.py(z[1]) - my) < 12);
+    if (!near) return;
+    S.drag = "locus"; e.preventDefault();
+  });
+  window.addEventListener("mousemove", (e) => {
+    if (S.drag !== "locus") return;
+    const [mx, my] = at(e); const val = nearestLocusValue(mx, my);
+    if (val !== null && val !== S.values[S.locus.key]) setValue(S.locus.key, round(val), "drag");
+  });
+  window.addEventListener("mouseup", () => { if (S.drag === "locus") { S.drag = null; release(); } });
+}
+
+// ------------------------------------------------------------------ two-delay map (canvas, draggable point)
+function delayKeys() {
+  const names = (S.map && S.map.names) || [];
+  return names.map(n => (S.init.tunables.find(t => t.delay && t.key.split(".").pop() === n) || {}).key);
+}
+
+function requestMap() {
+  const a = S.cheap && S.cheap.analysis;
+  const hasTwo = S.init.tunables.filter(t => t.delay).length >= 2;
+  if (!hasTwo) { $("note-map").textContent = "this config has fewer than two reflex delays: no two-delay map"; return; }
+  const d = S.mapBox || {};
+  send("map", { d1_max: d.d1_max || null, d2_max: d.d2_max || null, points: 40 });
+}
+
+function drawMap() {
+  const cv = $("map"), ctx = cv.getContext("2d"), M = S.map;
+  ctx.clearRect(0, 0, cv.width, cv.height);
+  if (!M) return;
+  S.mapBox = S.mapBox || { d1_max: M.d1_max, d2_max: M.d2_max };
+  const v = view(cv, [0, M.d1_max], [0, M.d2_max], 36);
+  v.x0 = 0; v.x1 = M.d1_max; v.y0 = 0; v.y1 = M.d2_max;
+  const W = cv.width, H = cv.height;
+  v.px = (x) => v.pad + (W - v.pad - 8) * x / M.d1_max; v.py = (y) => H - v.pad - (H - v.pad - 8) * y / M.d2_max;
+  v.ix = (p) => (p - v.pad) * M.d1_max / (W - v.pad - 8); v.iy = (q) => (H - v.pad - q) * M.d2_max / (H - v.pad - 8);
+  S.mapView = v;
+  const g = M.grid, n1 = g.d1_s.length, n2 = g.d2_s.length;
+  const cw = (W - v.pad - 8) / (n1 - 1), ch = (H - v.pad - 8) / (n2 - 1);
+  for (let i = 0; i < n1; i++) for (let j = 0; j < n2; j++) {
+    ctx.fillStyle = g.stable[i][j] ? "#c8e6c9" : "#ffcdd2";
+    ctx.fillRect(v.px(g.d1_s[i]) - cw / 2, v.py(g.d2_s[j]) - ch / 2, cw + 0.5, ch + 0.5);
+  }
+  ctx.strokeStyle = "#212121"; ctx.lineWidth = 1.2;
+  for (const c of M.curves) {
+    ctx.beginPath();
+    c.d1.forEach((x, k) => { const X = v.px(x), Y = v.py(c.d2[k]); if (k) ctx.lineTo(X, Y); else ctx.moveTo(X, Y); });
+    ctx.stroke();
+  }
+  ctx.clearRect(0, H - v.pad + 1, W, v.pad); ctx.clearRect(0, 0, v.pad - 1, H);
+  axes(ctx, v, `${M.names[0]} (s)`, `${M.names[1]} (s)`);
+  drawMapPoint();
+  $("note-map").textContent = `shading: rightmost-root verdict on a ${n1} x ${n2} grid (green stable); lines: exact crossing curves. Drag the blue point to set (${M.names.join(", ")}).`;
+}
+
+function drawMapPoint() {
+  const M = S.map, v = S.mapView; if (!M || !v) return;
+  const [k1, k2] = delayKeys(); if (!k1 || !k2) return;
+  const ctx = $("map").getContext("2d");
+  const x = v.px(S.values[k1]), y = v.py(S.values[k2]);
+  ctx.fillStyle = "#1565c0"; ctx.beginPath(); ctx.arc(x, y, 5, 0, 2 * Math.PI); ctx.fill();
+}
+
+function drawPoints() {  // current poles and delay point follow the sliders at once
+  if (S.map && S.mapView && S.drag === "map") { drawMap(); }
+  else if (S.map && S.mapView) { drawMap(); }
+  if (S.locus && S.locusView && S.cheap) {
+    const cv = $("locus"), ctx = cv.getContext("2d");
+    drawLocus();
+  }
+}
+
+function setupMapDrag() {
+  const cv = $("map");
+  const at = (e) => { const r = cv.getBoundingClientRect(); return [(e.clientX - r.left) * cv.width / r.width, (e.clientY - r.top) * cv.height / r.height]; };
+  const move = (e) => {
+    const [mx, my] = at(e), v = S.mapView, [k1, k2] = delayKeys();
+    const d1 = round(Math.max(0, Math.min(S.map.d1_max, v.ix(mx)))), d2 = round(Math.max(0, Math.min(S.map.d2_max, v.iy(my))));
+    S.values[k1] = d1; S.values[k2] = d2;
+    for (const k of [k1, k2]) { const t = tun(k); fit(t, S.values[k]); syncSlider(t); }
+    onChange();
+  };
+  cv.addEventListener("mousedown", (e) => {
+    if (!S.map || !S.mapView) return;
+    const [k1, k2] = delayKeys(); if (!k1 || !k2) return;
+    S.drag = "map"; e.preventDefault(); move(e);
+  });
+  window.addEventListener("mousemove", (e) => { if (S.drag === "map") move(e); });
+  window.addEventListener("mouseup", () => { if (S.drag === "map") { S.drag = null; release(); } });
+}
+
+// ------------------------------------------------------------------ save, compare, undo
+async function save(overwrite = false) {
+  const path = $("save-name").value.trim();
+  const r = await fetch("/api/save", { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify({ params: S.values, path, overwrite }) });
+  const j = await r.json();
+  if (r.status === 409 && j.exists) {
+    if (window.confirm(`${path} exists. Overwrite it?`)) return save(true);
+    $("save-status").textContent = "not saved"; return;
+  }
+  if (!j.ok) { $("save-status").textContent = ""; showError(j.error); return; }
+  $("save-status").textContent = `saved ${j.path} — analyse it with: strongarm analyze ${j.path}`;
+}
+
+function setupTools() {
+  $("undo").addEventListener("click", () => { if (!S.undo.length) return; S.redo.push(snapshot()); restore(S.undo.pop()); });
+  $("redo").addEventListener("click", () => { if (!S.redo.length) return; S.undo.push(snapshot()); restore(S.redo.pop()); });
+  document.addEventListener("keydown", (e) => {
+    if (!(e.ctrlKey || e.metaKey) || e.target.tagName === "INPUT" && e.target.type !== "range") return;
+    if (e.key === "z") { e.preventDefault(); $("undo").click(); } else if (e.key === "y") { e.preventDefault(); $("redo").click(); }
+  });
+  $("store").addEventListener("click", () => { S.compare = { values: Object.assign({}, S.values), cheap: S.cheap }; $("clear-compare").disabled = false; if (S.cheap) drawCheap(); });
+  $("clear-compare").addEventListener("click", () => { S.compare = null; $("clear-compare").disabled = true; if (S.cheap) drawCheap(); });
+  $("save").addEventListener("click", () => save(false));
+  $("rate").addEventListener("change", () => {
+    const r = $("rate").value.trim() === "" ? null : Number($("rate").value);
+    if (r !== null && !(r > 0)) { showGlobalError("--rate: must be > 0"); return; }
+    S.rate = r; onChange(); release();
+  });
+}
+
+// ------------------------------------------------------------------ start
+async function start() {
+  const r = await fetch("/api/init");
+  S.init = await r.json();
+  $("title").textContent = S.init.title || "";
+  $("source").textContent = S.init.source + (S.init.variant ? ` (variant ${S.init.variant})` : "");
+  for (const t of S.init.tunables) { S.values[t.key] = t.value; S.base[t.key] = t.value; }
+  S.rate = S.init.rate_hz;
+  readUrl();
+  $("rate").value = S.rate ? String(S.rate) : "";
+  buildSliders();
+  for (const t of S.init.tunables) { fit(t, S.values[t.key]); syncSlider(t); }
+  setupTools(); setupLocusDrag(); setupMapDrag();
+  connect();
+  onChange();
+  lastCommitted = snapshot();
+  release();
+  updateUndo();
+}
+start();

@@ -1,0 +1,341 @@
+"""The web designer's server (``strongarm serve``): HTTP and WebSocket API.
+
+Every number a panel shows must be what the CLI prints for the same
+parameters, so each test here asks the server and runs ``strongarm ... --json``
+in-process with the same ``--set`` overrides, and compares.
+"""
+
+import contextlib
+import io
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("fastapi")
+pytest.importorskip("httpx")
+
+import warnings  # noqa: E402
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", DeprecationWarning)
+    from fastapi.testclient import TestClient  # noqa: E402
+from starlette.websockets import WebSocketDisconnect  # noqa: E402
+
+from strongarm.cli import main  # noqa: E402
+from strongarm.serve.app import create_app  # noqa: E402
+
+ORIGIN = {"origin": "http://testserver:80"}
+
+
+def cli_json(*argv):
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        rc = main(list(argv))
+    assert rc == 0
+    return json.loads(out.getvalue())
+
+
+def cli_error(*argv):
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        rc = main(list(argv))
+    assert rc == 2
+    line = err.getvalue().strip()
+    assert line.startswith("strongarm: error: ")
+    return line[len("strongarm: error: "):]
+
+
+def sets(params):
+    out = []
+    for k, v in params.items():
+        out += ["--set", f"{k}={v!r}"]
+    return out
+
+
+@pytest.fixture(scope="module")
+def part2_client(tmp_path_factory):
+    root = tmp_path_factory.mktemp("serve_root")
+    with TestClient(create_app("kazerooni_part2", root=root)) as c:
+        c.root = root
+        yield c
+
+
+@pytest.fixture(scope="module")
+def gadi_client(tmp_path_factory):
+    with TestClient(create_app("gadi2013", root=tmp_path_factory.mktemp("serve_gadi"))) as c:
+        yield c
+
+
+def ask(ws, msg):
+    """Send one request and return the final reply to it (progress messages skipped)."""
+    ws.send_json(msg)
+    while True:
+        r = ws.receive_json()
+        if r.get("id") == msg["id"] and not r.get("progress"):
+            return r
+
+
+def test_init_lists_every_model_parameter_with_its_domain(part2_client):
+    r = part2_client.get("/api/init")
+    assert r.status_code == 200
+    init = r.json()
+    keys = {t["key"] for t in init["tunables"]}
+    assert {"compensator.Kh", "compensator.tau", "human.I_m1", "extender.actuator.omega_e"} <= keys
+    kh = next(t for t in init["tunables"] if t["key"] == "compensator.Kh")
+    assert kh["value"] == 15.0 and kh["min"] < 15.0 < kh["max"] and kh["domain"][0] == 0.0
+    assert init["gain"] == "compensator.Kh"
+    assert "NaN" not in r.text and "Infinity" not in r.text
+
+
+def test_page_and_vendored_plot_library_are_served_offline(part2_client):
+    page = part2_client.get("/")
+    assert page.status_code == 200 and "<script src=\"/static/app.js\">" in page.text
+    assert "http" not in page.text.split("<body>")[0].replace('href="data:,"', "")  # no CDN
+    lib = part2_client.get("/static/vendor/uPlot.iife.min.js")
+    assert lib.status_code == 200 and "uPlot" in lib.text
+    lic = part2_client.get("/static/vendor/uPlot.LICENSE")
+    assert lic.status_code == 200 and "MIT" in lic.text
+
+
+@pytest.mark.parametrize("params,rate", [({"compensator.Kh": 40.0}, None), ({"compensator.Kh": 130.0}, None),
+                                         ({"compensator.Kh": 20.0, "compensator.tau": 0.05}, 500.0)])
+def test_cheap_verdicts_equal_the_cli_json(part2_client, params, rate):
+    with part2_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, {"id": 1, "op": "cheap", "params": params, "rate_hz": rate})
+    assert r["ok"], r
+    argv = ["analyze", "kazerooni_part2", *sets(params), "--json", "--no-variants"] + (["--rate", str(rate)] if rate else [])
+    assert r["data"]["analysis"] == cli_json(*argv)
+    # the plotted small-gain sides are the analysis' own: the worst ratio is on the curves
+    b = r["data"]["bound"]
+    ratio = np.array([l / h for l, h in zip(b["lhs"], b["rhs"]) if l is not None and h])
+    assert ratio.max() <= r["data"]["analysis"]["small_gain"]["worst_ratio"] * (1 + 1e-9)
+
+
+def test_cheap_on_the_fad_with_delays_and_a_rate_equals_the_cli(gadi_client):
+    params = {"human.d1": 0.05, "human.d2": 0.04, "controller.KA": 100.0}
+    with gadi_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, {"id": 7, "op": "cheap", "params": params, "rate_hz": 1000.0})
+    assert r["ok"], r
+    cli = cli_json("analyze", "gadi2013", *sets(params), "--json", "--no-variants", "--rate", "1000")
+    assert r["data"]["analysis"] == cli
+    assert r["data"]["analysis"]["delay"]["critical_delay_s"] is not None
+    sim = r["data"]["simulation"]
+    assert len(sim["t"]) <= 1500 and set(sim["signals"]) >= {"f_eh", "y_e"}
+
+
+def test_intervals_equal_analyze_gain(part2_client):
+    params = {"compensator.tau": 0.12}
+    with part2_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, {"id": 3, "op": "intervals", "params": params, "key": "compensator.Kh",
+                     "keys": ["human.gamma", "compensator.Kh"]})
+    assert r["ok"], r
+    for key in ("compensator.Kh", "human.gamma"):
+        cli = cli_json("analyze", "kazerooni_part2", *sets(params), "--gain", key, "--json", "--no-variants")
+        assert r["data"][key]["exact"] == cli["exact"]["interval"]
+        assert r["data"][key]["small_gain"] == cli["small_gain"]["interval"]
+
+
+def test_intervals_stream_key_by_key_moved_key_first(part2_client):
+    with part2_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        ws.send_json({"id": 4, "op": "intervals", "params": {}, "key": "compensator.tau",
+                      "keys": ["compensator.Kh", "human.phi", "compensator.tau"]})
+        first = ws.receive_json()
+        assert first["progress"] == [1, 3] and list(first["partial"]) == ["compensator.tau"]
+        seen = set(first["partial"])
+        while True:
+            m = ws.receive_json()
+            if not m.get("progress"):
+                break
+            seen |= set(m["partial"])
+        assert m["ok"] and set(m["data"]) == seen == {"compensator.Kh", "human.phi", "compensator.tau"}
+
+
+def test_locus_points_are_the_poles_the_cli_reports(part2_client):
+    with part2_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, {"id": 5, "op": "locus", "params": {}, "key": "compensator.Kh", "lo": 10.0, "hi": 90.0,
+                     "points": 3, "scale": "linear"})
+    assert r["ok"], r
+    assert r["data"]["values"] == [10.0, 50.0, 90.0]
+    cli = cli_json("analyze", "kazerooni_part2", "--set", "compensator.Kh=50.0", "--json", "--no-variants")
+    order = lambda z: (round(z.real, 6), round(z.imag, 6))  # noqa: E731
+    got = sorted((complex(*z) for z in r["data"]["roots"][1]), key=order)
+    want = sorted((complex(*z) for z in cli["poles"]), key=order)
+    assert len(got) == len(want)
+    assert max(abs(a - b) for a, b in zip(got, want)) < 1e-9 * max(1, max(map(abs, want)))
+
+
+def test_delay_map_shading_agrees_with_the_cli_at_its_grid_points(gadi_client):
+    with gadi_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, {"id": 6, "op": "map", "params": {}, "points": 8})
+    assert r["ok"], r
+    g = r["data"]["grid"]
+    assert len(g["d1_s"]) == 8 and len(g["stable"]) == 8 and len(r["data"]["curves"]) > 0
+    for i, j in [(1, 1), (3, 5), (6, 2), (7, 7)]:
+        d1, d2 = g["d1_s"][i], g["d2_s"][j]
+        cli = cli_json("analyze", "gadi2013", "--set", f"human.d1={d1!r}", "--set", f"human.d2={d2!r}", "--json",
+                       "--no-variants")
+        assert g["stable"][i][j] == cli["stable"], (d1, d2)
+
+
+def test_a_bad_value_gets_the_cli_message_on_its_field(part2_client):
+    with part2_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, {"id": 8, "op": "cheap", "params": {"compensator.tau": -0.5}})
+    assert not r["ok"]
+    assert r["error"]["field"] == "compensator.tau"
+    assert r["error"]["text"] == cli_error("analyze", "kazerooni_part2", "--set", "compensator.tau=-0.5")
+
+
+@pytest.mark.parametrize("msg,field", [
+    ({"id": 1, "op": "eval", "params": {}}, "op"),
+    ({"id": 1, "op": "cheap", "params": {"compensator.Kh": "import os"}}, "compensator.Kh"),
+    ({"id": 1, "op": "cheap", "params": {"no.such.key": 1.0}}, "no.such.key"),
+    ({"id": 1, "op": "cheap", "params": {}, "extra": 1}, "extra"),
+    ({"id": 1, "op": "locus", "params": {}, "key": "compensator.Kh", "lo": 1.0, "hi": 2.0, "points": 100000}, "locus.points"),
+    ({"id": 1, "op": "map", "params": {}, "points": 100000}, "map.points"),
+    ({"id": 1, "op": "cheap", "params": {}, "rate_hz": -3.0}, "--rate"),
+    ({"id": 1, "op": "intervals", "params": {}, "keys": ["runtime.u_max"]}, "runtime.u_max"),
+])
+def test_bad_messages_are_refused_naming_the_field(part2_client, gadi_client, msg, field):
+    client = gadi_client if msg["op"] == "map" else part2_client
+    with client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, msg)
+    assert r["ok"] is False and r["error"]["field"] == field, r
+
+
+def test_simulation_cost_is_bounded(tmp_path):
+    cfg = tmp_path / "long.toml"
+    text = Path(__file__).resolve().parents[1].joinpath("src/strongarm/examples/gadi2013.toml").read_text()
+    cfg.write_text(text.replace("duration = 10.0", "duration = 500.0"))
+    with TestClient(create_app(str(cfg), root=tmp_path)) as c, c.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, {"id": 1, "op": "cheap", "params": {}})
+    assert r["ok"] and "simulation" not in r["data"]
+    assert r["data"]["simulation_error"].startswith("simulation.duration:")
+
+
+@pytest.mark.parametrize("origin", [None, "http://evil.example:80", "http://testserver:81"])
+def test_websocket_from_another_origin_is_refused(part2_client, origin):
+    headers = {} if origin is None else {"origin": origin}
+    with pytest.raises(WebSocketDisconnect):
+        with part2_client.websocket_connect("/ws", headers=headers) as ws:
+            ws.receive_json()
+
+
+def test_newer_heavy_request_cancels_the_older(gadi_client):
+    with gadi_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        ws.send_json({"id": 10, "op": "map", "params": {}, "points": 60})
+        ws.send_json({"id": 11, "op": "map", "params": {"controller.KA": 90.0}, "points": 8})
+        replies = {}
+        while 11 not in replies:
+            m = ws.receive_json()
+            replies[m["id"]] = m
+    assert replies[11]["ok"]
+    if 10 in replies:  # cancelled, unless it finished first
+        assert replies[10].get("cancelled") or replies[10]["ok"]
+
+
+def test_queued_cheap_requests_are_superseded_by_the_newest(part2_client):
+    with part2_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        for i in range(1, 9):
+            ws.send_json({"id": i, "op": "cheap", "params": {"compensator.Kh": 10.0 + i}})
+        ids = []
+        while not ids or ids[-1] != 8:
+            m = ws.receive_json()
+            assert m["ok"]
+            ids.append(m["id"])
+    assert ids == sorted(ids) and len(ids) <= 8 and ids[-1] == 8
+
+
+def test_save_writes_a_new_config_that_analyze_takes(part2_client):
+    params = {"compensator.Kh": 33.0, "compensator.tau": 0.2}
+    r = part2_client.post("/api/save", json={"params": params, "path": "mine.toml"})
+    assert r.status_code == 200 and r.json()["ok"], r.text
+    saved = part2_client.root / "mine.toml"
+    text = saved.read_text()
+    assert text.startswith("# Saved by the strongarm designer")
+    assert "--set compensator.Kh=33.0" in text
+    a = cli_json("analyze", str(saved), "--json", "--no-variants")
+    b = cli_json("analyze", "kazerooni_part2", *sets(params), "--json", "--no-variants")
+    assert a["poles"] == b["poles"] and a["small_gain"] == b["small_gain"]
+    # never overwritten without confirmation; confirmed, it is
+    again = part2_client.post("/api/save", json={"params": {"compensator.Kh": 34.0}, "path": "mine.toml"})
+    assert again.status_code == 409 and saved.read_text() == text
+    ok = part2_client.post("/api/save", json={"params": {"compensator.Kh": 34.0}, "path": "mine.toml", "overwrite": True})
+    assert ok.status_code == 200 and "Kh = 34.0" in saved.read_text()
+
+
+@pytest.mark.parametrize("path,field", [("../escape.toml", "path"), ("/tmp/abs.toml", "path"), ("x.txt", "path"),
+                                        ("nodir/x.toml", "path")])
+def test_save_refuses_paths_outside_its_folder_and_non_toml(part2_client, path, field):
+    r = part2_client.post("/api/save", json={"params": {}, "path": path})
+    assert r.status_code == 422 and r.json()["error"]["field"] == field
+    assert not Path("/tmp/abs.toml").exists()
+
+
+def test_save_refuses_a_bad_value_like_the_cli(part2_client):
+    r = part2_client.post("/api/save", json={"params": {"compensator.tau": -1.0}, "path": "bad.toml"})
+    assert r.status_code == 422
+    assert r.json()["error"]["text"] == cli_error("analyze", "kazerooni_part2", "--set", "compensator.tau=-1.0")
+    assert not (part2_client.root / "bad.toml").exists()
+
+
+def test_cli_line_reproduces_the_design(part2_client):
+    r = part2_client.get("/api/cli", params={"params": json.dumps({"compensator.Kh": 20.0, "compensator.tau": 0.1}),
+                                             "rate_hz": 800})
+    assert r.json()["line"] == "strongarm analyze kazerooni_part2 --set compensator.Kh=20.0 --rate 800.0"
+
+
+def _start(args, cwd):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    p = subprocess.Popen([sys.executable, "-m", "strongarm.cli", "serve", *args], cwd=cwd, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, env=env)
+    url = p.stdout.readline().strip()
+    return p, url
+
+
+def test_serve_command_prints_its_url_first_and_stops_by_pid(tmp_path):
+    p, url = _start(["gadi2013", "--port", "0"], tmp_path)
+    try:
+        assert url.startswith("http://127.0.0.1:") and url.endswith("/"), url
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                with urllib.request.urlopen(url + "api/init", timeout=10) as r:
+                    init = json.loads(r.read())
+                break
+            except OSError:
+                assert time.monotonic() < deadline
+                time.sleep(0.2)
+        assert init["source"] == "gadi2013"
+    finally:
+        p.terminate()
+        p.wait(30)
+    assert p.stderr.read() == ""
+
+
+def test_serve_bad_input_exits_2_with_one_line(tmp_path):
+    for args in (["no_such_example"], ["--port", "70000"], ["gadi2013", "--set", "controller.KA=3"]):
+        r = subprocess.run([sys.executable, "-m", "strongarm.cli", "serve", *args], cwd=tmp_path,
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 2, (args, r.stderr)
+        assert len(r.stderr.strip().splitlines()) == 1 and r.stderr.startswith("strongarm: error: ")
+
+
+def test_host_other_than_loopback_warns():
+    from strongarm.serve.cli import host_warning
+
+    assert host_warning("127.0.0.1") is None and host_warning("localhost") is None
+    assert "other machines" in host_warning("0.0.0.0")
+
+
+def test_limits_are_finite_and_positive():
+    from strongarm.serve.panels import LIMITS
+
+    assert all(math.isfinite(v) and v > 0 for v in LIMITS.values())
