@@ -194,6 +194,13 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
             return JSONResponse(status_code=422, content={"ok": False, "error": _error(e)})
         return {"ok": True, "path": str(path.relative_to(design.root))}
 
+    @app.get("/api/exists")
+    def exists(path: str):
+        try:
+            return {"ok": True, "exists": design.save_path(path).exists()}
+        except StrongarmError as e:
+            return JSONResponse(status_code=422, content={"ok": False, "error": _error(e)})
+
     @app.get("/api/cli")
     def cli(params: str = "", rate_hz: float | None = None):
         import json

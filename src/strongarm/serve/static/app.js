@@ -110,6 +110,7 @@ function buildSliders() {
 
 function fit(t, v) {  // re-centre a slider whose typed value is outside its span
   if (v >= t.min && v <= t.max) return;
+  if (t.scale === "log" && !(v > 0)) return;  // outside a log span's reach: the server says what is wrong
   if (t.scale === "log" && v > 0) { t.min = v / 10; t.max = v * 10; } else { const s = Math.max(1, Math.abs(v)); t.min = v - s; t.max = v + s; }
   if (t.domain[0] > t.min) t.min = t.lo_open && t.scale === "log" ? Math.max(t.domain[0], v / 10) : t.domain[0];
   if (t.domain[1] < t.max) t.max = t.domain[1];
@@ -139,8 +140,11 @@ function onChange() {
 function snapshot() { return JSON.stringify({ values: S.values, rate: S.rate }); }
 let lastCommitted = null;
 function release() {
-  const snap = snapshot();
-  if (lastCommitted !== null && snap !== lastCommitted) { S.undo.push(lastCommitted); S.redo = []; }
+  const snap = snapshot(), now = performance.now();
+  // a burst of commits on one key (arrow keys fire one per press) is one undo step
+  const burst = S.lastCommit && S.lastCommit.key === S.lastKey && now - S.lastCommit.t < 800;
+  if (lastCommitted !== null && snap !== lastCommitted && !burst) { S.undo.push(lastCommitted); S.redo = []; }
+  if (snap !== lastCommitted) S.lastCommit = { key: S.lastKey, t: now };
   lastCommitted = snap;
   updateUndo();
   send("intervals", { key: S.lastKey || null });
@@ -150,6 +154,7 @@ function release() {
 
 function restore(snap) {
   const o = JSON.parse(snap);
+  S.lastCommit = null;
   S.values = o.values; S.rate = o.rate;
   $("rate").value = S.rate ? String(S.rate) : "";
   for (const t of S.init.tunables) { fit(t, S.values[t.key]); syncSlider(t); }
@@ -497,6 +502,14 @@ function setupMapDrag() {
 // ------------------------------------------------------------------ save, compare, undo
 async function save(overwrite = false) {
   const path = $("save-name").value.trim();
+  if (!overwrite) {  // ask before replacing a file (the server refuses it without this confirmation)
+    const e = await (await fetch(`/api/exists?path=${encodeURIComponent(path)}`)).json();
+    if (!e.ok) { showError(e.error); return; }
+    if (e.exists) {
+      if (window.confirm(`${path} exists. Overwrite it?`)) return save(true);
+      $("save-status").textContent = "not saved"; return;
+    }
+  }
   const r = await fetch("/api/save", { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify({ params: S.values, path, overwrite }) });
   const j = await r.json();
   if (r.status === 409 && j.exists) {

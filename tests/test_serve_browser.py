@@ -1,0 +1,290 @@
+"""The web designer in a real browser: Debian's chromium driven by Playwright.
+
+``strongarm serve`` runs as its own process on a free port of 127.0.0.1 and is
+stopped by its PID.  The tests move sliders with the keyboard and the mouse,
+drag a pole along the root locus and the (d1, d2) point of the delay map,
+check what the page shows against ``strongarm analyze --json`` for the values
+shown, save a config and analyse it, and fail on any JavaScript error.  Each
+panel's screenshot goes to the test's output folder.
+
+The waits are long because CI shares its cores: they wait for a reply, they
+assert nothing about time.
+"""
+
+import contextlib
+import io
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+sync_api = pytest.importorskip("playwright.sync_api")
+pytest.importorskip("fastapi")
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+if not Path(CHROMIUM).exists():
+    pytest.skip("Debian's chromium is not installed (.ci/run installs it)", allow_module_level=True)
+
+from strongarm.cli import main  # noqa: E402
+
+WAIT_MS = 300_000
+ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+def cli_json(*argv):
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(list(argv)) == 0
+    return json.loads(out.getvalue())
+
+
+class Server:
+    def __init__(self, config, cwd):
+        self.proc = subprocess.Popen([sys.executable, "-m", "strongarm.cli", "serve", config, "--port", "0"],
+                                     cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                     env=dict(os.environ, PYTHONUNBUFFERED="1"))
+        self.url = self.proc.stdout.readline().strip()
+        assert self.url.startswith("http://127.0.0.1:"), self.proc.stderr.read()
+        self.cwd = cwd
+
+    def stop(self):
+        self.proc.terminate()  # by its PID
+        self.proc.wait(30)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def part2_server(tmp_path_factory):
+    s = Server("kazerooni_part2", tmp_path_factory.mktemp("part2"))
+    yield s
+    s.stop()
+
+
+@pytest.fixture(scope="module")
+def gadi_server(tmp_path_factory):
+    s = Server("gadi2013", tmp_path_factory.mktemp("gadi"))
+    yield s
+    s.stop()
+
+
+@pytest.fixture
+def page_of(browser, tmp_path):
+    pages = []
+
+    def open_(server, query=""):
+        pg = browser.new_page(viewport={"width": 1400, "height": 1100})
+        pg.errors = []
+        pg.on("console", lambda m: pg.errors.append(m.text) if m.type == "error" else None)
+        pg.on("pageerror", lambda e: pg.errors.append(str(e)))
+        pg.goto(server.url + query)
+        wait_painted(pg, "cheap")
+        pages.append(pg)
+        return pg
+
+    yield open_
+    for pg in pages:
+        assert pg.errors == [], pg.errors
+        pg.close()
+
+
+def wait_painted(pg, op):
+    pg.wait_for_function(
+        """(op) => { const S = window.__sa; const id = S && S.latest[op];
+                     return id && S.perf.painted[op] && S.perf.painted[op][id]; }""", arg=op, timeout=WAIT_MS)
+
+
+def shown(pg, key):
+    return float(pg.locator(f'.slider[data-key="{key}"] input[type=number]').input_value())
+
+
+def badge(pg, name):
+    return pg.locator(f"#badge-{name}").inner_text()
+
+
+def numbers(text):
+    return [float(x) for x in re.findall(r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?", text)]
+
+
+def check_against_cli(pg, config, keys):
+    values = {k: shown(pg, k) for k in keys}
+    argv = ["analyze", config, "--json", "--no-variants"]
+    for k, v in values.items():
+        argv += ["--set", f"{k}={v!r}"]
+    cli = cli_json(*argv)
+    st = badge(pg, "stable")
+    assert ("UNSTABLE" if not cli["stable"] else "STABLE") in st.split("\n")[1]
+    re_, im_ = cli["rightmost_root"]
+    got = numbers(st.split("rightmost root")[1])
+    assert abs(got[0] - re_) <= 1e-3 * max(1.0, abs(re_)) and abs(got[1] - abs(im_)) <= 1e-3 * max(1.0, abs(im_))
+    sg = cli["small_gain"]
+    assert ("HOLDS" if sg["holds"] else "FAILS") in badge(pg, "sg")
+    ratio = numbers(badge(pg, "sg").split("sup LHS/RHS")[1])[0]
+    assert abs(ratio - sg["worst_ratio"]) <= 1e-3 * sg["worst_ratio"]
+    return cli
+
+
+def test_keyboard_moves_a_slider_and_the_verdicts_follow(page_of, gadi_server, tmp_path):
+    pg = page_of(gadi_server)
+    before = shown(pg, "controller.KA")
+    slider = pg.locator('.slider[data-key="controller.KA"] input[type=range]')
+    slider.focus()
+    for _ in range(40):
+        pg.keyboard.press("ArrowRight")
+    wait_painted(pg, "cheap")
+    after = shown(pg, "controller.KA")
+    assert after > before
+    cli = check_against_cli(pg, "gadi2013", ["controller.KA"])
+    assert cli["delay"]["critical_delay_s"] is not None
+    assert numbers(badge(pg, "delay"))[0] == pytest.approx(cli["delay"]["critical_delay_s"], rel=1e-3)
+    assert "--set controller.KA=" in pg.locator("#cli-line").inner_text()
+    assert "controller.KA=" in pg.url
+    pg.locator("#badges").screenshot(path=str(tmp_path / "badges.png"))
+    pg.locator("#panel-sim").screenshot(path=str(tmp_path / "simulation.png"))
+
+
+def test_mouse_click_on_a_slider_track(page_of, part2_server):
+    pg = page_of(part2_server)
+    box = pg.locator('.slider[data-key="compensator.Kh"] input[type=range]').bounding_box()
+    pg.mouse.click(box["x"] + 0.8 * box["width"], box["y"] + box["height"] / 2)
+    wait_painted(pg, "cheap")
+    assert shown(pg, "compensator.Kh") > 15.0
+    check_against_cli(pg, "kazerooni_part2", ["compensator.Kh"])
+
+
+def test_stable_interval_is_painted_and_written_beside_the_slider(page_of, part2_server, tmp_path):
+    pg = page_of(part2_server)
+    pg.wait_for_function("() => { const S = window.__sa; return S.intervals && S.intervals['compensator.Kh']; }",
+                         timeout=WAIT_MS)
+    text = pg.locator('.slider[data-key="compensator.Kh"] .iv').inner_text()
+    cli = cli_json("analyze", "kazerooni_part2", "--gain", "compensator.Kh", "--json", "--no-variants")
+    hi = cli["exact"]["range"][1]
+    assert "stable:" in text and numbers(text.split("stable:")[1])[1] == pytest.approx(hi, rel=1e-5)
+    sg_hi = cli["small_gain"]["range"][1]
+    assert numbers(text.split("small gain:")[1])[1] == pytest.approx(sg_hi, rel=1e-5)
+    assert "linear-gradient" in pg.locator('.slider[data-key="compensator.Kh"] input[type=range]').evaluate(
+        "e => e.style.background")
+    pg.locator("#sliders-panel").screenshot(path=str(tmp_path / "sliders.png"))
+
+
+def test_dragging_a_pole_along_the_locus_sets_the_gain(page_of, part2_server, tmp_path):
+    pg = page_of(part2_server)
+    wait_painted(pg, "locus")
+    # a current pole and a locus point near the top of the range, in page coordinates
+    start, target, value = pg.evaluate("""() => {
+        const S = window.__sa, v = S.locusView, r = document.getElementById('locus').getBoundingClientRect();
+        const cv = document.getElementById('locus'), sx = r.width / cv.width, sy = r.height / cv.height;
+        const poles = S.cheap.analysis.poles;
+        const z = poles.reduce((a, b) => (b[0] > a[0] ? b : a));   // the rightmost pole
+        const i = Math.round(0.8 * (S.locus.values.length - 1));
+        const cand = S.locus.roots[i].reduce((a, b) => (Math.hypot(b[0]-z[0], b[1]-z[1]) < Math.hypot(a[0]-z[0], a[1]-z[1]) ? b : a));
+        const P = (w) => [r.left + v.px(w[0]) * sx, r.top + v.py(w[1]) * sy];
+        return [P(z), P(cand), S.locus.values[i]];
+    }""")
+    pg.mouse.move(*start)
+    pg.mouse.down()
+    pg.mouse.move((start[0] + target[0]) / 2, (start[1] + target[1]) / 2, steps=4)
+    pg.mouse.move(*target, steps=4)
+    pg.mouse.up()
+    wait_painted(pg, "cheap")
+    kh = shown(pg, "compensator.Kh")
+    values = pg.evaluate("() => window.__sa.locus.values")
+    assert kh != 15.0 and min(abs(kh - v) for v in values) <= 1e-5 * kh
+    assert kh == pytest.approx(value, rel=0.2)
+    check_against_cli(pg, "kazerooni_part2", ["compensator.Kh"])
+    wait_painted(pg, "locus")
+    pg.locator("#panel-locus").screenshot(path=str(tmp_path / "locus.png"))
+    pg.locator("#panel-bound").screenshot(path=str(tmp_path / "bound.png"))
+
+
+def test_dragging_the_delay_point_sets_both_delays(page_of, gadi_server, tmp_path):
+    pg = page_of(gadi_server)
+    wait_painted(pg, "map")
+    start, target = pg.evaluate("""() => {
+        const S = window.__sa, v = S.mapView, cv = document.getElementById('map'), r = cv.getBoundingClientRect();
+        const sx = r.width / cv.width, sy = r.height / cv.height;
+        const P = (a, b) => [r.left + v.px(a) * sx, r.top + v.py(b) * sy];
+        return [P(S.values['human.d1'], S.values['human.d2']), P(0.3 * S.map.d1_max, 0.5 * S.map.d2_max)];
+    }""")
+    pg.mouse.move(*start)
+    pg.mouse.down()
+    pg.mouse.move(*target, steps=6)
+    pg.mouse.up()
+    wait_painted(pg, "cheap")
+    d1, d2 = shown(pg, "human.d1"), shown(pg, "human.d2")
+    m = pg.evaluate("() => [window.__sa.map.d1_max, window.__sa.map.d2_max]")
+    assert d1 == pytest.approx(0.3 * m[0], rel=0.05) and d2 == pytest.approx(0.5 * m[1], rel=0.05)
+    cli = check_against_cli(pg, "gadi2013", ["human.d1", "human.d2"])
+    assert ("UNSTABLE" in badge(pg, "delay").upper()) == (not cli["delay"]["stable_at_configured_delays"])
+    wait_painted(pg, "map")
+    pg.locator("#panel-map").screenshot(path=str(tmp_path / "map.png"))
+
+
+def test_save_then_analyze_the_saved_config(page_of, part2_server):
+    pg = page_of(part2_server)
+    slider = pg.locator('.slider[data-key="compensator.tau"] input[type=range]')
+    slider.focus()
+    for _ in range(30):
+        pg.keyboard.press("ArrowLeft")
+    wait_painted(pg, "cheap")
+    pg.fill("#save-name", "from_page.toml")
+    pg.click("#save")
+    pg.wait_for_function("() => document.getElementById('save-status').textContent.startsWith('saved')", timeout=WAIT_MS)
+    saved = part2_server.cwd / "from_page.toml"
+    a = cli_json("analyze", str(saved), "--json", "--no-variants")
+    tau = shown(pg, "compensator.tau")
+    b = cli_json("analyze", "kazerooni_part2", "--set", f"compensator.tau={tau!r}", "--json", "--no-variants")
+    assert a["poles"] == b["poles"] and a["stable"] == b["stable"]
+    # saving again to the same name asks first; declining leaves the file alone
+    text = saved.read_text()
+    pg.once("dialog", lambda d: d.dismiss())
+    pg.click("#save")
+    pg.wait_for_function("() => document.getElementById('save-status').textContent === 'not saved'", timeout=WAIT_MS)
+    assert saved.read_text() == text
+
+
+def test_undo_redo_and_a_link_reopen_the_design(page_of, part2_server):
+    pg = page_of(part2_server)
+    slider = pg.locator('.slider[data-key="compensator.Kh"] input[type=range]')
+    slider.focus()
+    for _ in range(25):
+        pg.keyboard.press("ArrowRight")
+    slider.dispatch_event("change")
+    wait_painted(pg, "cheap")
+    moved = shown(pg, "compensator.Kh")
+    assert moved > 15.0
+    link = pg.url
+    pg.click("#undo")
+    wait_painted(pg, "cheap")
+    assert shown(pg, "compensator.Kh") == 15.0
+    pg.click("#redo")
+    wait_painted(pg, "cheap")
+    assert shown(pg, "compensator.Kh") == moved
+    other = page_of(part2_server, "?" + link.split("?", 1)[1])
+    assert shown(other, "compensator.Kh") == moved
+    check_against_cli(other, "kazerooni_part2", ["compensator.Kh"])
+
+
+def test_a_bad_typed_value_shows_the_cli_message_on_its_field(page_of, part2_server):
+    pg = page_of(part2_server)
+    num = pg.locator('.slider[data-key="compensator.tau"] input[type=number]')
+    num.fill("-0.3")
+    num.press("Enter")
+    pg.wait_for_function("() => document.querySelector('.slider[data-key=\"compensator.tau\"] .err').textContent",
+                         timeout=WAIT_MS)
+    msg = pg.locator('.slider[data-key="compensator.tau"] .err').inner_text()
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert main(["analyze", "kazerooni_part2", "--set", "compensator.tau=-0.3"]) == 2
+    assert msg == err.getvalue().strip().removeprefix("strongarm: error: ")
