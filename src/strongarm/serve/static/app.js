@@ -46,7 +46,13 @@ function onReply(r) {
   }
   markStale(r.op, false);
   clearFieldErrors();
-  if (!r.ok) { showError(r.error); if (r.op === "cheap") S.cheap = null; return; }
+  if (!r.ok) {
+    if (r.op === "locus" || r.op === "map") {  // a heavy panel says why it has nothing to show
+      S[r.op] = null; const cv = $(r.op); cv.getContext("2d").clearRect(0, 0, cv.width, cv.height);
+      $(`note-${r.op}`).textContent = r.error.text; return;
+    }
+    showError(r.error); if (r.op === "cheap") S.cheap = null; return;
+  }
   hideGlobalError();
   if (r.op === "cheap") { S.cheap = r.data; drawCheap(); }
   else if (r.op === "intervals") { S.intervals = r.data; S.intervalsFor = r.id; paintIntervals(); }
@@ -171,8 +177,8 @@ function paintIntervals() {
     const paint = [];
     const ends = (iv) => iv && iv.range ? iv.range.map(x => x === null ? null : x) : null;
     const ex = ends(e.exact), sg = ends(e.small_gain);
-    if (e.exact) parts.push(`stable: ${ivText(ex, e.exact.closed)}`); else if (e.exact_error) parts.push(`stable: ${e.exact_error}`);
-    if (e.small_gain) parts.push(`small gain: ${ivText(sg, e.small_gain.closed)}`); else if (e.small_gain_error) parts.push(`small gain: n/a`);
+    if (e.exact) parts.push(`stable: ${ivText(ex, e.exact.closed, "unstable at this value")}`); else if (e.exact_error) parts.push(`stable: ${e.exact_error}`);
+    if (e.small_gain) parts.push(`small gain: ${ivText(sg, e.small_gain.closed, "fails at this value")}`); else if (e.small_gain_error) parts.push(`small gain: n/a`);
     t.row.querySelector(".iv").textContent = parts.join(" · ");
     t.row.dataset.stable = JSON.stringify(ex); t.row.dataset.smallGain = JSON.stringify(sg);
     const pct = (x, dflt) => x === null ? dflt : Math.max(0, Math.min(100, 100 * toPos(t, x) / POS));
@@ -184,8 +190,8 @@ function paintIntervals() {
     t.range.style.background = layers.length ? layers.join(", ") : bg;
   }
 }
-function ivText(r, closed) {
-  if (!r) return "none (unstable at this value)";
+function ivText(r, closed, none) {
+  if (!r) return `none (${none})`;
   const c = closed || [false, false];
   return `${c[0] ? "[" : "("}${r[0] === null ? "-inf" : fmt(r[0], 6)}, ${r[1] === null ? "inf" : fmt(r[1], 6)}${c[1] ? "]" : ")"}`;
 }
@@ -296,34 +302,43 @@ function drawSim() {
   if (!sim) { $("note-sim").textContent = S.cheap.simulation_error || "no simulation for this config"; return; }
   const units = (S.init.units || "").split(",").map(s => s.trim());
   const fu = units[0] ? ` (${units[0]})` : "";
-  const forces = [["f_eh", "#1565c0"], ["f_en", "#c62828"]].filter(([k]) => sim.signals[k]);
   const inputs = Object.keys(sim.inputs);
-  const fdata = [sim.t, ...forces.map(([k]) => sim.signals[k])];
-  const flabels = forces.map(([k]) => k);
-  const fcol = forces.map(([, c]) => c);
+  // inputs that are forces (u_h, f_ext) go with the forces, a position reference (theta_vd) with the motion
+  const isForce = (k) => k === "u_h" || k === "f_ext" || k.startsWith("f_");
+  const fin = inputs.filter(isForce), yin = inputs.filter(k => !isForce(k));
   const ref = S.compare && S.compare.cheap && S.compare.cheap.simulation;
-  const fdash = forces.map(() => null);
-  if (ref) for (const [k] of forces) if (ref.signals[k]) { fdata.push(resample(ref.t, ref.signals[k], sim.t)); flabels.push(`${k} (stored)`); fcol.push("#9e9e9e"); fdash.push([5, 4]); }
-  linePlot("simf", "plot-sim-f", fdata, flabels, fcol, fdash, "time (s)", `force${fu}`);
+  const series = (defs, ins, refOn) => {
+    const data = [sim.t], labels = [], colors = [], dash = [];
+    for (const [k, c] of defs) if (sim.signals[k]) { data.push(sim.signals[k]); labels.push(k); colors.push(c); dash.push(null); }
+    for (const k of ins) { data.push(sim.inputs[k]); labels.push(`input ${k}`); colors.push("#ef6c00"); dash.push([2, 2]); }
+    if (ref && refOn) for (const [k] of defs) if (ref.signals[k] && sim.signals[k]) { data.push(resample(ref.t, ref.signals[k], sim.t)); labels.push(`${k} (stored)`); colors.push("#9e9e9e"); dash.push([5, 4]); }
+    return [data, labels, colors, dash];
+  };
+  const [fd, fl, fc, fdsh] = series([["f_eh", "#1565c0"], ["f_en", "#c62828"]], fin, true);
+  // f_en is often a hundred times f_eh: its own axis on the right
+  const right = fl.map(l => l.startsWith("f_en") || l === "input f_ext");
+  linePlot("simf", "plot-sim-f", fd, fl, fc, fdsh, "time (s)", `f_eh${fu}`, right, `f_en${fu}`);
   const pu = units[1] ? ` (${units[1]}, ${units[1]}/s)` : "";
-  const ys = [["y_e", "#212121"], ["v_e", "#2e7d32"]].filter(([k]) => sim.signals[k]);
-  linePlot("simy", "plot-sim-y", [sim.t, ...ys.map(([k]) => sim.signals[k])], ys.map(([k]) => k), ys.map(([, c]) => c), [], "time (s)", `position, velocity${pu}`);
-  const cmd = ["u_e"].filter(k => sim.signals[k]);
-  linePlot("simu", "plot-sim-u", [sim.t, ...inputs.map(k => sim.inputs[k]), ...cmd.map(k => sim.signals[k])],
-    [...inputs.map(k => `input ${k}`), ...cmd.map(k => `command ${k}`)], [...inputs.map(() => "#ef6c00"), ...cmd.map(() => "#6a1b9a")], [], "time (s)", "input, command u_e");
+  const [yd, yl, yc, ydsh] = series([["y_e", "#212121"], ["v_e", "#2e7d32"]], yin, true);
+  linePlot("simy", "plot-sim-y", yd, yl, yc, ydsh, "time (s)", `position, velocity${pu}`);
+  const [ud, ul, uc, udsh] = series([["u_e", "#6a1b9a"]], [], true);
+  if (ul.length) linePlot("simu", "plot-sim-u", ud, ul, uc, udsh, "time (s)", "command u_e");
   const s = sim.summary || {};
   $("note-sim").textContent = `bounded: ${s.bounded === null || s.bounded === undefined ? "undetermined" : s.bounded}` + (s.notes && s.notes.length ? ` · ${s.notes[0]}` : "");
 }
 
-function linePlot(name, el, data, labels, colors, dash, xl, yl) {
+function linePlot(name, el, data, labels, colors, dash, xl, yl, right = null, yr = "") {
   const key = `${name}:${labels.join("|")}`;
   if (S.plots[name] && S.plots[name]._key === key) { S.plots[name].setData(data); return; }
   if (S.plots[name]) S.plots[name].destroy();
   const box = $(el); box.textContent = "";
+  const two = right && right.some(Boolean);
+  const axesDef = [{ label: xl }, { label: yl, values: tickFmt, size: 60, scale: "y" }];
+  if (two) axesDef.push({ label: yr, values: tickFmt, size: 60, side: 1, scale: "y2", grid: { show: false } });
   const u = new uPlot({
-    width: 940, height: 200, scales: { x: { time: false } },
-    series: [{ label: xl }, ...labels.map((l, i) => ({ label: l, stroke: colors[i], width: 1.2, dash: dash[i] || undefined }))],
-    axes: [{ label: xl }, { label: yl, values: tickFmt, size: 60 }],
+    width: 940, height: 200, scales: { x: { time: false }, y: {}, ...(two ? { y2: {} } : {}) },
+    series: [{ label: xl }, ...labels.map((l, i) => ({ label: l, stroke: colors[i], width: 1.2, dash: dash[i] || undefined, scale: two && right[i] ? "y2" : "y" }))],
+    axes: axesDef,
   }, data, box);
   u._key = key; S.plots[name] = u;
 }
