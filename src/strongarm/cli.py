@@ -1,6 +1,7 @@
 """strongarm: design, verify and simulate the controllers of human strength amplifiers.
 
-Commands: ``analyze | plot | simulate | delays | export-c | reproduce | examples | identify``.
+Commands: ``analyze | plot | simulate | delays | export-c | reproduce | examples | design |
+identify | serve``.
 
 Every error a user can cause exits with status 2 and one line on stderr
 (``strongarm: error: <field>: <problem>``), never a traceback.  Output files
@@ -225,9 +226,11 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("name", nargs="?", default=None)
     from .design import cli as design_cli
     from .identify import cli as identify_cli
+    from .serve import cli as serve_cli
 
     design_cli.add_parser(sub)
     identify_cli.add_parser(sub)
+    serve_cli.add_parser(sub, _config_arg)
     return parser
 
 
@@ -487,6 +490,10 @@ def _run_identify(args) -> int:
     from .identify import cli as identify_cli
 
     return identify_cli.run(args)
+def cmd_serve(args) -> int:
+    from .serve import cli as serve_cli
+
+    return serve_cli.run(args, DEFAULT_EXAMPLE)
 
 
 def main(argv=None) -> int:
@@ -518,6 +525,7 @@ def _main(argv) -> int:
             "examples": cmd_examples,
             "identify": _run_identify,
             "design": _run_design,
+            "serve": cmd_serve,
         }[args.command]
         with _options({"delays": _DELAY_OPTIONS, "simulate": _SIM_OPTIONS}.get(args.command, {})):
             return handler(args)
