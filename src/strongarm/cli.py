@@ -490,6 +490,8 @@ def _run_identify(args) -> int:
     from .identify import cli as identify_cli
 
     return identify_cli.run(args)
+
+
 def cmd_serve(args) -> int:
     from .serve import cli as serve_cli
 
