@@ -8,13 +8,13 @@ the schema, so a new block type cannot be added without being run here.
 """
 
 import copy
-import json
 import typing
 
 import pytest
 
 from strongarm.cli import main
 from strongarm.config import Config, example_names, get_path, load_config, validate
+from strongarm.configfile import dumps
 from strongarm.errors import ConfigError
 
 BASE = "kazerooni_part2"
@@ -119,23 +119,6 @@ def generated() -> dict[str, dict]:
 CONFIGS = generated()
 
 
-def _value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return json.dumps(v)  # a TOML basic string for these ASCII texts
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    return "{" + ", ".join(f"{json.dumps(k)} = {_value(x)}" for k, x in v.items()) + "}"
-
-
-def to_toml(raw: dict) -> str:
-    """A config as TOML (every table inline: the loader reads it back to the same mapping)."""
-    return "".join(f"{json.dumps(k)} = {_value(v)}\n" for k, v in raw.items())
-
-
 def _tags(ann, seen=None) -> set[str]:
     """Every value of a ``type``/``form``/``geometry`` literal reachable from a schema annotation."""
     seen = set() if seen is None else seen
@@ -195,7 +178,7 @@ def _commands(tmp_path):
 @pytest.mark.parametrize("name", sorted(CONFIGS))
 def test_every_command_analyses_or_refuses_in_one_line(name, tmp_path, capsys):
     path = tmp_path / "c.toml"
-    path.write_text(to_toml(CONFIGS[name]))
+    path.write_text(dumps(CONFIGS[name]))
     assert load_config(str(path)).raw == CONFIGS[name]  # the file says what was generated
     failures = []
     for cmd in _commands(tmp_path):

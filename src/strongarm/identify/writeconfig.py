@@ -12,14 +12,12 @@ dropped (they were written against the old block).
 from __future__ import annotations
 
 import copy
-import json
-import math
 from pathlib import Path
 
-from ..errors import ConfigError, InputError
+from ..errors import InputError
 from .fit import FitResult
 
-__all__ = ["fitted_block", "fitted_raw", "to_toml", "write_fitted_config"]
+__all__ = ["fitted_block", "fitted_raw", "write_fitted_config"]
 
 
 def _v(result: FitResult, k: str) -> float:
@@ -75,57 +73,14 @@ def fitted_raw(result: FitResult, raw: dict, source: str = "") -> dict:
     return out
 
 
-def _key(k: str) -> str:
-    return k if k.replace("_", "").replace("-", "").isalnum() and k.isascii() else json.dumps(k)
-
-
-def _scalar(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if not math.isfinite(v):
-            raise ConfigError(f"cannot write a non-finite number {v} to TOML", "-o")
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_scalar(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{_key(k)} = {_scalar(x)}" for k, x in v.items()) + " }"
-    raise ConfigError(f"cannot write a {type(v).__name__} to TOML", "-o")
-
-
-def to_toml(raw: dict, header: str = "") -> str:
-    """Serialise a config table (scalars, lists, nested tables) to TOML text."""
-    lines = [f"# {ln}" for ln in header.splitlines()] if header else []
-
-    def table(d: dict, prefix: str):
-        scal = [(k, v) for k, v in d.items() if not isinstance(v, dict)]
-        subs = [(k, v) for k, v in d.items() if isinstance(v, dict)]
-        if prefix and (scal or not subs):
-            lines.append("")
-            lines.append(f"[{prefix}]")
-        for k, v in scal:
-            lines.append(f"{_key(k)} = {_scalar(v)}")
-        for k, v in subs:
-            table(v, f"{prefix}.{_key(k)}" if prefix else _key(k))
-
-    table(raw, "")
-    return "\n".join(lines).lstrip("\n") + "\n"
-
-
 def write_fitted_config(result: FitResult, cfg, path: Path) -> Path:
-    """Write ``cfg`` with the fitted block to ``path`` after checking that it loads and builds."""
+    """Write ``cfg`` with the fitted block to ``path`` (already checked for overwriting by the
+    CLI) after checking that it loads and builds (:func:`strongarm.configfile.write`)."""
     from ..config import build_system, validate
+    from ..configfile import write
 
     raw = fitted_raw(result, cfg.raw)
-    text = to_toml(raw, header=f"written by strongarm identify: {result.model} fitted to {result.data.source if result.data else ''}\n"
-                               f"from the config {cfg.source}; intervals and notes are in the identify report")
-    import tomllib
-
-    model = validate(tomllib.loads(text), str(path))
-    build_system(model)
-    Path(path).write_text(text)
-    return Path(path)
+    build_system(validate(raw, str(path)))
+    header = (f"written by strongarm identify: {result.model} fitted to {result.data.source if result.data else ''}\n"
+              f"from the config {cfg.source}; intervals and notes are in the identify report")
+    return write(raw, path, force=True, header=header)
