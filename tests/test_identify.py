@@ -353,7 +353,7 @@ def test_fix_rejects_unknown_and_out_of_domain_values():
 
 # ----------------------------------------------------------------- App. A
 def test_part2_appendix_a_and_published_arm_parameters_round_trip():
-    from strongarm.identify.reproduce import appendix_a_rows, rows_markdown
+    from strongarm.identify.reproduce import appendix_a_rows
 
     rows = appendix_a_rows()
     got = {(r.block.split(",")[0], r.quantity): r for r in rows}
@@ -362,7 +362,7 @@ def test_part2_appendix_a_and_published_arm_parameters_round_trip():
     assert got[("G_p", "Kq_over_Dm")].identified == pytest.approx(533.7, rel=1e-6)
     assert max(r.rel_error for r in rows) < 1e-6
     assert {"I_m1", "gamma", "phi", "J", "B", "K", "Gp", "Gv", "E", "d1", "d2"} <= {r.quantity for r in rows}
-    assert "| `omega_e` |" in rows_markdown(rows)
+    assert "omega_e" in [r.quantity for r in rows]
 
 
 def test_servo_reflex_from_the_fad_simulator():

@@ -31,7 +31,7 @@ from .data import FrequencyData
 from .fit import fit
 from .models import make_model
 
-__all__ = ["ReproRow", "appendix_a_rows", "rows_markdown"]
+__all__ = ["ReproRow", "appendix_a_rows"]
 
 
 @dataclass(frozen=True)
@@ -92,13 +92,3 @@ def appendix_a_rows() -> list[ReproRow]:
                                "illustrative (none published)"], fixed={"la": 0.35},
                   note="la = 0.35 m fixed")
     return rows
-
-
-def rows_markdown(rows: list[ReproRow]) -> str:
-    """The rows as a Markdown table (for docs/reproduction.md)."""
-    out = ["| block | parameter | unit | printed | identified | rel. difference | source |",
-           "|---|---|---|---|---|---|---|"]
-    for r in rows:
-        out.append(f"| {r.block} | `{r.quantity}` | {r.unit} | {r.printed:.6g} | {r.identified:.6g} | "
-                   f"{r.rel_error:.1e} | {r.source}{'; ' + r.note if r.note else ''} |")
-    return "\n".join(out) + "\n"

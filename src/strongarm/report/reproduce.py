@@ -52,6 +52,16 @@ def g(x, d=4) -> str:
     return f"{x:.{d}g}"
 
 
+def run_verdict(summary: dict) -> str:
+    """A run's verdict as the tables print it: the run's own, and the rightmost root's where the
+    run is too short to decide (``strongarm simulate`` item 5)."""
+    own = {True: "bounded", False: "growing", None: "not decided by the run"}[summary["bounded"]]
+    v = summary.get("verdict")
+    if summary["bounded"] is None and v is not None:
+        return f"{own}; {'bounded' if v else 'not bounded'} by its rightmost root"
+    return own
+
+
 def table(header, rows) -> str:
     out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
@@ -452,7 +462,7 @@ def simulation_section(ctx: Context) -> str:
         st = stability(build_system(c))
         runs2[Kh] = r
         paper = {15.0: "stable (Figs 7-8)", 60.0: "unstable (Figs 9-10, experiment)", 130.0: "(not run)"}[Kh]
-        rows.append([f"Part II, K_h = {Kh:g}", paper, f"{'bounded' if r.summary['bounded'] else 'growing'}, "
+        rows.append([f"Part II, K_h = {Kh:g}", paper, f"{run_verdict(r.summary)}, "
                      f"growth {g(r.summary['growth_rate_per_s'], 3)} 1/s; rightmost root {st.rightmost_root.real:+.3f}"])
         if Kh == 130.0:
             kh_root = st.rightmost_root.real
@@ -472,7 +482,7 @@ def simulation_section(ctx: Context) -> str:
         runs1[a] = r
         paper = {0.5: "stable, f_en = 2 f_eh (Fig. 13)", 0.1: "stable, f_en = 10 f_eh (Fig. 15)", 0.03: "unstable (Fig. 14, experiment)"}[a]
         amp = np.max(np.abs(r.result.signals["f_en"])) / np.max(np.abs(r.result.signals["f_eh"]))
-        verdict = {True: "bounded", False: "growing", None: "undetermined"}[r.summary["bounded"]]
+        verdict = run_verdict(r.summary)
         rows.append([f"Part I, alpha = {a:g}", paper, f"{verdict}, peak f_en / peak f_eh = {amp:.3g}"])
 
     p1 = ctx.figure("sim_part1_alpha", lambda: _runs_side_by_side(runs1, "alpha", [
@@ -496,7 +506,7 @@ def simulation_section(ctx: Context) -> str:
         gr = r.summary["growth_rate_per_s"]
         same = gr is not None and (gr < 0) == (root.real < 0)
         agree += same
-        prow.append([name, f"({a:g}, {b:g})", {True: "bounded", False: "growing", None: "undetermined"}[r.summary["bounded"]],
+        prow.append([name, f"({a:g}, {b:g})", run_verdict(r.summary),
                      g(gr, 3), f"{root.real:+.4f}", "yes" if same else "no"])
         if gr is not None and abs(gr - root.real) > 0.25 * abs(root.real) and abs(root.real) > 1e-3:
             # the estimate lags the root: show how it converges as the run grows
@@ -581,7 +591,28 @@ starts small next to slower-decaying or other growing modes takes longer.  {lag_
 """
 
 
-SECTIONS = [part2_section, part1_section, gadi_section, delays_section, simulation_section]
+def identify_section(ctx: Context) -> str:
+    """Part II App. A (and the arm parameters the seeds cite) fitted back by ``strongarm identify``."""
+    from ..identify.reproduce import appendix_a_rows
+
+    rows = [[r.block, f"`{r.quantity}`", r.unit, g(r.printed, 6), g(r.identified, 6), f"{r.rel_error:.1e}",
+             r.source + (f"; {r.note}" if r.note else "")] for r in appendix_a_rows()]
+    return f"""## Identification: the printed models fitted back
+
+Part II fits its actuator to a measured Bode plot (App. A, Fig. A2) and estimates the arm's flesh and
+muscle impedances; Gadi et al. take their arm from the literature.  The measurements are not
+available, so each printed model is evaluated on a frequency grid and `strongarm identify` fits it
+back from a neutral start (grey-box, the config's own keys).  A difference would mean the fit cannot
+recover what the paper printed; every row comes back to the printed value.
+
+{table(["block", "parameter", "unit", "printed", "identified", "rel. difference", "source"], rows)}
+
+The reflex delays of the servo-reflex arm are illustrative values (Gadi et al. publish none); with
+both delays free, `d1` is weakly identifiable from `S_h` alone (see `strongarm identify` notes).
+"""
+
+
+SECTIONS = [part2_section, part1_section, gadi_section, delays_section, simulation_section, identify_section]
 
 HEADER = """# Reproduction of the seed papers
 
