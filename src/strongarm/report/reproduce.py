@@ -595,15 +595,20 @@ def identify_section(ctx: Context) -> str:
     """Part II App. A (and the arm parameters the seeds cite) fitted back by ``strongarm identify``."""
     from ..identify.reproduce import appendix_a_rows
 
+    fits = appendix_a_rows()
     rows = [[r.block, f"`{r.quantity}`", r.unit, g(r.printed, 6), g(r.identified, 6), f"{r.rel_error:.1e}",
-             r.source + (f"; {r.note}" if r.note else "")] for r in appendix_a_rows()]
+             r.source + (f"; {r.note}" if r.note else "")] for r in fits]
+    worst = max(fits, key=lambda r: r.rel_error)
+    verdict = (f"every row comes back to the printed value (largest relative difference {worst.rel_error:.1e}, "
+               f"`{worst.quantity}`)" if worst.rel_error < 1e-6 else
+               f"`{worst.quantity}` comes back {worst.rel_error:.1e} away from the printed value")
     return f"""## Identification: the printed models fitted back
 
 Part II fits its actuator to a measured Bode plot (App. A, Fig. A2) and estimates the arm's flesh and
 muscle impedances; Gadi et al. take their arm from the literature.  The measurements are not
 available, so each printed model is evaluated on a frequency grid and `strongarm identify` fits it
 back from a neutral start (grey-box, the config's own keys).  A difference would mean the fit cannot
-recover what the paper printed; every row comes back to the printed value.
+recover what the paper printed: {verdict}.
 
 {table(["block", "parameter", "unit", "printed", "identified", "rel. difference", "source"], rows)}
 
