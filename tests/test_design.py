@@ -240,3 +240,18 @@ def test_certificate_labels_box_checks_sampled_and_never_proved(gadi):
     # nominal only: the requirement's own label
     nom = _problem(gadi, ["controller.KA=1:300"], [Stability])
     assert certify(nom, {"controller.KA": 125.0}, verify=False).requirements[0].method == "exact"
+
+
+def test_spread_front_is_monotone_and_every_point_is_reverified(gadi):
+    from strongarm.design.pareto import spread_front
+
+    prob = _problem(gadi, ["controller.KA=1:300"], [Stability, lambda b: DelayMargin(b, D=0.14)],
+                    humans=["human.K=-20%:+20%"])
+    prob.popsize, prob.maxiter = 5, 12
+    pts, notes = spread_front(prob, {"controller.KA": 125.0}, 2, verify_samples=4)
+    assert [p.scale for p in pts] == [1.0, 0.5], notes
+    assert pts[1].box[0].lo == pytest.approx(3.6) and pts[1].box[0].hi == pytest.approx(4.4)
+    assert pts[0].objective <= pts[1].objective  # a narrower spread of people, at least as much amplification
+    for p in pts:
+        assert p.certificate.holds
+        assert p.certificate.verified.spectral["unstable"] == 0 and p.certificate.verified.simulated["unstable"] == 0

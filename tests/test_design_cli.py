@@ -74,6 +74,8 @@ def test_json_has_the_documented_keys_and_the_written_config_is_complete(tmp_pat
     (["gadi2013", "--tune", "controller.KA=1:300", "--human", "controller.KA=1:3"], "is both a design variable"),
     (["gadi2013", "--tune", "controller.KA=1:300", "--pareto", "3"], "--pareto: needs --delay-margin"),
     (["gadi2013", "--tune", "controller.KA=1:300", "--compute-delay"], "--compute-delay: needs --rate"),
+    (["gadi2013", "--tune", "controller.KA=1:300", "--pareto-spread", "3"], "--pareto-spread: needs a --human box"),
+    (["gadi2013", "--tune", "controller.KA=1:300", "--objective", "delay_margin"], "give --amplification A"),
     (["gadi2013", "--tune", "controller.KA=1:300", "--rate", "-5"], "--rate"),
     (["gadi2013", "--tune", "controller.KA=1:300", "--objective", "band:x"], "--objective: band:W needs a number"),
     (["kazerooni_part2", "--variant", "constrained", "--tune", "compensator.Kh=1:200", "--delay-margin", "0.1"],

@@ -49,6 +49,9 @@ def add_parser(sub) -> None:
                    help="command peak and rate within [simulation.limits] during the config's manoeuvre")
     p.add_argument("--pareto", type=int, default=None, metavar="N",
                    help="with --delay-margin D: the front over N delay margins from D/2 to 3D/2")
+    p.add_argument("--pareto-spread", type=int, default=None, metavar="N",
+                   help="the front against the human spread: the --human box shrunk about the configured person "
+                        "by 1, (N-1)/N, ..., 1/N")
     p.add_argument("--seed", type=int, default=0, help="seed of the search and the adversary (default 0)")
     p.add_argument("--samples", type=int, default=64, metavar="N", help="people simulated in the re-verification")
     p.add_argument("-o", "--output", default=None, metavar="FILE.toml", help="write the designed config")
@@ -87,6 +90,8 @@ def design_from_args(args, progress=None):
         raise ConfigError("needs --rate HZ", "--discretization")
     if args.pareto is not None and (args.delay_margin is None or args.pareto < 2):
         raise ConfigError("needs --delay-margin D and N >= 2", "--pareto")
+    if args.pareto_spread is not None and (not args.human or args.pareto_spread < 2):
+        raise ConfigError("needs a --human box and N >= 2", "--pareto-spread")
     cfg = load_config(args.config or "kazerooni_part2", args.sets, args.variant)
     if cfg.model.model == "quasipolynomial":
         raise ConfigError("a [quasipolynomial] config has no blocks to design or amplification to maximise", "CONFIG")
@@ -157,6 +162,12 @@ def design_from_args(args, progress=None):
 
         pareto, notes = pareto_front(prob, start, float(args.delay_margin), int(args.pareto),
                                      verify_samples=min(args.samples, 32))
+    if args.pareto_spread:
+        from .pareto import spread_front
+
+        spread, snotes = spread_front(prob, start, int(args.pareto_spread), verify_samples=min(args.samples, 32))
+        notes += snotes
+        prob.spread_front = spread
     res = robust_search(prob, start)
     cert = certify(prob, res.design, verify_samples=args.samples, notes=res.notes)
     return prob, res, cert, pareto, notes
@@ -190,6 +201,13 @@ def to_json(prob, res, cert, pareto=None, notes=()) -> dict:
                         "verified": {"spectral": p.certificate.verified.spectral,
                                      "simulated": p.certificate.verified.simulated} if p.certificate.verified else None}
                        for p in pareto]
+    spread = getattr(prob, "spread_front", None)
+    if spread is not None:
+        d["pareto_spread"] = [{"scale": p.scale, "box": {i.key: [i.lo, i.hi] for i in p.box}, "objective": p.objective,
+                               "design": p.design, "holds": p.certificate.holds,
+                               "verified": {"spectral": p.certificate.verified.spectral,
+                                            "simulated": p.certificate.verified.simulated}
+                               if p.certificate.verified else None} for p in spread]
     return clean(d)
 
 
@@ -212,6 +230,10 @@ def _text(d: dict) -> str:
         L.append("  Pareto front (delay margin -> objective):")
         for p in d["pareto"]:
             L.append(f"    {p['delay_margin_s']:.6g} s -> {p['objective']:.6g}  ({fmt(p['design'])})")
+    if "pareto_spread" in d:
+        L.append("  Pareto front (box scale -> objective):")
+        for p in d["pareto_spread"]:
+            L.append(f"    {p['scale']:.4g} -> {p['objective']:.6g}  ({fmt(p['design'])})")
     s = d["search"]
     L.append(f"  search: {s['rounds']} round(s), {s['evaluations']} evaluations, {s['active_people']} active people, "
              f"seed {d['seed']}")

@@ -1,4 +1,9 @@
-"""The Pareto front of worst-case amplification against the delay margin.
+"""Pareto fronts of worst-case amplification against the delay margin and the human spread.
+
+:func:`spread_front` does the same with the spread of people: the box shrunk
+about the configured person by a factor ``s`` (``s = 1`` the whole box), from the
+whole box down; a smaller box is inside the larger one, so again the previous
+design stays feasible and the front is monotone.
 
 Epsilon-constraint sweep: the delay margin ``D`` is fixed at each of ``N``
 values and the objective maximised under it (:func:`robust_search`), from the
@@ -19,7 +24,7 @@ from .certificate import certify
 from .requirements import DelayMargin
 from .search import InfeasibleError, robust_search
 
-__all__ = ["ParetoPoint", "pareto_front", "delay_values"]
+__all__ = ["ParetoPoint", "SpreadPoint", "pareto_front", "delay_values", "spread_front", "scaled_box"]
 
 
 @dataclass(frozen=True)
@@ -66,5 +71,56 @@ def pareto_front(prob, start: dict, D: float, n: int, verify: bool = True, verif
                 pnotes.append("the search found less than the previous (stricter) point's design, which is kept")
         cert = certify(p, design, verify=verify, verify_samples=verify_samples, notes=pnotes)
         points.append(ParetoPoint(float(Dk), float(cert.objective["value"]), design, cert, tuple(pnotes)))
+        warm = design
+    return points, notes
+
+
+@dataclass(frozen=True)
+class SpreadPoint:
+    """One point of the spread front: the box scale ``s``, the design and its certificate."""
+
+    scale: float
+    box: tuple
+    objective: float
+    design: dict
+    certificate: object
+    notes: tuple = field(default=())
+
+
+def scaled_box(uset, cfg, s: float):
+    """The box shrunk about the configured person (clipped into the box) by ``s`` in (0, 1]."""
+    from .search import nominal_person
+    from .uncertainty import Interval, UncertaintySet
+
+    nom = nominal_person(uset, cfg)
+    box = tuple(Interval(i.key, nom[i.key] + s * (i.lo - nom[i.key]), nom[i.key] + s * (i.hi - nom[i.key]))
+                for i in uset.box)
+    return UncertaintySet(box, uset.people)
+
+
+def spread_front(prob, start: dict, n: int, verify: bool = True, verify_samples: int = 32):
+    """``(points, notes)`` over the box scales ``1, (n-1)/n, ..., 1/n``."""
+    if not prob.uset.box:
+        raise ValueError("spread_front needs a box of people")
+    points: list[SpreadPoint] = []
+    notes: list[str] = []
+    warm = dict(start)
+    for s in np.linspace(1.0, 1.0 / n, n):
+        p = replace(prob, uset=scaled_box(prob.uset, prob.builder.cfg, float(s)))
+        try:
+            res = robust_search(p, warm)
+        except InfeasibleError as e:
+            notes.append(f"box scale {s:.4g}: infeasible ({e.message})")
+            continue
+        design, pnotes = res.design, list(res.notes)
+        if points:
+            prev = points[-1]
+            prev_val = min(p.objective.value(prev.design, q) for q in res.active)
+            ok_prev = all(min(r.evaluate(prev.design, q) for q in res.active) >= 0 for r in p.requirements)
+            if ok_prev and prev_val > res.objective:
+                design = dict(prev.design)
+                pnotes.append("the search found less than the previous (larger box) point's design, which is kept")
+        cert = certify(p, design, verify=verify, verify_samples=verify_samples, notes=pnotes)
+        points.append(SpreadPoint(float(s), p.uset.box, float(cert.objective["value"]), design, cert, tuple(pnotes)))
         warm = design
     return points, notes

@@ -85,6 +85,7 @@ class Problem:
     max_rounds: int = 6
     xtol: float = 1e-12
     progress: object = None
+    spread_front: object = None
 
 
 @dataclass(frozen=True)
