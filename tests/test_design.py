@@ -1,14 +1,12 @@
 """Robust design (issue 8): the acceptance tests of the search, the adversary and the Pareto front."""
 
-import math
-
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 
 from strongarm.analysis.delays import single_delay
 from strongarm.analysis.exact import parametric, stability, stable_interval
-from strongarm.config import build_system, load_example
+from strongarm.config import build_system
 from strongarm.design.adversary import worst_person
 from strongarm.design.builder import Builder
 from strongarm.design.objectives import Static
@@ -148,8 +146,6 @@ def test_sampled_requirement_agrees_with_the_sampled_analysis(gadi):
         s = sampled_stability(build_system(gadi), 1.0 / rate)
         assert (m > 0) == s.stable
         assert m == pytest.approx(1.0 - s.spectral_radius, abs=1e-11)
-    # at the boundary the analysis' verdict decides: a designed rate-limited gain is one export-c accepts
-    from strongarm.design.search import robust_search  # noqa: F401  (the CLI test exports such a design)
 
 
 def test_part1_alpha_under_small_gain_equals_the_end_of_the_small_gain_interval(part1):
@@ -198,7 +194,6 @@ def test_a_design_bound_by_the_sampled_loop_is_stable_by_the_sampled_analysis(pa
 def test_fixed_order_compensator_by_zeros_poles_gain(tmp_path):
     """A transfer-function H1 given by gain, zeros and poles: its entries are design variables,
     a pole's bounds must stay in the open left half-plane, and the design is stable."""
-    import shutil
     from pathlib import Path
 
     from strongarm.config import load_config

@@ -144,7 +144,7 @@ class UncertaintySet:
         for p in self.people:
             both = bk & set(p)
             if both:
-                raise ConfigError(f"is both in the people table and in a --human range", f"--human {sorted(both)[0]}")
+                raise ConfigError("is both in the people table and in a --human range", f"--human {sorted(both)[0]}")
 
     @property
     def empty(self) -> bool:
