@@ -1,14 +1,12 @@
 """Robust design (issue 8): the acceptance tests of the search, the adversary and the Pareto front."""
 
-import math
-
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 
 from strongarm.analysis.delays import single_delay
 from strongarm.analysis.exact import parametric, stability, stable_interval
-from strongarm.config import build_system, load_example
+from strongarm.config import build_system
 from strongarm.design.adversary import worst_person
 from strongarm.design.builder import Builder
 from strongarm.design.objectives import Static
@@ -148,8 +146,6 @@ def test_sampled_requirement_agrees_with_the_sampled_analysis(gadi):
         s = sampled_stability(build_system(gadi), 1.0 / rate)
         assert (m > 0) == s.stable
         assert m == pytest.approx(1.0 - s.spectral_radius, abs=1e-11)
-    # at the boundary the analysis' verdict decides: a designed rate-limited gain is one export-c accepts
-    from strongarm.design.search import robust_search  # noqa: F401  (the CLI test exports such a design)
 
 
 def test_part1_alpha_under_small_gain_equals_the_end_of_the_small_gain_interval(part1):
@@ -198,7 +194,6 @@ def test_a_design_bound_by_the_sampled_loop_is_stable_by_the_sampled_analysis(pa
 def test_fixed_order_compensator_by_zeros_poles_gain(tmp_path):
     """A transfer-function H1 given by gain, zeros and poles: its entries are design variables,
     a pole's bounds must stay in the open left half-plane, and the design is stable."""
-    import shutil
     from pathlib import Path
 
     from strongarm.config import load_config
@@ -240,3 +235,18 @@ def test_certificate_labels_box_checks_sampled_and_never_proved(gadi):
     # nominal only: the requirement's own label
     nom = _problem(gadi, ["controller.KA=1:300"], [Stability])
     assert certify(nom, {"controller.KA": 125.0}, verify=False).requirements[0].method == "exact"
+
+
+def test_spread_front_is_monotone_and_every_point_is_reverified(gadi):
+    from strongarm.design.pareto import spread_front
+
+    prob = _problem(gadi, ["controller.KA=1:300"], [Stability, lambda b: DelayMargin(b, D=0.14)],
+                    humans=["human.K=-20%:+20%"])
+    prob.popsize, prob.maxiter = 5, 12
+    pts, notes = spread_front(prob, {"controller.KA": 125.0}, 2, verify_samples=4)
+    assert [p.scale for p in pts] == [1.0, 0.5], notes
+    assert pts[1].box[0].lo == pytest.approx(3.6) and pts[1].box[0].hi == pytest.approx(4.4)
+    assert pts[0].objective <= pts[1].objective  # a narrower spread of people, at least as much amplification
+    for p in pts:
+        assert p.certificate.holds
+        assert p.certificate.verified.spectral["unstable"] == 0 and p.certificate.verified.simulated["unstable"] == 0
