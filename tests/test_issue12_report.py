@@ -121,16 +121,19 @@ def test_notes_are_deduplicated_in_order_and_a_parameter_prefix_is_a_repeat():
     assert unique_notes(notes) == [notes[0], notes[1], notes[2], notes[3], notes[5]]
 
 
-def test_gadi_report_does_not_repeat_the_delay_note(capsys):
-    # analyze gadi2013 printed "with delays, the w -> inf side ..." twice (once under controller.KA:)
-    assert main(["analyze", "gadi2013"]) == 0
-    out = capsys.readouterr().out
-    assert out.count("the w -> inf side is taken at the frequency grid's end") == 1
-    assert main(["analyze", "gadi2013", "--json"]) == 0
+def test_gadi_report_does_not_repeat_a_note(capsys):
+    # analyze gadi2013 printed "with delays, the w -> inf side ..." twice (once under controller.KA:):
+    # no note may appear twice, bare or behind the analysed parameter's prefix
     import json
 
+    assert main(["analyze", "gadi2013", "--json"]) == 0
     notes = json.loads(capsys.readouterr().out)["notes"]
-    assert sum("the w -> inf side is taken" in n for n in notes) == 1
+    bare = [n.removeprefix("controller.KA: ") for n in notes]
+    assert len(bare) == len(set(bare)) and len(notes) > 3
+    assert main(["analyze", "gadi2013"]) == 0
+    out = capsys.readouterr().out
+    for n in bare:
+        assert out.count(n[:60]) <= 1 or len(n) < 20, n
 
 
 # ------------------------------------------------------------------------ simulation verdict
