@@ -197,14 +197,14 @@ def test_fixed_order_compensator_by_zeros_poles_gain(tmp_path):
     from pathlib import Path
 
     from strongarm.config import load_config
-    from strongarm.design.paths import get_value
+    from strongarm.config import get_path as get_value
     from strongarm.errors import ConfigError
 
     src = Path(__file__).parent / "data" / "design_leadlag.toml"
     cfg = load_config(src)
     with pytest.raises(ConfigError, match=r"--tune compensator.H1.poles\[0\]: a pole must stay in the open left"):
         parse_tune("compensator.H1.poles[0]=-50:1", cfg)
-    with pytest.raises(ConfigError, match=r"--tune compensator.H1.gain\[0\]: compensator.H1.gain has no element 0"):
+    with pytest.raises(ConfigError, match=r"--tune compensator.H1.gain\[0\]: is not a list, so it cannot be indexed"):
         parse_tune("compensator.H1.gain[0]=1:2", cfg)
     v = parse_tune("compensator.H1.poles[1]=-2000:-50", cfg)
     assert v.log and v.from_unit(0.0) == -2000.0 and v.from_unit(1.0) == -50.0

@@ -46,14 +46,14 @@ class Builder:
         import copy
 
         from ..config import LoadedConfig, validate
-        from .paths import set_value
+        from ..config import apply_override
 
         k = (_key(design), _key(person))
         c = self._cfgs.get(k)
         if c is None:
             raw = copy.deepcopy(self.cfg.raw)
             for path, v in list(design.items()) + list(person.items()):
-                set_value(raw, path, float(v))
+                apply_override(raw, path, float(v))
             c = LoadedConfig(raw, validate(raw, self.cfg.source), self.cfg.source, self.cfg.variant, self.cfg.sets)
             self._put(self._cfgs, k, c)
         return c

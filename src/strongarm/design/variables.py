@@ -85,9 +85,14 @@ def parse_tune(text: str, cfg, option: str = "--tune") -> Variable:
     field = f"{option} {key}"
     if not (math.isfinite(lo) and math.isfinite(hi)) or not lo < hi:
         raise ConfigError(f"the bounds must be finite with lo < hi, got {lo:g}:{hi:g}", field)
-    from .paths import get_value, split_index
+    from ..config import get_path, join_path, split_path
 
-    base, index = split_index(key)
+    try:
+        parts = split_path(key)
+    except ConfigError as e:
+        raise ConfigError(e.message, field) from None
+    index = parts[-1] if isinstance(parts[-1], int) else None
+    base = join_path(parts[:-1]) if index is not None else key
     if index is None:
         try:
             dlo, dhi, lo_open = param_domain(cfg, key)
@@ -96,7 +101,7 @@ def parse_tune(text: str, cfg, option: str = "--tune") -> Variable:
     else:  # a real zero or pole of a zeros/poles/gain transfer function
         leaf = base.rsplit(".", 1)[-1]
         try:
-            v = get_value(cfg.raw, key)
+            v = get_path(cfg.raw, key)
         except ConfigError as e:
             raise ConfigError(e.message, field) from None
         if leaf not in ("zeros", "poles") or isinstance(v, bool) or not isinstance(v, (int, float)):
@@ -121,11 +126,10 @@ def parse_tune(text: str, cfg, option: str = "--tune") -> Variable:
 def _with(cfg, key: str, value: float) -> None:
     import copy
 
-    from ..config import validate
-    from .paths import set_value
+    from ..config import apply_override, validate
 
     raw = copy.deepcopy(cfg.raw)
-    set_value(raw, key, value)
+    apply_override(raw, key, value)
     validate(raw, cfg.source)
 
 
