@@ -1,6 +1,6 @@
 """Reproduction rows for ``docs/reproduction.md``: each seed paper's design next to the one
-``strongarm design`` finds under that paper's own requirement (the integrator wires
-:func:`reproduction_rows` and :func:`pareto_figure` into :mod:`strongarm.report.reproduce`).
+``strongarm design`` finds under that paper's own requirement (
+:func:`reproduction_rows` and :func:`gadi_pareto` are drawn by :mod:`strongarm.report.reproduce`).
 
 * Part II (Kazerooni): ``K_h`` of eq. 10, requirement exact stability of the
   constrained manoeuvre (the strut, eq. 6); the paper runs ``K_h = 15`` (Figs 7-8).
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["ReproductionRow", "reproduction_rows", "pareto_figure"]
+__all__ = ["ReproductionRow", "reproduction_rows", "gadi_pareto"]
 
 
 @dataclass(frozen=True)
@@ -80,14 +80,10 @@ def reproduction_rows(seed: int = 0) -> list[ReproductionRow]:
     return rows
 
 
-def pareto_figure(path, n: int = 6, seed: int = 0):
-    """Gadi et al.: worst-case ``|f_en/f_eh|`` against the equal-delay margin, ``K_A`` in [1, 300]
-    (nominal person); writes ``path`` and returns the :class:`ParetoPoint` list."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def gadi_pareto(n: int = 6, seed: int = 0, D: float = 0.12):
+    """Gadi et al.: the designed ``K_A`` in [1, 300] and its worst-case ``|f_en/f_eh|`` against the
+    required equal-delay margin (epsilon-constraint sweep around ``D``, nominal person); a list
+    of :class:`~strongarm.design.pareto.ParetoPoint`, each certified."""
     from ..config import load_example
     from .builder import Builder
     from .objectives import Static
@@ -100,14 +96,6 @@ def pareto_figure(path, n: int = 6, seed: int = 0):
     g = load_example("gadi2013")
     b = Builder(g)
     prob = Problem(b, [parse_tune("controller.KA=1:300", g)], UncertaintySet(), Static(b),
-                   [Stability(b), DelayMargin(b, D=0.12)], seed=seed)
-    pts, _ = pareto_front(prob, {"controller.KA": 125.0}, 0.12, n, verify_samples=1)
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot([p.delay_margin_s for p in pts], [p.objective for p in pts], "o-")
-    ax.set_xlabel("required equal-delay margin D (s)")
-    ax.set_ylabel("|f_en/f_eh| at DC (designed K_A)")
-    ax.set_title("Gadi et al.: amplification against delay margin (each point certified)")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+                   [Stability(b), DelayMargin(b, D=D)], seed=seed)
+    pts, _ = pareto_front(prob, {"controller.KA": 125.0}, D, n, verify_samples=1)
     return pts

@@ -617,7 +617,49 @@ both delays free, `d1` is weakly identifiable from `S_h` alone (see `strongarm i
 """
 
 
-SECTIONS = [part2_section, part1_section, gadi_section, delays_section, simulation_section, identify_section]
+def design_section(ctx: Context) -> str:
+    """Each paper's design next to the one ``strongarm design`` finds under the paper's own requirement."""
+    from ..design.reproduce import gadi_pareto, reproduction_rows
+    from .figures import new_figure
+
+    rows = [[r.system, f"`{r.variable}`", r.requirement, f"{g(r.paper_value, 6)} (amplification {g(r.paper_objective, 4)})",
+             f"{g(r.found_value, 6)} (amplification {g(r.found_objective, 4)})", f"{g(r.margin, 3)} ({r.method})", r.note]
+            for r in reproduction_rows()]
+    pts = gadi_pareto()
+
+    def fig():
+        f, axes = new_figure()
+        ax = axes[0]
+        ax.plot([p.delay_margin_s for p in pts], [p.objective for p in pts], "o-", color="C0")
+        for p in pts:
+            ax.annotate(f"K_A = {p.design['controller.KA']:.4g}", (p.delay_margin_s, p.objective), fontsize=7,
+                        textcoords="offset points", xytext=(4, 4))
+        ax.set_xlabel("required equal-delay margin D (s)")
+        ax.set_ylabel("|f_en/f_eh| at DC (designed K_A)")
+        ax.set_title("Gadi et al.: amplification against delay margin (each point certified)", fontsize=9)
+        ax.grid(True, alpha=0.3)
+        return f
+
+    link = ctx.figure("design_gadi_pareto", fig)
+    mono = all(a.objective >= b.objective - 1e-9 * abs(b.objective) for a, b in
+               zip(sorted(pts, key=lambda p: p.delay_margin_s), sorted(pts, key=lambda p: p.delay_margin_s)[1:]))
+    return f"""## Design: the papers' designs against the most amplification their requirements allow
+
+`strongarm design` searches the compensator for the largest worst-case amplification under hard
+requirements and certifies the answer.  Under each paper's own requirement (the nominal person):
+
+{table(["system", "variable", "requirement", "paper", "strongarm design", "margin (method)", "note"], rows)}
+
+The Pareto front of amplification against the required equal-delay margin for Gadi et al. (a sweep of
+the requirement, each point re-verified by spectral roots): the amplification
+{'never increases' if mono else 'is NOT monotone (a defect)'} as the margin grows.
+
+{link}
+"""
+
+
+SECTIONS = [part2_section, part1_section, gadi_section, delays_section, simulation_section, identify_section,
+            design_section]
 
 HEADER = """# Reproduction of the seed papers
 
