@@ -339,3 +339,34 @@ def test_limits_are_finite_and_positive():
     from strongarm.serve.panels import LIMITS
 
     assert all(math.isfinite(v) and v > 0 for v in LIMITS.values())
+
+
+def test_design_panel_runs_strongarm_design_with_progress(tmp_path):
+    opts = ["--tune", "compensator.Kh=1:200", "--samples", "4"]
+    with TestClient(create_app("kazerooni_part2", "constrained", root=tmp_path)) as c, \
+            c.websocket_connect("/ws", headers=ORIGIN) as ws:
+        ws.send_json({"id": 1, "op": "design", "params": {"compensator.tau": 0.12}, "options": opts})
+        progress = 0
+        while True:
+            m = ws.receive_json()
+            if m.get("progress"):
+                progress += 1
+                continue
+            break
+    assert m["ok"], m
+    cli = cli_json("design", "kazerooni_part2", "--variant", "constrained", "--set", "compensator.tau=0.12", *opts,
+                   "--json")
+    assert m["data"]["design"] == cli["design"] and m["data"]["objective"] == cli["objective"]
+    assert [r["margin"] for r in m["data"]["requirements"]] == [r["margin"] for r in cli["requirements"]]
+    assert progress >= 1
+
+
+@pytest.mark.parametrize("opts,field", [(["-o", "x.toml"], "design"), (["--people", "p.csv"], "design"),
+                                        (["--tune", "compensator.Kh=1:200", "--samples", "1000"], "--samples"),
+                                        (["--tune", "nope=1:2"], "--tune nope")])
+def test_design_panel_refuses_file_options_and_bad_requests(tmp_path, opts, field):
+    with TestClient(create_app("kazerooni_part2", "constrained", root=tmp_path)) as c, \
+            c.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, {"id": 1, "op": "design", "params": {}, "options": opts})
+    assert r["ok"] is False and r["error"]["field"] == field, r
+    assert not (tmp_path / "x.toml").exists()

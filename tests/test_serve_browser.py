@@ -44,8 +44,8 @@ def cli_json(*argv):
 
 
 class Server:
-    def __init__(self, config, cwd):
-        self.proc = subprocess.Popen([sys.executable, "-m", "strongarm.cli", "serve", config, "--port", "0"],
+    def __init__(self, config, cwd, *extra):
+        self.proc = subprocess.Popen([sys.executable, "-m", "strongarm.cli", "serve", config, "--port", "0", *extra],
                                      cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                      env=dict(os.environ, PYTHONUNBUFFERED="1"))
         self.url = self.proc.stdout.readline().strip()
@@ -75,6 +75,13 @@ def part2_server(tmp_path_factory):
 @pytest.fixture(scope="module")
 def gadi_server(tmp_path_factory):
     s = Server("gadi2013", tmp_path_factory.mktemp("gadi"))
+    yield s
+    s.stop()
+
+
+@pytest.fixture(scope="module")
+def strut_server(tmp_path_factory):
+    s = Server("kazerooni_part2", tmp_path_factory.mktemp("strut"), "--variant", "constrained")
     yield s
     s.stop()
 
@@ -288,3 +295,28 @@ def test_a_bad_typed_value_shows_the_cli_message_on_its_field(page_of, part2_ser
     with contextlib.redirect_stderr(err):
         assert main(["analyze", "kazerooni_part2", "--set", "compensator.tau=-0.3"]) == 2
     assert msg == err.getvalue().strip().removeprefix("strongarm: error: ")
+
+
+def test_design_panel_runs_in_the_background_and_applies_its_design(page_of, strut_server, tmp_path):
+    pg = page_of(strut_server)
+    pg.fill("#design-tune", "compensator.Kh=1:200")
+    pg.click("#design-run")
+    pg.wait_for_function("() => window.__sa.design || document.getElementById('design-result').textContent.includes(':')",
+                         timeout=WAIT_MS)
+    assert pg.evaluate("() => window.__sa.design !== undefined && window.__sa.design !== null"), \
+        pg.locator("#design-result").inner_text()
+    found = pg.evaluate("() => window.__sa.design.design['compensator.Kh']")
+    cli = cli_json("design", "kazerooni_part2", "--variant", "constrained", "--tune", "compensator.Kh=1:200",
+                   "--objective", "static", "--seed", "0", "--samples", "16", "--json")
+    assert found == cli["design"]["compensator.Kh"]
+    assert "holds" in pg.locator("#design-result").inner_text()
+    pg.locator("#panel-design").screenshot(path=str(tmp_path / "design.png"))
+    pg.click("#design-apply")
+    wait_painted(pg, "cheap")
+    assert shown(pg, "compensator.Kh") == pytest.approx(found, rel=1e-9)
+    # a second run, cancelled: the panel says so and the buttons come back
+    pg.click("#design-run")
+    pg.click("#design-cancel")
+    pg.wait_for_function("() => document.getElementById('design-result').textContent === 'cancelled' || "
+                         "!document.getElementById('design-run').disabled", timeout=WAIT_MS)
+    assert not pg.locator("#design-run").is_disabled()

@@ -10,6 +10,8 @@ where ``params`` maps config keys to numbers (applied to the given config as
 ``intervals``  the exact and small-gain interval of every slider key (on release);
 ``locus``      the root locus over one key (on release);
 ``map``        the two-delay map (on release);
+``design``     ``strongarm design`` with the page's options, the values on screen as ``--set``
+               (progress messages while it runs; ``cancel`` with slot ``design`` stops it);
 ``cancel``     stop a running heavy task (``slot``).
 
 Heavy ops run in :class:`~strongarm.serve.worker.Background` child processes;
@@ -52,7 +54,7 @@ from .worker import Background, Cancelled, TaskError
 
 __all__ = ["create_app", "Request", "SaveRequest"]
 
-HEAVY = ("intervals", "locus", "map")
+HEAVY = ("intervals", "locus", "map", "design")
 
 
 class _Msg(BaseModel):
@@ -63,7 +65,7 @@ class Request(_Msg):
     """One message from the page."""
 
     id: int = Field(ge=0)
-    op: Literal["cheap", "intervals", "locus", "map", "cancel"]
+    op: Literal["cheap", "intervals", "locus", "map", "design", "cancel"]
     params: dict[str, float] = Field(default_factory=dict)
     rate_hz: float | None = None
     key: str | None = None  # locus: the parameter; intervals: the key to do first; cancel: the slot
@@ -74,6 +76,7 @@ class Request(_Msg):
     scale: Literal["log", "linear"] = "log"
     d1_max: float | None = None
     d2_max: float | None = None
+    options: list[str] = Field(default_factory=list, max_length=64)  # design: strongarm design options
 
 
 class SaveRequest(_Msg):
@@ -241,6 +244,8 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
             if req.key is None or req.lo is None or req.hi is None:
                 raise ConfigError("needs key, lo and hi", "locus")
             return "locus", {"key": req.key, "lo": req.lo, "hi": req.hi, "n": req.points or 200, "scale": req.scale}
+        if req.op == "design":
+            return "design", {"options": list(req.options)}
         return "delay_map", {"d1_max": req.d1_max, "d2_max": req.d2_max, "n": req.points or 40}
 
     @app.websocket("/ws")
@@ -283,7 +288,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 fn, kwargs = _heavy_args(req)
                 sets = design.sets(req.params)
                 data = await background.run(req.op, fn, design.source, design.variant, sets, kwargs,
-                                            on_progress=progress if req.op == "intervals" else None)
+                                            on_progress=progress if req.op in ("intervals", "design") else None)
                 await send({"id": req.id, "op": req.op, "ok": True, "data": data})
             except Cancelled:
                 await send({"id": req.id, "op": req.op, "ok": False, "cancelled": True})

@@ -25,7 +25,8 @@ import numpy as np
 
 from ..errors import ConfigError, StrongarmError
 
-__all__ = ["LIMITS", "tunables", "verdicts", "intervals", "locus", "delay_map", "simulation", "cheap", "cli_line"]
+__all__ = ["LIMITS", "tunables", "verdicts", "intervals", "locus", "delay_map", "simulation", "cheap", "cli_line",
+           "design", "DESIGN_OPTIONS"]
 
 #: Upper bounds on the work one request may ask for.
 LIMITS = {
@@ -35,7 +36,13 @@ LIMITS = {
     "sim_steps": 200_000,
     "plot_points": 1500,
     "rate_hz": 1e6,
+    "design_samples": 64,
+    "design_tune": 4,
 }
+
+#: The ``strongarm design`` options the page may give (none reads or writes a file).
+DESIGN_OPTIONS = ("--tune", "--human", "--objective", "--amplification", "--delay-margin", "--delay-box", "--rate",
+                  "--discretization", "--compute-delay", "--abscissa", "--small-gain", "--seed", "--samples")
 
 # tables whose scalar numbers are model parameters a slider may move
 _MODEL_TABLES = ("extender", "human", "environment", "compensator", "device", "controller", "quasipolynomial")
@@ -255,6 +262,36 @@ def cheap(cfg, rate_hz: float | None = None, with_sim: bool = True) -> dict:
         except StrongarmError as e:
             out["simulation_error"] = str(e)
     return out
+
+
+def design(cfg, options: list, progress=None) -> dict:
+    """``strongarm design CONFIG --set ... OPTIONS --json`` for the page's design panel: the same
+    parser, search and certificate as the CLI (the values on screen are the ``--set`` overrides)."""
+    from ..cli import _Parser, _UsageError
+    from ..design import cli as design_cli
+
+    opts = [str(o) for o in options]
+    for o in opts:
+        if o.startswith("-") and o.split("=")[0] not in DESIGN_OPTIONS:
+            raise ConfigError(f"{o} is not a design option the designer runs (allowed: {', '.join(DESIGN_OPTIONS)})",
+                              "design")
+    if sum(o == "--tune" for o in opts) > LIMITS["design_tune"]:
+        raise ConfigError(f"at most {LIMITS['design_tune']} --tune variables in the designer", "design")
+    parser = _Parser(prog="strongarm")
+    design_cli.add_parser(parser.add_subparsers(dest="command", parser_class=_Parser))
+    sets = []
+    for item in cfg.sets:
+        k, v = item if not isinstance(item, str) else item.split("=", 1)
+        sets += ["--set", f"{k}={v!r}" if isinstance(v, float) else f"{k}={v}"]
+    try:
+        args = parser.parse_args(["design", cfg.source, *(["--variant", cfg.variant] if cfg.variant else []),
+                                  *sets, *opts, "--json"])
+    except _UsageError as e:
+        raise ConfigError(str(e).removeprefix("strongarm design: "), "design") from None
+    if args.samples > LIMITS["design_samples"]:
+        raise ConfigError(f"at most {LIMITS['design_samples']} in the designer, got {args.samples}", "--samples")
+    prob, res, cert, pareto, notes = design_cli.design_from_args(args, progress)
+    return design_cli.to_json(prob, res, cert, pareto, notes)
 
 
 def cli_line(source: str, params: dict, base: dict, rate_hz: float | None = None) -> str:

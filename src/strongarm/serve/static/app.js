@@ -39,7 +39,10 @@ function send(op, extra = {}) {
 
 function onReply(r) {
   if (r.id !== S.latest[r.op]) return;  // superseded: never drawn
-  if (r.cancelled) return;
+  if (r.cancelled) { if (r.op === "design") { designDone(); $("design-result").textContent = "cancelled"; } return; }
+  if (r.progress && r.op === "design") {
+    const b = $("design-progress"); b.hidden = false; b.max = r.progress[1] || 1; b.value = r.progress[0]; return;
+  }
   if (r.progress) {  // intervals arrive key by key
     if (r.op === "intervals") { S.intervals = Object.assign(S.intervalsFor === r.id ? S.intervals : {}, r.partial); S.intervalsFor = r.id; paintIntervals(); }
     return;
@@ -47,6 +50,7 @@ function onReply(r) {
   markStale(r.op, false);
   clearFieldErrors();
   if (!r.ok) {
+    if (r.op === "design") { designDone(); $("design-result").textContent = r.error.text; return; }
     if (r.op === "locus" || r.op === "map") {  // a heavy panel says why it has nothing to show
       S[r.op] = null; const cv = $(r.op); cv.getContext("2d").clearRect(0, 0, cv.width, cv.height);
       $(`note-${r.op}`).textContent = r.error.text; return;
@@ -58,12 +62,13 @@ function onReply(r) {
   else if (r.op === "intervals") { S.intervals = r.data; S.intervalsFor = r.id; paintIntervals(); }
   else if (r.op === "locus") { S.locus = r.data; drawLocus(); }
   else if (r.op === "map") { S.map = r.data; drawMap(); }
+  else if (r.op === "design") { S.design = r.data; drawDesign(); }
   S.perf.painted[r.op] = S.perf.painted[r.op] || {};
   S.perf.painted[r.op][r.id] = performance.now();
 }
 
 function markStale(op, on) {
-  const els = { cheap: ["badges", "panel-bound", "panel-amp", "panel-sim"], locus: ["panel-locus"], map: ["panel-map"], intervals: [] }[op] || [];
+  const els = { cheap: ["badges", "panel-bound", "panel-amp", "panel-sim"], locus: ["panel-locus"], map: ["panel-map"], intervals: [], design: [] }[op] || [];
   for (const e of els) { const el = $(e); if (el) el.classList.toggle("stale", on); }
 }
 
@@ -137,6 +142,7 @@ function setValue(key, v, how) {
 }
 
 function onChange() {
+  if (S.design) $("panel-design").classList.add("stale");  // the shown design was made for other values
   writeUrl();
   updateCli();
   send("cheap");
@@ -552,6 +558,46 @@ function setupTools() {
   });
 }
 
+// ------------------------------------------------------------------ design panel (background, progress, cancel)
+function designOptions() {
+  const lines = (id) => $(id).value.split("\n").map(x => x.trim()).filter(Boolean);
+  const o = [];
+  for (const t of lines("design-tune")) o.push("--tune", t);
+  for (const h of lines("design-human")) o.push("--human", h);
+  o.push("--objective", $("design-objective").value);
+  if ($("design-delay").value.trim() !== "") o.push("--delay-margin", $("design-delay").value.trim());
+  if ($("design-rate").checked && S.rate) o.push("--rate", String(S.rate));
+  o.push("--seed", String(Math.max(0, Math.round(Number($("design-seed").value) || 0))), "--samples", "16");
+  return o;
+}
+function designDone() { $("design-run").disabled = false; $("design-cancel").disabled = true; $("design-progress").hidden = true; }
+function drawDesign() {
+  designDone();
+  $("panel-design").classList.remove("stale");
+  const d = S.design, box = $("design-result");
+  const esc = (t) => String(t).replace(/[&<>]/g, c => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;" }[c]));
+  const rows = d.requirements.map(q => `<tr><td>${esc(q.name)}</td><td>${q.holds ? "holds" : "FAILS"}</td><td>${fmt(q.margin)}</td><td>${esc(q.method)}</td></tr>`).join("");
+  const v = d.verified || {}, sim = v.simulated || {};
+  box.innerHTML = `<div>design: ${Object.entries(d.design).map(([k, x]) => `<code>${esc(k)} = ${fmt(x, 6)}</code>`).join(", ")}` +
+    ` · worst-case ${esc(d.objective.kind)} ${fmt(d.objective.value)}</div>` +
+    `<table><tr><th>requirement</th><th></th><th>margin</th><th>method</th></tr>${rows}</table>` +
+    `<div>re-verified: spectral ${v.spectral === undefined ? "n/a" : esc(JSON.stringify(v.spectral)).slice(0, 120)}; simulated ${sim.unstable ?? "?"} unstable of ${sim.samples ?? "?"}</div>`;
+  $("design-apply").hidden = false;
+}
+function setupDesign() {
+  const g = S.init.gain, t = g && tun(g);
+  if (t) $("design-tune").value = `${g}=${fmt(t.min, 4)}:${fmt(t.max, 4)}`;
+  $("design-run").addEventListener("click", () => {
+    $("design-run").disabled = true; $("design-cancel").disabled = false; $("design-result").textContent = "running…";
+    send("design", { options: designOptions() });
+  });
+  $("design-cancel").addEventListener("click", () => send("cancel", { key: "design" }));
+  $("design-apply").addEventListener("click", () => {
+    for (const [k, x] of Object.entries(S.design.design)) { const tt = tun(k); if (tt) { S.values[k] = x; fit(tt, x); syncSlider(tt); S.lastKey = k; } }
+    onChange(); release();
+  });
+}
+
 // ------------------------------------------------------------------ start
 async function start() {
   const r = await fetch("/api/init");
@@ -564,7 +610,7 @@ async function start() {
   $("rate").value = S.rate ? String(S.rate) : "";
   buildSliders();
   for (const t of S.init.tunables) { fit(t, S.values[t.key]); syncSlider(t); }
-  setupTools(); setupLocusDrag(); setupMapDrag();
+  setupTools(); setupLocusDrag(); setupMapDrag(); setupDesign();
   connect();
   onChange();
   lastCommitted = snapshot();
