@@ -324,3 +324,18 @@ def test_gravity_balance_without_solution_and_contact_pieces():
     assert _solve_on_line(c, -0.5, 100.0, 0.0) == pytest.approx(0.005)
     y = _solve_on_line(c, -5.0, 100.0, 0.0)  # -alpha/beta = 0.05 > y_c: only the pressed piece
     assert y > 0.01 and -5.0 + 100.0 * y == pytest.approx(-2000.0 * (y - 0.01))
+
+
+def test_sampled_run_with_delays_is_cross_checked_with_the_lifted_loop():
+    """Gadi at (d1, d2) = (0.05, 0.04) s is stable in continuous time (root -0.87) but not sampled at
+    1 kHz: the run's growth and the lifted sampled loop's root agree (the run was not cross-checked
+    before the sampled-loop analysis took delays)."""
+    from strongarm.config import load_example
+    from strongarm.sim.run import simulate_config
+
+    cfg = load_example("gadi2013", sets=["human.d1=0.05", "human.d2=0.04"])
+    s = simulate_config(cfg, duration=20.0, Ts=1e-3).summary
+    assert s["rightmost_root"] is not None and "lifted sampled loop" in s["rightmost_root"]["method"]
+    assert s["rightmost_root"]["re"] == pytest.approx(0.30, abs=0.02) and not s["rightmost_root"]["stable"]
+    assert s["verdict"] is False
+    assert s["growth_rate_per_s"] == pytest.approx(s["rightmost_root"]["re"], rel=0.1)

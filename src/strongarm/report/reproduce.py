@@ -612,8 +612,9 @@ recover what the paper printed: {verdict}.
 
 {table(["block", "parameter", "unit", "printed", "identified", "rel. difference", "source"], rows)}
 
-The reflex delays of the servo-reflex arm are illustrative values (Gadi et al. publish none); with
-both delays free, `d1` is weakly identifiable from `S_h` alone (see `strongarm identify` notes).
+The reflex delays of the servo-reflex arm are illustrative values (Gadi et al. publish none).  These
+rows are noise-free; from noisy data with both delays free, `d1` is weakly identifiable from `S_h`
+alone, and `strongarm identify` says so in its notes.
 """
 
 

@@ -157,7 +157,8 @@ def reference(system, model: SimModel, st: dict) -> tuple[Reference | None, str 
 
     Exact roots (delay-free) or the spectral method (delays) of
     :func:`strongarm.analysis.exact.stability`; for a digital controller the sampled loop's
-    eigenvalues (:func:`strongarm.analysis.sampled.sampled_stability`, delay-free only).  Only a
+    eigenvalues (:func:`strongarm.analysis.sampled.sampled_stability`; with reflex delays the loop
+    lifted over one sample, :mod:`strongarm.analysis.sampled_delay`).  Only a
     linear run is the analysed loop: a recorded force (replay), a nonlinear load or command
     limits have no such root."""
     from ..analysis.exact import has_active_delays, stability
@@ -172,11 +173,11 @@ def reference(system, model: SimModel, st: dict) -> tuple[Reference | None, str 
         return None, "the command limits make the simulated model nonlinear"
     try:
         if model.digital is not None:
-            if has_active_delays(system):
-                return None, "no analysis of a sampled loop with delays (the sampled-loop analysis is delay-free)"
-            r = sampled_stability(system, model.Ts, st["discretization"], st["prewarp_rad_s"], st["computation_delay"])
+            r = sampled_stability(system, model.Ts, st["discretization"], st["prewarp_rad_s"], st["computation_delay"],
+                                  margins=False)
+            how = "the lifted sampled loop with its delays" if has_active_delays(system) else "sampled-loop eigenvalues"
             return Reference(complex(r.rightmost_root), bool(r.stable),
-                             f"sampled-loop eigenvalues at Ts = {model.Ts:g} s (equivalent s = log(z) / Ts)"), None
+                             f"{how} at Ts = {model.Ts:g} s (equivalent s = log(z) / Ts)"), None
         r = stability(system)
     except StrongarmError as e:
         return None, f"the analysis failed ({e})"
