@@ -14,36 +14,10 @@ from strongarm.analysis.delays import rightmost_roots, two_delay_map
 from strongarm.config import build_system, load_config
 from strongarm.delay import QPoly
 
-ELBOW = """
-title = "Elbow assist: DC motor velocity loop, servo-reflex arm (islands)"
-model = "extender"
-[extender]
-type = "transfer"
-G_e  = { num = [0.00066666667, 0.02], den = [0.0004, 0.016, 1.0, 0.0] }
-S_eh = { num = [0.01], den = [0.0004, 0.016, 1.0, 0.0] }
-S_en = { num = [0.01], den = [0.0004, 0.016, 1.0, 0.0] }
-[human]
-type = "servo_reflex"
-J = 0.05
-B = 1.5
-K = 30.0
-Gp = 3.0
-Gv = 0.05
-E = 2000.0
-la = 1.0
-d1 = 0.03
-d2 = 0.03
-[environment]
-type = "lifted_mass"
-m = 2.0
-l = 0.3
-y0 = 0.0
-[compensator]
-type = "transfer"
-H1 = { num = [0.3], den = [1.0] }
-[analysis]
-excitation = "f_ext"
-"""
+from elbow import elbow_toml
+
+ELBOW = elbow_toml(K=30.0, H1=(0.3,), H1_den=(1.0,),
+                   title="Elbow assist: DC motor velocity loop, servo-reflex arm (islands)")
 
 BOX = 0.1
 

@@ -12,6 +12,8 @@ from strongarm.config import build_system, get_path, load_config, param_domain, 
 from strongarm.errors import ConfigError, ModelError, NotApplicableError
 from strongarm.models import human as Hm
 
+from elbow import elbow_toml
+
 
 def cli(capsys, *args):
     code = main(list(args))
@@ -240,43 +242,20 @@ def test_rotary_arm_is_the_linear_one_seen_at_the_joint():
     assert np.max(np.abs(same_E.S_h(s, d) / (la**2 * lin.S_h(s, d)) - 1)) > 0.1
 
 
-ELBOW = """model = "extender"
-[extender]
-type = "transfer"
-G_e  = { num = [0.00066666667, 0.02], den = [0.0004, 0.016, 1.0, 0.0] }
-S_eh = { num = [0.01], den = [0.0004, 0.016, 1.0, 0.0] }
-S_en = { num = [0.01], den = [0.0004, 0.016, 1.0, 0.0] }
-[human]
-type = "servo_reflex"
-%s
-J = 0.05
-B = 1.5
-K = 10.0
-Gp = 3.0
-Gv = 0.05
-E = 2000.0
-d1 = 0.03
-d2 = 0.03
-[environment]
-type = "spring_damper"
-C = 5.0
-K = 100.0
-[compensator]
-type = "transfer"
-H1 = { num = [0.3, 150.0, 75000.0], den = [1.0, 0.5, 250000.0] }
-"""
+def ELBOW(geometry):
+    return elbow_toml(geometry=geometry, environment='type = "spring_damper"\nC = 5.0\nK = 100.0')
 
 
 def test_rotary_config_builds_the_la_1_system_and_refuses_mixed_forms(capsys, tmp_path):
-    rot = build_system(load_config(write(tmp_path, "r.toml", ELBOW % 'geometry = "rotary"')))
-    lin = build_system(load_config(write(tmp_path, "l.toml", ELBOW % "la = 1.0")))
+    rot = build_system(load_config(write(tmp_path, "r.toml", ELBOW('geometry = "rotary"'))))
+    lin = build_system(load_config(write(tmp_path, "l.toml", ELBOW("la = 1.0"))))
     assert rot.characteristic.terms.keys() == lin.characteristic.terms.keys()
     for k in rot.characteristic.terms:
         np.testing.assert_allclose(rot.characteristic.terms[k], lin.characteristic.terms[k], rtol=1e-13)
     assert "rad" in rot.human.description and "N m" in rot.human.description
-    line = refused(capsys, "analyze", write(tmp_path, "m.toml", ELBOW % 'geometry = "rotary"\nla = 0.3'))
+    line = refused(capsys, "analyze", write(tmp_path, "m.toml", ELBOW('geometry = "rotary"\nla = 0.3')))
     assert line.startswith("strongarm: error: human: ") and "no arm length" in line
-    line = refused(capsys, "analyze", write(tmp_path, "n.toml", ELBOW % ""))
+    line = refused(capsys, "analyze", write(tmp_path, "n.toml", ELBOW("")))
     assert line.startswith("strongarm: error: human: ") and "la" in line and "rotary" in line
     with pytest.raises(ModelError, match="no arm length"):
         Hm.servo_reflex(**ARM, E=1.0, la=0.3, geometry="rotary")

@@ -18,31 +18,10 @@ from strongarm.sim.inputs import parse_spec
 from strongarm.sim.model import Limits, build_sim_model
 from strongarm.sim.run import simulate_config
 
+from elbow import RESONANT_H1, elbow_toml
+
 # the elbow device of issue 12 item 1: a velocity-controlled DC motor given as transfer functions
-ELBOW = """
-title = "Elbow assist"
-model = "extender"
-[extender]
-type = "transfer"
-G_e  = {{ num = [0.00066666667, 0.02], den = [0.0004, 0.016, 1.0, 0.0] }}
-S_eh = {{ num = [0.01], den = [0.0004, 0.016, 1.0, 0.0] }}
-S_en = {{ num = [0.01], den = [0.0004, 0.016, 1.0, 0.0] }}
-[human]
-{human}
-[environment]
-type = "lifted_mass"
-m = 2.0
-l = 0.3
-y0 = 0.0
-[compensator]
-type = "transfer"
-H1 = {{ num = [{a}, {b}, {c}], den = [1.0, 0.5, 250000.0] }}
-[analysis]
-excitation = "f_ext"
-[simulation]
-duration = 3.0
-input = {{ kind = "step", amp = 1.0, rise = 0.2 }}
-"""
+SIMULATION = '[simulation]\nduration = 3.0\ninput = { kind = "step", amp = 1.0, rise = 0.2 }\n'
 IMPEDANCE = 'type = "impedance"\nS_h = { num = [0.05, 1.5, 10.0], den = [1.0] }'
 SERVO_REFLEX = ('type = "servo_reflex"\nJ = 0.05\nB = 1.5\nK = 10.0\nGp = 3.0\nGv = 0.05\nE = 2000.0\nla = 1.0\n'
                 "d1 = 0.03\nd2 = 0.03")
@@ -50,7 +29,7 @@ SERVO_REFLEX = ('type = "servo_reflex"\nJ = 0.05\nB = 1.5\nK = 10.0\nGp = 3.0\nG
 
 def elbow(tmp_path, human, factor=1.0, name="elbow.toml"):
     p = tmp_path / name
-    p.write_text(ELBOW.format(human=human, a=0.3 * factor, b=150.0 * factor, c=75000.0 * factor))
+    p.write_text(elbow_toml(human=human, H1=[c * factor for c in RESONANT_H1], title="Elbow assist", simulation=SIMULATION))
     return p
 
 

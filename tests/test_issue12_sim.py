@@ -15,38 +15,11 @@ from strongarm.sim.equilibrium import EQ_RTOL
 from strongarm.sim.run import simulate_config, write_csv
 from strongarm.sim.summary import K_TC, Reference, summarize
 
+from elbow import elbow_toml
+
 # the issue's item-1 config: a velocity-controlled DC motor, a servo-reflex arm with 30 ms
 # delays, and a 2 kg mass lifted at 0.3 m (gravity m g l cos y, nonlinear in the simulation)
-ELBOW = """
-title = "Elbow assist: DC motor velocity loop, servo-reflex arm"
-model = "extender"
-[extender]
-type = "transfer"
-G_e  = { num = [0.00066666667, 0.02], den = [0.0004, 0.016, 1.0, 0.0] }
-S_eh = { num = [0.01], den = [0.0004, 0.016, 1.0, 0.0] }
-S_en = { num = [0.01], den = [0.0004, 0.016, 1.0, 0.0] }
-[human]
-type = "servo_reflex"
-J = 0.05
-B = 1.5
-K = 10.0
-Gp = 3.0
-Gv = 0.05
-E = 2000.0
-la = 1.0
-d1 = 0.03
-d2 = 0.03
-[environment]
-type = "lifted_mass"
-m = 2.0
-l = 0.3
-y0 = 0.0
-[compensator]
-type = "transfer"
-H1 = { num = [0.3, 150.0, 75000.0], den = [1.0, 0.5, 250000.0] }
-[analysis]
-excitation = "f_ext"
-"""
+ELBOW = elbow_toml()
 MGL = 2.0 * 9.81 * 0.3
 STEP_LATE = "step:amp=0.1,t0=0.5,rise=0.2"  # constant until 0.5 s: the start must stay at rest
 

@@ -15,43 +15,17 @@ from strongarm.analysis import small_gain as SG
 from strongarm.config import build_system, load_config
 from strongarm.delay import QPoly
 
+from elbow import elbow_toml
+
 # The issue's config: a transfer extender (DC motor velocity loop), the servo-reflex arm with
 # 30 ms reflex delays, a lifted mass, and an H1 with a lightly damped resonance at 500 rad/s.
-ISSUE_CONFIG = """
-title = "Elbow assist: DC motor velocity loop, servo-reflex arm"
-model = "extender"
-[extender]
-type = "transfer"
-G_e  = { num = [0.00066666667, 0.02], den = [0.0004, 0.016, 1.0, 0.0] }
-S_eh = { num = [0.01], den = [0.0004, 0.016, 1.0, 0.0] }
-S_en = { num = [0.01], den = [0.0004, 0.016, 1.0, 0.0] }
-[human]
-type = "servo_reflex"
-J = 0.05
-B = 1.5
-K = %(K)s
-Gp = 3.0
-Gv = 0.05
-E = 2000.0
-la = 1.0
-d1 = 0.03
-d2 = 0.03
-[environment]
-type = "lifted_mass"
-m = 2.0
-l = 0.3
-y0 = 0.0
-[compensator]
-type = "transfer"
-H1 = { num = [0.3, 150.0, 75000.0], den = [1.0, 0.5, 250000.0] }
-[analysis]
-excitation = "f_ext"
-"""
+def ISSUE_CONFIG(K):
+    return elbow_toml(K=K)
 
 
 def _issue_cfg(tmp_path, K):
     p = tmp_path / f"issue12_K{K}.toml"
-    p.write_text(ISSUE_CONFIG % {"K": K})
+    p.write_text(ISSUE_CONFIG(K))
     return load_config(p)
 
 
@@ -167,7 +141,7 @@ def test_contradictory_verdicts_raise(tmp_path, monkeypatch):
 
 def test_cli_exits_nonzero_with_one_line_on_contradiction(tmp_path):
     cfg = tmp_path / "issue.toml"
-    cfg.write_text(ISSUE_CONFIG % {"K": 10.0})
+    cfg.write_text(ISSUE_CONFIG(10.0))
     code = (
         "import sys, dataclasses\n"
         "import strongarm.analysis.small_gain as SG\n"
@@ -234,7 +208,7 @@ def test_small_gain_interval_inside_the_exact_one_with_delays(tmp_path):
     from strongarm.analysis.exact import stable_interval
 
     p = tmp_path / "damped.toml"
-    p.write_text((ISSUE_CONFIG % {"K": 10.0}).replace("den = [1.0, 0.5, 250000.0]", "den = [1.0, 500.0, 250000.0]"))
+    p.write_text((ISSUE_CONFIG(10.0)).replace("den = [1.0, 0.5, 250000.0]", "den = [1.0, 500.0, 250000.0]"))
     cfg = load_config(p)
     exr = stable_interval(cfg, "human.K")
     sgr = SG.small_gain_interval(cfg, "human.K")
