@@ -372,18 +372,11 @@ def validate(raw: dict, origin: str = "") -> Config:
 
 
 def _read_toml(path: Path) -> dict:
+    from .textfile import read_text
+
+    text = read_text(path, "CONFIG", "config file", ConfigError)
     try:
-        text = path.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError(f"config file not found: {path}", "CONFIG") from None
-    except IsADirectoryError:
-        raise ConfigError(f"is a directory, not a config file: {path}", "CONFIG") from None
-    except OSError as e:
-        raise ConfigError(f"cannot read {path}: {e.strerror}", "CONFIG") from None
-    try:
-        return tomllib.loads(text.decode("utf-8"))
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path} is not UTF-8 text", "CONFIG") from None
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path} is not valid TOML: {e}", "CONFIG") from None
 

@@ -164,17 +164,10 @@ def parse_columns(items) -> dict:
 
 def read_table(path) -> tuple[list[str], np.ndarray, list[int]]:
     """A numeric CSV table: ``(header, values (rows x columns), line numbers)``."""
+    from ..textfile import read_text
+
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(f"data file not found: {path}", "DATA") from None
-    except IsADirectoryError:
-        raise InputError(f"{path} is a folder, not a CSV file", "DATA") from None
-    except UnicodeDecodeError as e:
-        raise InputError(f"{path} is not UTF-8 text (byte {e.start})", "DATA") from None
-    except OSError as e:
-        raise InputError(f"cannot read {path}: {e.strerror}", "DATA") from None
+    text = read_text(path, "DATA", "data file", InputError)
     lines = [(i, ln) for i, ln in enumerate(text.splitlines(), start=1) if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
         raise InputError(f"{path} is empty", "DATA")

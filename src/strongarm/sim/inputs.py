@@ -299,17 +299,10 @@ def load_csv(path: Path, column: str, time: str = "t") -> tuple[np.ndarray, np.n
     Rejects: a missing file or column, an empty table, a non-numeric or missing
     value (naming the line), non-finite values, and non-increasing time.
     """
+    from ..textfile import read_text
+
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(f"CSV file not found: {path}", "csv") from None
-    except IsADirectoryError:
-        raise InputError(f"{path} is a folder, not a CSV file", "csv") from None
-    except UnicodeDecodeError as e:
-        raise InputError(f"{path} is not UTF-8 text (byte {e.start})", "csv") from None
-    except OSError as e:
-        raise InputError(f"cannot read {path}: {e.strerror}", "csv") from None
+    text = read_text(path, "csv", "CSV file", InputError)
     try:
         # (line number, fields) of every non-comment line
         rows = [(n, r) for n, r in ((i, next(csv.reader([ln]), [])) for i, ln in enumerate(text.splitlines(), start=1)
