@@ -131,6 +131,21 @@ def test_cheap_on_the_fad_with_delays_and_a_rate_equals_the_cli(gadi_client):
     assert len(sim["t"]) <= 1500 and set(sim["signals"]) >= {"f_eh", "y_e"}
 
 
+def test_simulation_panel_is_the_cli_run(gadi_client):
+    params = {"controller.KA": 90.0, "human.d1": 0.02}
+    with gadi_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, {"id": 9, "op": "cheap", "params": params})
+    assert r["ok"], r
+    sim = r["data"]["simulation"]
+    cli = cli_json("simulate", "gadi2013", *sets(params), "--json")
+    for k in ("bounded", "verdict", "growth_rate_per_s", "rightmost_root"):
+        assert sim["summary"][k] == cli[k], k
+    # the drawn samples are the run's own: the end of the record and the peak of f_eh agree
+    assert sim["t"][-1] == pytest.approx(cli["duration_s"])
+    peak = max(abs(v) for v in sim["signals"]["f_eh"])
+    assert peak <= abs(cli["signals"]["f_eh"]["peak"]) * (1 + 1e-12)
+
+
 def test_intervals_equal_analyze_gain(part2_client):
     params = {"compensator.tau": 0.12}
     with part2_client.websocket_connect("/ws", headers=ORIGIN) as ws:
