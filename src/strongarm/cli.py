@@ -125,6 +125,26 @@ def _load(args):
     return load_config(args.config or DEFAULT_EXAMPLE, args.sets, args.variant)
 
 
+def _scheduler_arg(p: argparse.ArgumentParser):
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="where a batch or sweep runs: tcp://HOST:PORT (a Dask scheduler), cluster (an embedded "
+                        "Dask LocalCluster, the default with the dask extra), local (process pool) or serial; "
+                        "default $STRONGARM_SCHEDULER")
+
+
+def _executor(args, tasks: int):
+    """The executor of ``--scheduler`` for ``tasks`` tasks (see strongarm.executors)."""
+    from .executors import make_executor
+
+    return make_executor(args.scheduler, tasks=tasks)
+
+
+def _notes(notes):
+    """Print an executor's notes once, on stderr."""
+    for n in notes:
+        print(f"strongarm: note: {n}", file=sys.stderr)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="strongarm", description=__doc__.splitlines()[0])
     from . import __version__
@@ -168,6 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--spread", action="append", default=[], metavar="KEY=PCT%",
                    help="batch: spread a parameter, e.g. human.K=30%% (uniform +-30%%; repeatable)")
     m.add_argument("--seed", type=int, default=0, help="batch: random seed")
+    _scheduler_arg(m)
 
     d = sub.add_parser("delays", help="stability under reflex delays: critical delay, switches, two-delay maps, sweeps")
     _config_arg(d)
@@ -183,6 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("-o", "--output", default=None, metavar="FILE.csv")
     d.add_argument("--png", default=None, metavar="FILE")
     d.add_argument("--force", action="store_true")
+    _scheduler_arg(d)
 
     x = sub.add_parser(
         "export-c",
@@ -250,12 +272,13 @@ def cmd_simulate(args) -> int:
                 raise ConfigError("is for a single run, not a batch (--samples)", flag)
     cfg = _load(args)
     if args.samples is not None:
-        from .sim.batch import run_batch, write_table
+        from .sim.batch import batch_tasks, run_batch
 
-        res = run_batch(cfg, args.samples, args.spread, seed=args.seed, duration=args.duration, dt=args.dt,
-                        input_spec=args.input, Ts=args.Ts)
-        if out is not None:
-            write_table(res, out)
+        with _executor(args, batch_tasks(cfg, args.samples, args.spread, args.seed, args.duration, args.dt,
+                                          args.input, args.Ts)) as ex:
+            _notes(ex.notes)
+            res = run_batch(cfg, args.samples, args.spread, seed=args.seed, duration=args.duration, dt=args.dt,
+                            input_spec=args.input, Ts=args.Ts, executor=ex, out=out, progress=_progress("batch"))
         if args.json:
             print(json.dumps(clean(res.summary), indent=2))
         else:

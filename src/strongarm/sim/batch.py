@@ -5,8 +5,17 @@ configured value (``human.K=2:6`` draws uniformly in [2, 6]); ``--samples N``
 sets the count and ``--seed`` the generator.  Every sample gets its own plant
 matrices and delays; the structure (states, channels) must be the same for all
 samples, which holds when no parameter crosses zero.  The samples run through
-the C kernel on all cores, in chunks, and each is summarised like a single run
+the C kernel in chunks, and each is summarised like a single run
 (:func:`strongarm.sim.summary.summarize_batch`).
+
+A chunk is a pure function of (config, spreads, seed, chunk bounds): it draws its
+own parameters from the seed (sample ``i`` of the ``p``-th spread is draw
+``p * N + i`` of ``default_rng(seed)``, the same numbers one ``uniform(lo, hi, N)``
+per spread gives), so the chunks can run on any :class:`strongarm.executors.Executor`
+(this process, the local pool, a Dask cluster) and the table is the same row for row.
+With ``out`` the rows are streamed to the file as the chunks come back, in order, and
+the summary is computed from streamed columns (:mod:`strongarm.sim.streamstats`), so
+the memory of a run does not grow with ``N``.
 """
 
 from __future__ import annotations
@@ -24,7 +33,8 @@ from ..errors import ConfigError, ModelError
 from .engine import Batch, simulate
 from .summary import summarize_batch
 
-__all__ = ["BatchResult", "parse_spread", "run_batch", "write_table"]
+__all__ = ["BatchResult", "parse_spread", "run_batch", "write_table", "chunk_size", "chunk_bounds",
+           "draw_parameters", "batch_tasks"]
 
 
 @dataclass
@@ -57,7 +67,11 @@ class BatchResult:
         if "steady_ratio_f_en_f_eh" in s:
             r = s["steady_ratio_f_en_f_eh"]
             lines.append(f"  |f_en/f_eh| at the end   min {r['min']:.4g}  median {r['median']:.4g}  max {r['max']:.4g}")
+        lines.append(f"  ran on                   {s['executor']} ({s['workers']} worker(s), {s['chunks']} task(s) "
+                     f"of <= {s['chunk_samples']} samples)")
         lines.append(f"  run time                 {s['wall_time_s']:.2f} s")
+        for n in s.get("notes", ()):
+            lines.append(f"  note: {n}")
         return "\n".join(lines) + "\n"
 
 
@@ -99,18 +113,60 @@ def parse_spread(text: str, cfg) -> tuple[str, float, float]:
     return path, lo, hi
 
 
-def run_batch(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None, input_spec=None, Ts=None,
-              chunk: int = 1000, record_every: int = 5, progress=None) -> BatchResult:
-    """Run ``samples`` parameter sets drawn from ``spreads`` (see the module docstring)."""
-    import time
+#: Largest chunk (samples per task).
+CHUNK_MAX = 250
+#: Smallest chunk, so that tiny batches still form several tasks.
+CHUNK_MIN = 8
+#: Aimed number of tasks of a batch (when CHUNK_MIN/MAX allow).
+CHUNK_TASKS = 64
+#: Memory budget of one chunk's recorded time series (bytes), assuming 16 recorded signals.
+CHUNK_BYTES = 64e6
 
+
+def chunk_size(samples: int, duration: float, dt: float, record_every: int = 5) -> int:
+    """Samples per task: a function of the batch only (never of the executor or the number of
+    workers), so every executor runs the same chunks and gives the same table.
+
+    Why this size: a sample costs 5-40 ms (building its model, about 20 ms, and the C kernel for
+    10 s at 1 kHz), a Dask task costs about 1-5 ms (scheduling, pickling a chunk's ~12 summary
+    columns); at ``CHUNK_MAX = 250`` samples (seconds of work) the per-task overhead is under
+    0.1 %.  Aiming at ``CHUNK_TASKS = 64`` tasks keeps both cores of a laptop and 50 workers busy
+    to the end and bounds what a dead worker costs (its chunks are rerun).  A chunk also holds
+    its time series, ``records x 16 signals x 8 B`` per sample: the size is capped so that a
+    chunk's series stay under ``CHUNK_BYTES`` (64 MB), e.g. 250 samples of 10 s at 1 kHz
+    recorded every 5th step take 2001 x 16 x 8 x 250 = 64 MB.
+    """
+    records = int(duration / dt) // max(1, record_every) + 1
+    cap = max(1, int(CHUNK_BYTES // (records * 16 * 8)))
+    return int(max(1, min(cap, CHUNK_MAX, max(CHUNK_MIN, math.ceil(samples / CHUNK_TASKS)))))
+
+
+def chunk_bounds(samples: int, chunk: int) -> list[tuple[int, int]]:
+    """``[(a, b), ...]``: the samples ``[a, b)`` of each task."""
+    return [(a, min(samples, a + chunk)) for a in range(0, samples, chunk)]
+
+
+def draw_parameters(seed: int, spreads, samples: int, a: int, b: int) -> dict:
+    """Samples ``[a, b)`` of each spread ``(path, lo, hi)``: uniform in ``[lo, hi)``, equal to
+    ``rng.uniform(lo, hi, samples)[a:b]`` of the ``p``-th spread when one
+    ``rng = numpy.random.default_rng(seed)`` draws the spreads in turn (PCG64 jumped ahead by
+    ``p * samples + a`` doubles)."""
+    out = {}
+    for p, (path, lo, hi) in enumerate(spreads):
+        bg = np.random.PCG64(seed)
+        bg.advance(p * samples + a)
+        out[path] = np.random.Generator(bg).uniform(lo, hi, b - a)
+    return out
+
+
+def _plan(cfg, samples, spreads, seed, duration, dt, input_spec, Ts, chunk, record_every) -> dict:
+    """Every argument of a batch checked (before any process is started): the shared job and the chunks."""
     from .run import _number, config_input, config_load, settings
 
-    if not isinstance(samples, int) or samples < 1:
+    if not isinstance(samples, int) or isinstance(samples, bool) or samples < 1:
         raise ConfigError(f"must be a positive integer, got {samples}", "--samples")
     if not spreads:
         raise ConfigError("a batch needs at least one --spread KEY=PCT%", "--spread")
-    t0 = time.perf_counter()
     st = settings(cfg)
     duration = st["duration"] if duration is None else _number(duration, "--duration")
     dt = st["dt"] if dt is None else _number(dt, "--dt")
@@ -122,61 +178,143 @@ def run_batch(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None,
             raise ConfigError("given more than once", f"--spread {path}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ConfigError(f"must be a non-negative integer, got {seed!r}", "--seed")
-    rng = np.random.default_rng(seed)
-    params = {p: rng.uniform(lo, hi, samples) for p, lo, hi in parsed}
+    if chunk is None:
+        chunk = chunk_size(samples, duration, dt, record_every)
+    elif isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
+        raise ConfigError(f"must be a positive integer, got {chunk!r}", "chunk")
     human, load = config_input(cfg, input_spec), config_load(cfg)
-    cols: dict[str, list] = {}
-    job = dict(cfg=cfg, params=params, Ts=Ts, st=st, human=human, load=load,
-               duration=duration, dt=dt, record_every=record_every)
-    bounds = [(a, min(samples, a + chunk)) for a in range(0, samples, chunk)]
-    workers = max(1, min(len(bounds), os.cpu_count() or 1))
-    if workers == 1:
-        results = []
-        for a, b in bounds:
-            results.append(_chunk(job, a, b, threads=None))
-            if progress is not None:
-                progress(b, samples)
-    else:
-        # whole chunks (build, C kernel, summary) in worker processes, one per core: the
-        # Python model building and the summaries then use every core too
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
+    job = dict(cfg=cfg, spreads=tuple(parsed), seed=int(seed), samples=samples, Ts=Ts, st=st, human=human,
+               load=load, duration=duration, dt=dt, record_every=record_every)
+    return dict(job=job, bounds=chunk_bounds(samples, int(chunk)), chunk=int(chunk), parsed=parsed,
+                duration=duration, dt=dt)
 
-        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
-            futs = [ex.submit(_chunk, job, a, b, 1) for a, b in bounds]
-            results = []
-            for (a, b), f in zip(bounds, futs):
-                results.append(f.result())
-                if progress is not None:
-                    progress(b, samples)
-    for r in results:
-        for k, v in r.items():
-            cols.setdefault(k, []).append(np.asarray(v))
-    columns = {k: np.concatenate(v) for k, v in cols.items()}
-    g = columns["growth_rate_per_s"]
-    g = g[np.isfinite(g)]
-    b = columns["bounded"]
+
+def batch_tasks(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None, input_spec=None, Ts=None,
+                chunk: int | None = None, record_every: int = 5) -> int:
+    """The number of tasks :func:`run_batch` would run (its arguments checked the same way)."""
+    return len(_plan(cfg, samples, spreads, seed, duration, dt, input_spec, Ts, chunk, record_every)["bounds"])
+
+
+def run_batch(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None, input_spec=None, Ts=None,
+              chunk: int | None = None, record_every: int = 5, progress=None, executor=None,
+              out: str | Path | None = None) -> BatchResult:
+    """Run ``samples`` parameter sets drawn from ``spreads`` (see the module docstring).
+
+    ``executor``: where the chunks run (:mod:`strongarm.executors`; not closed here); None: the
+    local process pool when there is more than one chunk.  ``chunk``: samples per task (default
+    :func:`chunk_size`).  ``out``: stream the table (:func:`write_table`'s format) to this file;
+    the result then holds no per-sample arrays (``parameters`` and ``columns`` are empty).
+    ``progress(done, total)`` is called with the samples of the completed chunks.
+    """
+    import time
+
+    from ..executors import PoolExecutor, SerialExecutor
+
+    t0 = time.perf_counter()
+    plan = _plan(cfg, samples, spreads, seed, duration, dt, input_spec, Ts, chunk, record_every)
+    job, chunk, parsed, duration, dt = plan["job"], plan["chunk"], plan["parsed"], plan["duration"], plan["dt"]
+    bounds = plan["bounds"]
+    own = executor is None
+    if own:
+        executor = SerialExecutor() if len(bounds) == 1 else PoolExecutor(min(len(bounds), os.cpu_count() or 1))
+    # one process: the C kernel's threads use the cores; several: one thread per process
+    threads = None if executor.workers == 1 else 1
+    tasks = [(a, b, threads) for a, b in bounds]
+    done = None if progress is None else (lambda k, n: progress(min(samples, k * int(chunk)), samples))
+    keep = out is None
+    acc = _Accumulator(keep)
+    writer = None if out is None else _TableWriter(Path(out))
+    try:
+        for (a, b), (params, cols) in zip(bounds, executor.imap(_chunk_task, tasks, done=done, shared=job)):
+            if writer is not None:
+                writer.write(a, params, cols)
+            acc.add(params, cols)
+        if writer is not None:
+            writer.finish()
+            writer = None
+    finally:
+        if writer is not None:
+            writer.abort()
+        if own:
+            executor.close()
     summary = dict(
         samples=samples,
         seed=seed,
         spreads={p: f"uniform [{lo:.6g}, {hi:.6g}]" for p, lo, hi in parsed},
-        bounded=int(np.count_nonzero(b == 1.0)),
-        unbounded=int(np.count_nonzero(b == 0.0)),
-        undecided=int(np.count_nonzero(np.isnan(b))),
-        bounded_fraction=float(np.mean(b == 1.0)),
-        growth_rate_per_s=dict(min=float(np.min(g)), median=float(np.median(g)), max=float(np.max(g)))
-        if g.size else dict(min=None, median=None, max=None),
+        **acc.counts(),
+        growth_rate_per_s=acc.growth.stats(),
         duration_s=duration,
         dt_s=dt,
+        chunks=len(bounds),
+        chunk_samples=int(chunk),
+        executor=executor.name,
+        workers=executor.workers,
+        notes=list(executor.notes),
         wall_time_s=time.perf_counter() - t0,
     )
-    if "steady_ratio_f_en_f_eh" in columns:
-        r = columns["steady_ratio_f_en_f_eh"]
-        r = r[np.isfinite(r)]
-        if r.size:
-            summary["steady_ratio_f_en_f_eh"] = dict(min=float(np.min(r)), median=float(np.median(r)), max=float(np.max(r)))
-    return BatchResult(params, columns, summary)
+    if acc.ratio.n:
+        summary["steady_ratio_f_en_f_eh"] = acc.ratio.stats()
+    params_all, columns = acc.arrays()
+    acc.close()
+    return BatchResult(params_all, columns, summary)
+
+
+class _Accumulator:
+    """Counts and exact min/median/max of the streamed chunks; the whole columns only if ``keep``."""
+
+    def __init__(self, keep: bool):
+        from .streamstats import StreamColumn
+
+        self.keep = keep
+        self.params: dict[str, list] = {}
+        self.cols: dict[str, list] = {}
+        self.n = self.bounded = self.unbounded = self.undecided = 0
+        self.growth, self.ratio = StreamColumn(), StreamColumn()
+
+    def add(self, params, cols):
+        b = np.asarray(cols["bounded"])
+        self.n += b.size
+        self.bounded += int(np.count_nonzero(b == 1.0))
+        self.unbounded += int(np.count_nonzero(b == 0.0))
+        self.undecided += int(np.count_nonzero(np.isnan(b)))
+        self.growth.add(cols["growth_rate_per_s"])
+        if "steady_ratio_f_en_f_eh" in cols:
+            self.ratio.add(cols["steady_ratio_f_en_f_eh"])
+        if self.keep:
+            for k, v in params.items():
+                self.params.setdefault(k, []).append(np.asarray(v))
+            for k, v in cols.items():
+                self.cols.setdefault(k, []).append(np.asarray(v))
+
+    def counts(self) -> dict:
+        return dict(bounded=self.bounded, unbounded=self.unbounded, undecided=self.undecided,
+                    bounded_fraction=self.bounded / self.n)
+
+    def arrays(self):
+        return ({k: np.concatenate(v) for k, v in self.params.items()},
+                {k: np.concatenate(v) for k, v in self.cols.items()})
+
+    def close(self):
+        self.growth.close()
+        self.ratio.close()
+
+
+def _chunk_task(job: dict, a: int, b: int, threads):
+    """One task: draw, build, run and summarise samples [a, b); returns (parameters, columns)."""
+    params = draw_parameters(job["seed"], job["spreads"], job["samples"], a, b)
+    return params, _chunk(dict(job, params=params), 0, b - a, threads)
+
+
+def _sample_config(cfg, params: dict, i: int):
+    """The config of sample ``i``: every spread parameter set at once (one copy, one validation)."""
+    import copy
+
+    from ..config import LoadedConfig, apply_override, validate
+
+    raw = copy.deepcopy(cfg.raw)
+    for p in params:
+        apply_override(raw, p, float(params[p][i]))
+    return LoadedConfig(raw, validate(raw, cfg.source), cfg.source, cfg.variant, cfg.sets)
 
 
 def _chunk(job: dict, a: int, b: int, threads):
@@ -184,12 +322,7 @@ def _chunk(job: dict, a: int, b: int, threads):
     from .run import config_model
 
     cfg, params, st = job["cfg"], job["params"], job["st"]
-    models = []
-    for i in range(a, b):
-        c = cfg
-        for p in params:
-            c = c.with_value(p, float(params[p][i]))
-        models.append(config_model(c, job["Ts"]))
+    models = [config_model(_sample_config(cfg, params, i), job["Ts"]) for i in range(a, b)]
     ref = models[0]
     for m in models[1:]:
         if (m.plant.signals != ref.plant.signals or m.plant.inputs != ref.plant.inputs
@@ -204,12 +337,46 @@ def _chunk(job: dict, a: int, b: int, threads):
     return summarize_batch(res)
 
 
+def _row(i: int, values) -> list:
+    return [i] + [f"{float(v):.10g}" for v in values]
+
+
+class _TableWriter:
+    """Streams the rows of :func:`write_table` to ``path`` (via ``path.part``, renamed at the end)."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.tmp = path.with_name(path.name + ".part")
+        self.fh = self.tmp.open("w", newline="")
+        self.w = csv.writer(self.fh)
+        self.header = None
+
+    def write(self, a: int, params: dict, cols: dict):
+        names = list(params) + list(cols)
+        if self.header is None:
+            self.header = names
+            self.w.writerow(["sample"] + names)
+        data = [params[k] for k in params] + [cols[k] for k in cols]
+        self.w.writerows(_row(a + j, [d[j] for d in data]) for j in range(len(data[0])))
+
+    def finish(self):
+        self.fh.close()
+        os.replace(self.tmp, self.path)
+
+    def abort(self):
+        self.fh.close()
+        try:
+            os.remove(self.tmp)
+        except OSError:
+            pass
+
+
 def write_table(res: BatchResult, path: Path) -> None:
-    """One row per sample: parameters then summary columns."""
+    """One row per sample: parameters then summary columns (``run_batch(out=...)`` streams the same)."""
     names = list(res.parameters) + list(res.columns)
     data = [res.parameters[k] for k in res.parameters] + [res.columns[k] for k in res.columns]
     with Path(path).open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["sample"] + names)
         for i in range(len(data[0])):
-            w.writerow([i] + [f"{float(d[i]):.10g}" for d in data])
+            w.writerow(_row(i, [d[i] for d in data]))
