@@ -174,7 +174,7 @@ class DaskExecutor(Executor):
     """
 
     def __init__(self, address: str | None = None, workers: int | None = None, retries: int = 2,
-                 timeout_s: float = 30.0, notes=()):
+                 timeout_s: float = 10.0, notes=()):
         from distributed import Client, LocalCluster
 
         self._cluster = None

@@ -80,7 +80,8 @@ def growth(t: np.ndarray, s: np.ndarray, settle: float) -> tuple[float | None, f
     first = np.where(cross.any(axis=0), np.argmax(cross, axis=0), 0)
     last = np.where(cross.any(axis=0), cross.shape[0] - 1 - np.argmax(cross[::-1], axis=0), 0)
     cols = np.arange(N)
-    half = np.where(count >= 3, (tcr[last, cols] - tcr[first, cols]) / np.maximum(count - 1, 1), np.nan)
+    with np.errstate(invalid="ignore"):  # inf - inf only in columns with no crossing, which np.where drops
+        half = np.where(count >= 3, (tcr[last, cols] - tcr[first, cols]) / np.maximum(count - 1, 1), np.nan)
     osc = ok & np.isfinite(half) & (half > 0)
     span = tw[-1] - tw[0]
     h = tw[1] - tw[0]
