@@ -152,6 +152,33 @@ def test_scheduler_from_environment(cluster, monkeypatch):
         assert ex.name == "serial"
 
 
+def test_scheduler_sweeps_equal_local(cluster, tmp_path):
+    """`delays --sweep` through --scheduler writes the local file; a --maps sweep gives the same maps."""
+    import numpy as np
+
+    from strongarm.analysis import delay_study as DS
+    from strongarm.config import load_example
+    from strongarm.executors import SerialExecutor, make_executor
+
+    addr, _ = cluster
+    files = {}
+    for name in ("serial", addr):
+        files[name] = tmp_path / f"{len(files)}.csv"
+        r = _cli(["delays", "gadi2013", "--sweep", "controller.KA=50:200:9", "-o", str(files[name]), "--scheduler", name])
+        assert r.returncode == 0, r.stderr
+    assert files["serial"].read_bytes() == files[addr].read_bytes()
+    assert files["serial"].read_text().count("\n") == 10
+    cfg = load_example("gadi2013")
+    vals = np.linspace(60, 200, 5)
+    with make_executor(addr) as ex:
+        far = DS.sweep_maps(cfg, "controller.KA", vals, 1.0, 0.5, 100, executor=ex)
+    near = DS.sweep_maps(cfg, "controller.KA", vals, 1.0, 0.5, 100, executor=SerialExecutor())
+    assert len(far.maps) == 5 and sum(len(m.curves) for m in near.maps) > 0
+    for a, b in zip(far.maps, near.maps):
+        assert np.array_equal(a.rows(), b.rows())
+        assert a.notes == b.notes
+
+
 def test_scheduler_worker_killed_mid_run_table_complete(cluster, local_table, tmp_path):
     """Runs last in this module: it leaves the scheduler with one worker."""
     addr, workers = cluster

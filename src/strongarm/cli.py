@@ -132,11 +132,11 @@ def _scheduler_arg(p: argparse.ArgumentParser):
                         "default $STRONGARM_SCHEDULER")
 
 
-def _executor(args, tasks: int):
+def _executor(args, tasks: int, default: str = "cluster"):
     """The executor of ``--scheduler`` for ``tasks`` tasks (see strongarm.executors)."""
     from .executors import make_executor
 
-    return make_executor(args.scheduler, tasks=tasks)
+    return make_executor(args.scheduler, tasks=tasks, default=default)
 
 
 def _notes(notes):
@@ -343,9 +343,11 @@ def cmd_delays(args) -> int:
     maps = args.map or (args.sweep and args.maps)
     for flag, given, ok in (("--maps", args.maps or None, bool(args.sweep)),
                             ("--d1-max", args.d1_max, maps), ("--d2-max", args.d2_max, maps),
-                            ("--points", args.points, maps), ("--horizon", args.horizon, not (args.map or args.sweep))):
+                            ("--points", args.points, maps), ("--horizon", args.horizon, not (args.map or args.sweep)),
+                            ("--scheduler", args.scheduler, bool(args.sweep))):
         if given is not None and not ok:
-            need = {"--maps": "--sweep", "--horizon": "neither --map nor --sweep"}.get(flag, "--map or --sweep --maps")
+            need = {"--maps": "--sweep", "--horizon": "neither --map nor --sweep", "--scheduler": "--sweep"}.get(
+                flag, "--map or --sweep --maps")
             raise ConfigError(f"has no effect here: it needs {need}", flag)
     cfg = _load(args)
     system = build_system(cfg)
@@ -393,7 +395,10 @@ def cmd_delays(args) -> int:
         if args.maps:
             d1m = args.d1_max or 1.0
             d2m = args.d2_max or 0.5
-            sw = DS.sweep_maps(cfg, key, values, d1m, d2m, args.points or 500, progress=_progress("two-delay maps"))
+            with _executor(args, len(values), "local") as ex:
+                _notes(ex.notes)
+                sw = DS.sweep_maps(cfg, key, values, d1m, d2m, args.points or 500, progress=_progress("two-delay maps"),
+                                   executor=ex)
             if out is not None:
                 parts = [np.column_stack([np.full(len(r), v), r]) for v, mp in zip(sw.values, sw.maps) for r in [mp.rows()]]
                 np.savetxt(out, np.vstack(parts), delimiter=",", header=f"{key},curve,d1_s,d2_s,w_rad_s,n1,n2",
@@ -403,7 +408,9 @@ def cmd_delays(args) -> int:
 
                 plot_map_sweep(sw, key, png)
         else:
-            sw = DS.sweep_critical(cfg, key, values, progress=_progress("critical delay"))
+            with _executor(args, len(values), "local") as ex:
+                _notes(ex.notes)
+                sw = DS.sweep_critical(cfg, key, values, progress=_progress("critical delay"), executor=ex)
             if out is not None:
                 np.savetxt(out, np.column_stack([sw.values, sw.critical_delay_s, sw.crossing_frequency_rad_s]),
                            delimiter=",", header=f"{key},critical_delay_s,crossing_frequency_rad_s", comments="", fmt="%.10g")

@@ -238,13 +238,15 @@ class DaskExecutor(Executor):
             self._cluster = None
 
 
-def make_executor(scheduler: str | None = None, tasks: int | None = None, workers: int | None = None) -> Executor:
+def make_executor(scheduler: str | None = None, tasks: int | None = None, workers: int | None = None,
+                  default: str = "cluster") -> Executor:
     """The executor for ``--scheduler`` (or ``STRONGARM_SCHEDULER`` when None).
 
     ``scheduler``: ``tcp://HOST:PORT`` (an existing Dask scheduler), ``cluster`` (an embedded
-    ``LocalCluster``), ``local`` (the process pool), ``serial``; None or empty: the embedded cluster
-    when the dask extra is installed and there is more than one task, else the process pool (with a
-    note when the extra is missing).  A single task runs in this process unless a scheduler is
+    ``LocalCluster``), ``local`` (the process pool), ``serial``; None or empty: ``default`` --
+    ``"cluster"`` (batches: the embedded cluster when the dask extra is installed, else the process
+    pool with a note) or ``"local"`` (sweeps of many light tasks, where starting a cluster, 1-10 s,
+    would cost more than the work).  A single task runs in this process unless a scheduler is
     named.
     """
     field_ = "--scheduler"
@@ -273,6 +275,8 @@ def make_executor(scheduler: str | None = None, tasks: int | None = None, worker
         return DaskExecutor(None, workers)
     if tasks is not None and tasks <= 1:
         return SerialExecutor()
+    if default == "local":
+        return PoolExecutor(workers if tasks is None else min(tasks, workers or os.cpu_count() or 1))
     if not have:
         return PoolExecutor(workers, notes=[NO_DASK_NOTE])
     return DaskExecutor(None, workers)

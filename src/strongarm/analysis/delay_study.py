@@ -213,23 +213,37 @@ def _builder(cfg, path, values=()):
             f"{leaf} is a delay: these sweeps vary the delays themselves (the critical delay scales all of "
             "them, a map spans two); sweep another parameter, or use --map for the delays", path)
 
-    def make(v):
-        return build_system(cfg.with_value(path, float(v))).force_characteristic
-
-    return make
+    return _ConfigBuilder(cfg, path)
 
 
-def sweep_critical(cfg, path: str, values, progress=None):
-    """Critical delay (all equal) against a parameter (Gadi et al. Fig. 3)."""
-    return D.critical_delay_sweep(_builder(cfg, path, values), values, progress=progress)
+@dataclass(frozen=True)
+class _ConfigBuilder:
+    """``value -> QPoly`` of ``cfg`` with ``path`` set to the value (picklable, so a sweep can run on
+    any executor)."""
+
+    cfg: object
+    path: str
+
+    def __call__(self, v):
+        from ..config import build_system
+
+        return build_system(self.cfg.with_value(self.path, float(v))).force_characteristic
 
 
-def sweep_maps(cfg, path: str, values, d1_max: float, d2_max: float, points: int = 500, progress=None):
-    """Two-delay curves for each parameter value (Gadi et al. Fig. 5)."""
+def sweep_critical(cfg, path: str, values, progress=None, executor=None):
+    """Critical delay (all equal) against a parameter (Gadi et al. Fig. 3); ``executor``: where the
+    values run (:mod:`strongarm.executors`, default this process)."""
+    return D.critical_delay_sweep(_builder(cfg, path, values), values, progress=progress, executor=executor)
+
+
+def sweep_maps(cfg, path: str, values, d1_max: float, d2_max: float, points: int = 500, progress=None,
+               executor=None):
+    """Two-delay curves for each parameter value (Gadi et al. Fig. 5); ``executor`` as in
+    :func:`sweep_critical`."""
     from ..config import build_system
 
     q, names = _q(build_system(cfg))
     return D.two_delay_sweep(
-        _builder(cfg, path, values), values, progress=progress, names=tuple(names), d1_max=d1_max, d2_max=d2_max,
-        points_per_curve=points,
+        _builder(cfg, path, values), values, progress=progress, executor=executor, names=tuple(names),
+        d1_max=d1_max, d2_max=d2_max, points_per_curve=points,
     )

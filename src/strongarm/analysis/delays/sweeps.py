@@ -48,21 +48,31 @@ class TwoDelaySweep:
     maps: tuple
 
 
-def _run_sweep(builder, values, progress, fn):
+def _sweep_task(shared, v):
+    """One sweep value (runs wherever the executor puts it): ``fn(builder(v), **kw)``."""
+    builder, name, kw = shared
+    fn = {"single": single_delay, "two": two_delay_map}[name]
+    P = builder(float(v))
+    try:
+        return fn(P, **kw)
+    except StrongarmError as exc:
+        raise type(exc)(f"at value {v:g}: {exc.message}", exc.field) from exc
+
+
+def _run_sweep(builder, values, progress, name, kw, executor=None):
+    """Each value a task (``executor``: :mod:`strongarm.executors`, default this process; the
+    builder must then be picklable, e.g. a module-level function or a class instance)."""
     if not callable(builder):
         raise ModelError("builder must be a callable value -> QPoly", "builder")
     vals = np.asarray(list(values), dtype=float)
     if vals.ndim != 1 or vals.size == 0:
         raise ModelError("values must be a non-empty 1-D sequence of numbers", "values")
-    out = []
-    for i, v in enumerate(vals):
-        P = builder(float(v))
-        try:
-            out.append(fn(P))
-        except StrongarmError as exc:
-            raise type(exc)(f"at value {v:g}: {exc.message}", exc.field) from exc
-        if progress is not None:
-            progress(i + 1, vals.size)
+    tasks = [(float(v),) for v in vals]
+    if executor is None:
+        from ...executors import SerialExecutor
+
+        executor = SerialExecutor()
+    out = list(executor.imap(_sweep_task, tasks, done=progress, shared=(builder, name, kw)))
     return vals, out
 
 
@@ -70,6 +80,7 @@ def critical_delay_sweep(
     builder: Callable[[float], QPoly],
     values,
     progress: Callable[[int, int], None] | None = None,
+    executor=None,
     **kw,
 ) -> CriticalDelaySweep:
     """Critical delay (all delays equal unless ``delay_map`` says otherwise) against a parameter.
@@ -81,13 +92,15 @@ def critical_delay_sweep(
     values : sequence of float
     progress : callable, optional
         ``progress(done, total)`` after each value (the CLI attaches a bar).
+    executor : strongarm.executors.Executor, optional
+        Where the values run (default: this process); results are the same on every executor.
     **kw
         Passed to :func:`single_delay` (``delay_map``, ``horizon_s``, ``verify``).
     """
     bad = set(kw) - {"delay_map", "horizon_s", "verify", "max_switches"}
     if bad:
         raise ModelError(f"unknown keyword(s) {sorted(bad)} for single_delay", "kw")
-    vals, res = _run_sweep(builder, values, progress, lambda P: single_delay(P, **kw))
+    vals, res = _run_sweep(builder, values, progress, "single", kw, executor)
     nan = float("nan")
     return CriticalDelaySweep(
         values=vals,
@@ -104,15 +117,17 @@ def two_delay_sweep(
     builder: Callable[[float], QPoly],
     values,
     progress: Callable[[int, int], None] | None = None,
+    executor=None,
     **kw,
 ) -> TwoDelaySweep:
     """Two-delay crossing curves for each parameter value (Gadi et al. Fig. 5).
 
     ``**kw`` is passed to :func:`two_delay_map` (``names``, ``d1_max``,
-    ``d2_max``, ``points_per_curve``, ``region``, ``columns``).
+    ``d2_max``, ``points_per_curve``, ``region``, ``columns``); ``executor`` as in
+    :func:`critical_delay_sweep`.
     """
     bad = set(kw) - {"names", "d1_max", "d2_max", "points_per_curve", "region", "columns"}
     if bad:
         raise ModelError(f"unknown keyword(s) {sorted(bad)} for two_delay_map", "kw")
-    vals, maps = _run_sweep(builder, values, progress, lambda P: two_delay_map(P, **kw))
+    vals, maps = _run_sweep(builder, values, progress, "two", kw, executor)
     return TwoDelaySweep(values=vals, maps=tuple(maps))
