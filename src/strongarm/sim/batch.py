@@ -120,7 +120,7 @@ CHUNK_MIN = 8
 #: Aimed number of tasks of a batch (when CHUNK_MIN/MAX allow).
 CHUNK_TASKS = 64
 #: Memory budget of one chunk's recorded time series (bytes), assuming 16 recorded signals.
-CHUNK_BYTES = 64e6
+CHUNK_BYTES = 64 * 2**20
 
 
 def chunk_size(samples: int, duration: float, dt: float, record_every: int = 5) -> int:
@@ -133,10 +133,10 @@ def chunk_size(samples: int, duration: float, dt: float, record_every: int = 5) 
     0.1 %.  Aiming at ``CHUNK_TASKS = 64`` tasks keeps both cores of a laptop and 50 workers busy
     to the end and bounds what a dead worker costs (its chunks are rerun).  A chunk also holds
     its time series, ``records x 16 signals x 8 B`` per sample: the size is capped so that a
-    chunk's series stay under ``CHUNK_BYTES`` (64 MB), e.g. 250 samples of 10 s at 1 kHz
-    recorded every 5th step take 2001 x 16 x 8 x 250 = 64 MB.
+    chunk's series stay under ``CHUNK_BYTES`` (64 MiB), e.g. 250 samples of 10 s at 1 kHz
+    recorded every 5th step take 2001 x 16 x 8 x 250 B = 61 MiB.
     """
-    records = int(duration / dt) // max(1, record_every) + 1
+    records = int(round(duration / dt)) // max(1, record_every) + 1
     cap = max(1, int(CHUNK_BYTES // (records * 16 * 8)))
     return int(max(1, min(cap, CHUNK_MAX, max(CHUNK_MIN, math.ceil(samples / CHUNK_TASKS)))))
 

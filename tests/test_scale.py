@@ -1,0 +1,138 @@
+"""Scale without Dask servers: the executor interface, per-chunk parameter draws, streamed tables and
+exact streamed statistics, the chunk size.  (Real scheduler and workers: test_scale_dask.py.)"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from strongarm.config import load_example
+from strongarm.errors import ConfigError
+from strongarm.executors import Executor, PoolExecutor, SerialExecutor, make_executor
+from strongarm.sim.batch import chunk_bounds, chunk_size, draw_parameters, run_batch, write_table
+from strongarm.sim.streamstats import StreamColumn
+
+SPREADS = ["human.K=30%", "human.d1=0.08:0.12"]
+
+
+@pytest.fixture(scope="module")
+def delayed():
+    return load_example("gadi2013", sets=["human.d1=0.12", "human.d2=0.1"])
+
+
+def test_draws_per_chunk_equal_one_generator_per_spread():
+    spreads = [("a", 1.0, 2.0), ("b", -3.0, 5.0), ("c", 0.0, 1e-3)]
+    N = 1003
+    rng = np.random.default_rng(17)
+    whole = {p: rng.uniform(lo, hi, N) for p, lo, hi in spreads}
+    for a, b in chunk_bounds(N, 97):
+        part = draw_parameters(17, spreads, N, a, b)
+        for p in whole:
+            assert np.array_equal(part[p], whole[p][a:b])
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 1000, 1001])
+def test_stream_column_exact_median_min_max(n, tmp_path):
+    rng = np.random.default_rng(n)
+    v = np.concatenate([rng.standard_normal(n) * 10.0 ** rng.integers(-5, 11, n), [np.nan, np.inf, -np.inf]])
+    v[: n // 3] = np.round(v[: n // 3])  # duplicates and zeros
+    if n > 4:
+        v[1] = -0.0
+    c = StreamColumn(folder=str(tmp_path))
+    for blk in np.array_split(v, 5):
+        c.add(blk)
+    f = v[np.isfinite(v)]
+    assert c.stats() == dict(min=float(f.min()), median=float(np.median(f)), max=float(f.max()))
+    for k in (0, len(f) // 2, len(f) - 1):
+        assert c.kth(k) == np.sort(f)[k]
+    c.close()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_stream_column_empty():
+    c = StreamColumn()
+    c.add([np.nan, np.inf])
+    assert c.stats() == dict(min=None, median=None, max=None)
+    c.close()
+
+
+def test_chunk_size_depends_on_the_batch_only():
+    assert chunk_size(10, 10.0, 1e-3) == 8
+    assert chunk_size(10_000, 10.0, 1e-3) == 157
+    assert chunk_size(1_000_000, 10.0, 1e-3) == 250
+    # a long recording: the chunk's time series stay within the memory budget
+    assert chunk_size(1_000_000, 600.0, 1e-3) * (600_000 // 5 + 1) * 16 * 8 <= 64 * 2**20
+
+
+class _Recorder(Executor):
+    """Serial, but yields the tasks' results only after running them in reverse order."""
+
+    def imap(self, fn, tasks, done=None, shared=None, window=None):
+        res = {}
+        for k, i in enumerate(reversed(range(len(tasks)))):
+            res[i] = fn(shared, *tasks[i])
+            if done is not None:
+                done(k + 1, len(tasks))
+        for i in range(len(tasks)):
+            yield res[i]
+
+
+def test_streamed_table_equals_in_memory_table_on_any_executor(delayed, tmp_path):
+    """The streamed -o file equals write_table of the in-memory result, on the serial executor, the local
+    pool and one that completes the tasks in reverse; the summaries agree (medians exact)."""
+    kw = dict(seed=5, duration=1.0)
+    mem = run_batch(delayed, 30, SPREADS, executor=SerialExecutor(), **kw)
+    write_table(mem, tmp_path / "mem.csv")
+    ref = (tmp_path / "mem.csv").read_bytes()
+    assert mem.summary["chunks"] == 4 and len(mem.columns["bounded"]) == 30
+    steps = []
+    for i, ex in enumerate((SerialExecutor(), PoolExecutor(2), _Recorder("reverse", 1))):
+        with ex:
+            res = run_batch(delayed, 30, SPREADS, executor=ex, out=tmp_path / f"{i}.csv",
+                            progress=lambda d, n: steps.append((i, d, n)), **kw)
+        assert (tmp_path / f"{i}.csv").read_bytes() == ref
+        assert res.columns == {} and res.parameters == {}
+        for k in ("bounded", "unbounded", "undecided", "growth_rate_per_s", "steady_ratio_f_en_f_eh"):
+            assert res.summary.get(k) == mem.summary.get(k), k
+    r = mem.columns["steady_ratio_f_en_f_eh"]
+    assert mem.summary["steady_ratio_f_en_f_eh"]["median"] == float(np.median(r[np.isfinite(r)]))
+    for i in range(3):
+        mine = [d for j, d, n in steps if j == i]
+        assert mine == sorted(mine) and mine[-1] == 30 and len(mine) == 4
+
+
+def test_failed_stream_leaves_no_file(delayed, tmp_path):
+    class Boom(Executor):
+        def imap(self, fn, tasks, done=None, shared=None, window=None):
+            yield fn(shared, *tasks[0])
+            raise ConfigError("worker lost", "test")
+
+    out = tmp_path / "t.csv"
+    with pytest.raises(ConfigError, match="worker lost"):
+        run_batch(delayed, 30, SPREADS, duration=0.5, executor=Boom(), out=out)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_pool_imap_keeps_order_and_window():
+    with PoolExecutor(2) as ex:
+        got = list(ex.imap(pow, [(i, 2) for i in range(40)], window=3))
+    assert got == [i * i for i in range(40)]
+
+
+def test_make_executor_choices(monkeypatch):
+    monkeypatch.delenv("STRONGARM_SCHEDULER", raising=False)
+    assert make_executor(None, tasks=1).name == "serial"
+    assert make_executor("local").name == "local"
+    assert make_executor(None, tasks=9, default="local").name == "local"
+    with pytest.raises(ConfigError, match=r"^--scheduler: expected tcp://HOST:PORT"):
+        make_executor("tcp://nohost")
+    with pytest.raises(ConfigError, match=r"^chunk: must be a positive integer"):
+        run_batch(load_example("gadi2013"), 3, ["human.K=5%"], chunk=0)
+
+
+def test_batch_summary_under_numpy_raise(delayed):
+    """Regression: summary.growth formed inf - inf in columns with no oscillation (then dropped by
+    np.where); under np.seterr(all='raise') (as in these tests) a 0.5 s batch raised FloatingPointError."""
+    with np.errstate(all="raise", under="ignore"):
+        res = run_batch(delayed, 8, SPREADS, seed=5, duration=0.5, executor=SerialExecutor())
+    assert res.summary["samples"] == 8 and len(res.columns["bounded"]) == 8
