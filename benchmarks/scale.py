@@ -1,0 +1,215 @@
+"""Benchmark: batches on the local pool, an embedded Dask cluster and a separate scheduler; scaling
+from 1 to 2 workers; a projection to 1,000,000 people on 50 workers; peak memory against N.
+
+Figures printed side by side with their baseline (the local process pool, today's executor):
+
+1. The batch (default 10,000 people x 10 s at 1 kHz of the Gadi system with delays d1 = 0.12 s,
+   d2 = 0.1 s; human.K +-30 %, d1 in [0.08, 0.12] s) on the local pool, on the embedded
+   LocalCluster (with and without its start-up) and on a separate `dask scheduler` with two
+   `dask worker` processes on 127.0.0.1: wall time, and the overhead against the local pool per
+   task and per sample.
+2. Throughput per worker with 1 and 2 workers on the separate scheduler (scaling efficiency).
+3. From those figures, the projected time of 1,000,000 people on 50 workers -- a projection from
+   this host's per-worker throughput and efficiency, not a measurement.
+4. ``--memory``: the peak resident memory (ru_maxrss of a fresh process) of a streamed batch
+   (``-o``, serial executor) for growing N with a tiny run (0.02 s), and of the streaming pipeline
+   alone (executor, ordered table writer, exact streamed statistics) up to 1,000,000 rows fed
+   with synthetic chunk results.
+
+    python benchmarks/scale.py [--samples 10000] [--duration 10] [--memory] [--skip-dask]
+
+Every server started here binds to 127.0.0.1 and is stopped by its PID.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+SRC = str(Path(__file__).resolve().parents[1] / "src")
+SPREADS = ["human.K=30%", "human.d1=0.08:0.12"]
+
+
+def _env():
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""), OPENBLAS_NUM_THREADS="1")
+    env.pop("STRONGARM_SCHEDULER", None)
+    return env
+
+
+def _batch(executor, samples, duration, out):
+    from strongarm.config import load_example
+    from strongarm.sim.batch import run_batch
+
+    cfg = load_example("gadi2013", sets=["human.d1=0.12", "human.d2=0.1"])
+    t = time.perf_counter()
+    res = run_batch(cfg, samples, SPREADS, seed=1, duration=duration, executor=executor, out=out)
+    return time.perf_counter() - t, res.summary["chunks"]
+
+
+def _port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Servers:
+    """A `dask scheduler` and `n` single-threaded `dask worker` processes on 127.0.0.1."""
+
+    def __init__(self, n):
+        dask = str(Path(sys.executable).with_name("dask"))
+        port = _port()
+        self.address = f"tcp://127.0.0.1:{port}"
+        null = subprocess.DEVNULL
+        self.procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                        "--no-dashboard"], env=_env(), stdout=null, stderr=null)]
+        for i in range(n):
+            self.procs.append(subprocess.Popen([dask, "worker", self.address, "--nthreads", "1", "--host", "127.0.0.1",
+                                                "--no-dashboard", "--name", f"w{i}"], env=_env(), stdout=null, stderr=null))
+        from distributed import Client
+
+        with Client(self.address, timeout=120, set_as_default=False) as c:
+            c.wait_for_workers(n, timeout=300)
+
+    def stop(self):
+        for p in self.procs[::-1]:
+            if p.poll() is None:
+                os.kill(p.pid, signal.SIGTERM)
+        for p in self.procs:
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.kill(p.pid, signal.SIGKILL)
+
+
+def speed(a):
+    from strongarm.executors import DaskExecutor, PoolExecutor
+
+    tmp = Path(tempfile.mkdtemp(prefix="strongarm-scale-"))
+    N = a.samples
+    print(f"batch: {N} people x {a.duration:g} s at 1 kHz, Gadi system with delays, {os.cpu_count()} core(s)")
+    rows = []
+    with PoolExecutor() as ex:
+        t_local, tasks = _batch(ex, N, a.duration, tmp / "local.csv")
+    rows.append(("local process pool (baseline)", t_local, ex.workers))
+    ref = (tmp / "local.csv").read_bytes()
+    thr = {}
+    if not a.skip_dask:
+        t0 = time.perf_counter()
+        ex = DaskExecutor(None)
+        t_start = time.perf_counter() - t0
+        with ex:
+            t_emb, _ = _batch(ex, N, a.duration, tmp / "emb.csv")
+        rows.append(("embedded LocalCluster, run", t_emb, ex.workers))
+        rows.append(("embedded LocalCluster, with start-up", t_emb + t_start, ex.workers))
+        assert (tmp / "emb.csv").read_bytes() == ref, "embedded cluster table differs from the local one"
+        for n in (1, 2):
+            srv = Servers(n)
+            try:
+                with DaskExecutor(srv.address) as ex:
+                    t, _ = _batch(ex, N, a.duration, tmp / f"sched{n}.csv")
+            finally:
+                srv.stop()
+            assert (tmp / f"sched{n}.csv").read_bytes() == ref, "scheduler table differs from the local one"
+            thr[n] = N / t / n
+            if n == 2:
+                rows.append(("separate scheduler, 2 workers", t, 2))
+    print(f"  {'executor':<40} {'wall s':>8} {'workers':>8} {'vs local':>9} {'ovh/task ms':>12} {'ovh/sample ms':>14}")
+    for name, t, w in rows:
+        ovh = t - t_local
+        print(f"  {name:<40} {t:8.2f} {w:8d} {t / t_local:8.2f}x {1e3 * ovh / tasks:12.1f} {1e3 * ovh / N:14.3f}")
+    print(f"  ({tasks} tasks; every table equal byte for byte to the local one)")
+    if thr:
+        eff = thr[2] / thr[1]
+        print(f"scaling: throughput per worker {thr[1]:.1f} samples/s (1 worker), {thr[2]:.1f} samples/s "
+              f"(2 workers): efficiency {100 * eff:.0f} %")
+        per_task = max(0.0, (rows[-1][1] - t_local) / tasks)
+        big, W = 1_000_000, 50
+        from strongarm.sim.batch import chunk_size
+
+        ntask = -(-big // chunk_size(big, a.duration, 1e-3))
+        proj = big / (thr[1] * W * eff) + per_task * ntask / W
+        print(f"projection (not a measurement): 1,000,000 people x {a.duration:g} s on {W} workers like this "
+              f"host's at {100 * eff:.0f} % efficiency: about {proj:.0f} s ({proj / 60:.1f} min), "
+              f"{ntask} tasks")
+
+
+def _rss_mb():
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _child_real(n, out):
+    from strongarm.executors import SerialExecutor
+
+    _batch(SerialExecutor(), n, 0.02, out)
+    print(f"{_rss_mb():.1f}")
+
+
+def _child_pipeline(n, out):
+    import numpy as np
+
+    from strongarm.executors import SerialExecutor
+    from strongarm.sim import batch as B
+
+    chunk = 250
+    names = ["y_e_peak", "y_e_final", "f_eh_peak", "f_eh_final", "growth_rate_per_s", "bounded",
+             "steady_ratio_f_en_f_eh"]
+
+    def task(job, a, b, threads):
+        rng = np.random.default_rng(a)
+        return {"p": np.arange(a, b, dtype=float)}, {k: rng.standard_normal(b - a) for k in names}
+
+    acc, w = B._Accumulator(False), B._TableWriter(Path(out))
+    bounds = B.chunk_bounds(n, chunk)
+    for (a, b), (p, c) in zip(bounds, SerialExecutor().imap(task, [(a, b, 1) for a, b in bounds], shared={})):
+        w.write(a, p, c)
+        acc.add(p, c)
+    w.finish()
+    acc.growth.stats(), acc.ratio.stats()
+    acc.close()
+    print(f"{_rss_mb():.1f}")
+
+
+def memory(a):
+    tmp = Path(tempfile.mkdtemp(prefix="strongarm-mem-"))
+    print("peak resident memory (ru_maxrss of a fresh process), streamed to -o, serial executor")
+    for kind, ns in (("real batch, 0.02 s runs", a.memory_real), ("pipeline, synthetic chunks", a.memory_pipe)):
+        line = []
+        for n in ns:
+            r = subprocess.run([sys.executable, __file__, "--_child", kind.split()[0], str(n), str(tmp / f"{n}.csv")],
+                               env=_env(), capture_output=True, text=True, check=True)
+            line.append(f"N={n:.0e}: {float(r.stdout.strip().splitlines()[-1]):.1f} MB")
+        print(f"  {kind:<28} " + "   ".join(line))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--samples", type=int, default=10000)
+    ap.add_argument("--duration", type=float, default=10.0)
+    ap.add_argument("--skip-dask", action="store_true")
+    ap.add_argument("--memory", action="store_true", help="only the peak-memory figures")
+    ap.add_argument("--memory-real", type=int, nargs="*", default=[1000, 10000])
+    ap.add_argument("--memory-pipe", type=int, nargs="*", default=[10_000, 100_000, 1_000_000])
+    ap.add_argument("--_child", nargs=3, help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    sys.path.insert(0, SRC)
+    if a._child:
+        kind, n, out = a._child
+        (_child_real if kind == "real" else _child_pipeline)(int(n), out)
+        return
+    if a.memory:
+        memory(a)
+    else:
+        speed(a)
+
+
+if __name__ == "__main__":
+    main()
