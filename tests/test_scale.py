@@ -136,3 +136,31 @@ def test_batch_summary_under_numpy_raise(delayed):
     with np.errstate(all="raise", under="ignore"):
         res = run_batch(delayed, 8, SPREADS, seed=5, duration=0.5, executor=SerialExecutor())
     assert res.summary["samples"] == 8 and len(res.columns["bounded"]) == 8
+
+
+def test_batch_kernel_equals_single_run_kernel(delayed):
+    """Each sample of a native batch (per-sample matrices and delays, the history ring wrapping many
+    times: 2 s against a ring of ~130 steps) equals its own single run on the native kernel and on the
+    Python engine to 1e-12 relative (of the signal's largest value)."""
+    from strongarm.sim.batch import _sample_config, parse_spread
+    from strongarm.sim.engine import Batch, simulate
+    from strongarm.sim.run import config_input, config_model
+
+    spreads = [parse_spread(s, delayed) for s in SPREADS]
+    params = draw_parameters(9, spreads, 5, 0, 5)
+    models = [config_model(_sample_config(delayed, params, i), None) for i in range(5)]
+    stack = lambda name: np.stack([getattr(m.plant, name) for m in models])
+    batch = Batch(5, stack("Lx"), stack("Ld"), stack("Lr"), stack("Ax"), stack("Bd"), stack("Br"),
+                  np.stack([m.plant.delay_seconds(m.delays) for m in models]))
+    human = config_input(delayed)
+    res = simulate(models[0], human, None, duration=2.0, batch=batch, engine="native", threads=2)
+    assert "native" in res.method
+    for i in (0, 3, 4):
+        one = simulate(models[i], human, None, duration=2.0, engine="native")
+        py = simulate(models[i], human, None, duration=2.0, engine="python") if i == 3 else None
+        for k, v in res.signals.items():
+            ref = one.signals[k]
+            scale = max(np.max(np.abs(ref)), 1e-300)
+            assert np.max(np.abs(v[:, i] - ref)) <= 1e-12 * scale, k
+            if py is not None:
+                assert np.max(np.abs(py.signals[k] - ref)) <= 1e-12 * scale, k

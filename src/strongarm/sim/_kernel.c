@@ -215,6 +215,12 @@ int sk_run(const sk_problem *P, int i0, int i1, double dt) {
         M.Bru = P->Bru + s * P->s_Bru;
         const int *dstart = P->dstart + s * P->s_delay * 3 * nD;
         const double *dw = P->dw + s * P->s_delay * 3 * nD * 4;
+        /* the history is a ring of Lbuf rows; when every tap lies less than Lbuf steps back
+         * (always, by the engine's choice of Lbuf), idx % Lbuf is the current row minus the
+         * distance, wrapped once: no integer division in the loop (the same rows are read) */
+        int ring = 1;
+        for (int k = 0; k < 3 * nD; ++k)
+            if (-(long)dstart[k] >= P->Lbuf) ring = 0;
         memcpy(x, P->x0 + (long)s * n, sizeof(double) * n);
         if (nc) memcpy(xc, P->xc0 + (long)s * nc, sizeof(double) * nc);
         if (nd) memcpy(xdig, P->xd0 + (long)s * nd, sizeof(double) * nd);
@@ -222,7 +228,8 @@ int sk_run(const sk_problem *P, int i0, int i1, double dt) {
         double u = P->has_u ? P->u0[s] : 0.0, u_prev = u, pending = u;
         int have_prev = P->has_u ? 1 : 0;
         int k_out = 0;
-        for (int step = 0; step <= P->steps; ++step) {
+        int row = 0; /* step % Lbuf */
+        for (int step = 0; step <= P->steps; ++step, row = (row + 1 == P->Lbuf) ? 0 : row + 1) {
             const double *Rk0 = P->R + (long)(2 * step) * nK;
             /* delayed values at the three stage offsets */
             double *Sds[3] = {Sd1, Sd2, Sd3};
@@ -235,7 +242,14 @@ int sk_run(const sk_problem *P, int i0, int i1, double dt) {
                         long idx = (long)step + start + q;
                         if (idx < 0) idx = 0;
                         if (idx > step) idx = step;
-                        acc += hist[(idx % P->Lbuf) * nD + j] * w[q];
+                        long r;
+                        if (ring) {
+                            r = row - (step - idx);
+                            if (r < 0) r += P->Lbuf;
+                        } else {
+                            r = idx % P->Lbuf;
+                        }
+                        acc += hist[r * nD + j] * w[q];
                     }
                     Sds[st][j] = acc;
                 }
@@ -270,7 +284,7 @@ int sk_run(const sk_problem *P, int i0, int i1, double dt) {
                 u_prev = ucur;
                 have_prev = 1;
             }
-            for (int j = 0; j < nD; ++j) hist[(step % P->Lbuf) * nD + j] = S[P->cidx[j]];
+            for (int j = 0; j < nD; ++j) hist[(long)row * nD + j] = S[P->cidx[j]];
             if (step % P->record_every == 0 && k_out < P->T_out) {
                 double *o = P->out + ((long)k_out * P->N + s) * P->nrec;
                 for (int j = 0; j < P->nrec; ++j) o[j] = P->rec_cmd[j] ? ucur : S[P->rec_idx[j]];
