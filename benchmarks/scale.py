@@ -7,12 +7,14 @@ Figures printed side by side with their baseline (the local process pool, today'
    d2 = 0.1 s; human.K +-30 %, d1 in [0.08, 0.12] s) on the local pool, on the embedded
    LocalCluster (with and without its start-up) and on a separate `dask scheduler` with two
    `dask worker` processes on 127.0.0.1: wall time, and the overhead against the local pool per
-   task and per sample.
+   task and per sample (the workers import strongarm before the clock starts; the embedded
+   cluster's start-up, imports included, is shown apart and added in its second line).
 2. Throughput per worker with 1 and 2 workers on the separate scheduler (scaling efficiency).
 3. From those figures, the projected time of 1,000,000 people on 50 workers -- a projection from
    this host's per-worker throughput and efficiency, not a measurement.
 4. ``--memory``: the peak resident memory (ru_maxrss of a fresh process) of a streamed batch
-   (``-o``, serial executor) for growing N with a tiny run (0.02 s), and of the streaming pipeline
+   (``-o``, serial executor, chunks of CHUNK_MAX samples) for growing N with a tiny run (0.02 s),
+   and of the streaming pipeline
    alone (executor, ordered table writer, exact streamed statistics) up to 1,000,000 rows fed
    with synthetic chunk results.
 
@@ -43,14 +45,22 @@ def _env():
     return env
 
 
-def _batch(executor, samples, duration, out):
+def _batch(executor, samples, duration, out, chunk=None):
     from strongarm.config import load_example
     from strongarm.sim.batch import run_batch
 
     cfg = load_example("gadi2013", sets=["human.d1=0.12", "human.d2=0.1"])
     t = time.perf_counter()
-    res = run_batch(cfg, samples, SPREADS, seed=1, duration=duration, executor=executor, out=out)
+    res = run_batch(cfg, samples, SPREADS, seed=1, duration=duration, executor=executor, out=out, chunk=chunk)
     return time.perf_counter() - t, res.summary["chunks"]
+
+
+def _warm(ex):
+    """Import strongarm and load the C kernel on every worker (a one-off per worker, timed apart)."""
+    t = time.perf_counter()
+    ex.client.run(lambda: [__import__("importlib").import_module(m) for m in ("strongarm.sim.batch", "strongarm.native")]
+                  [1].library() and None)
+    return time.perf_counter() - t
 
 
 def _port():
@@ -66,12 +76,15 @@ class Servers:
         dask = str(Path(sys.executable).with_name("dask"))
         port = _port()
         self.address = f"tcp://127.0.0.1:{port}"
-        null = subprocess.DEVNULL
+        logs = Path(tempfile.mkdtemp(prefix="strongarm-dask-"))
+        self.logs = logs
         self.procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                                        "--no-dashboard"], env=_env(), stdout=null, stderr=null)]
+                                        "--no-dashboard"], env=_env(), stdout=subprocess.DEVNULL,
+                                       stderr=(logs / "scheduler.log").open("w"))]
         for i in range(n):
             self.procs.append(subprocess.Popen([dask, "worker", self.address, "--nthreads", "1", "--host", "127.0.0.1",
-                                                "--no-dashboard", "--name", f"w{i}"], env=_env(), stdout=null, stderr=null))
+                                                "--no-dashboard", "--name", f"w{i}"], env=_env(),
+                                               stdout=subprocess.DEVNULL, stderr=(logs / f"w{i}.log").open("w")))
         from distributed import Client
 
         with Client(self.address, timeout=120, set_as_default=False) as c:
@@ -103,9 +116,11 @@ def speed(a):
     if not a.skip_dask:
         t0 = time.perf_counter()
         ex = DaskExecutor(None)
-        t_start = time.perf_counter() - t0
         with ex:
+            t_imp = _warm(ex)
+            t_start = time.perf_counter() - t0
             t_emb, _ = _batch(ex, N, a.duration, tmp / "emb.csv")
+        print(f"  embedded cluster start-up {t_start:.2f} s, of which importing strongarm on the workers {t_imp:.2f} s")
         rows.append(("embedded LocalCluster, run", t_emb, ex.workers))
         rows.append(("embedded LocalCluster, with start-up", t_emb + t_start, ex.workers))
         assert (tmp / "emb.csv").read_bytes() == ref, "embedded cluster table differs from the local one"
@@ -113,9 +128,11 @@ def speed(a):
             srv = Servers(n)
             try:
                 with DaskExecutor(srv.address) as ex:
+                    _warm(ex)
                     t, _ = _batch(ex, N, a.duration, tmp / f"sched{n}.csv")
             finally:
                 srv.stop()
+                print(f"  (servers' logs for {n} worker(s): {srv.logs})")
             assert (tmp / f"sched{n}.csv").read_bytes() == ref, "scheduler table differs from the local one"
             thr[n] = N / t / n
             if n == 2:
@@ -149,7 +166,11 @@ def _rss_mb():
 def _child_real(n, out):
     from strongarm.executors import SerialExecutor
 
-    _batch(SerialExecutor(), n, 0.02, out)
+    # chunk fixed at CHUNK_MAX, the size every batch of N >= 16,000 uses (smaller N get smaller chunks,
+    # whose models and series take less memory): what is left to grow with N is the streaming
+    from strongarm.sim.batch import CHUNK_MAX
+
+    _batch(SerialExecutor(), n, 0.02, out, chunk=CHUNK_MAX)
     print(f"{_rss_mb():.1f}")
 
 
@@ -196,7 +217,7 @@ def main():
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--skip-dask", action="store_true")
     ap.add_argument("--memory", action="store_true", help="only the peak-memory figures")
-    ap.add_argument("--memory-real", type=int, nargs="*", default=[1000, 10000])
+    ap.add_argument("--memory-real", type=int, nargs="*", default=[500, 2000, 8000])
     ap.add_argument("--memory-pipe", type=int, nargs="*", default=[10_000, 100_000, 1_000_000])
     ap.add_argument("--_child", nargs=3, help=argparse.SUPPRESS)
     a = ap.parse_args()

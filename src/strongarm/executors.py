@@ -220,12 +220,21 @@ class DaskExecutor(Executor):
                 seq.add(f)
             return f
 
+        resubmitted = {}
+
         def wait_one(pending):
-            f = next(seq)
-            i = order.pop(f.key)
-            r = f.result()
-            f.release()
-            return i, r
+            while True:
+                f = next(seq)
+                i = order.pop(f.key)
+                if f.status == "cancelled" and resubmitted.get(i, 0) <= self.retries:
+                    # the scheduler dropped the task (e.g. it lost this client for a moment): a task
+                    # is pure, so running it again gives the same rows, and only one result is kept
+                    resubmitted[i] = resubmitted.get(i, 0) + 1
+                    pending[i] = submit(i)
+                    continue
+                r = f.result()
+                f.release()
+                return i, r
 
         yield from _ordered(submit, wait_one, tasks, done, window or 4 * max(1, self.workers))
 
