@@ -164,3 +164,23 @@ def test_batch_kernel_equals_single_run_kernel(delayed):
             assert np.max(np.abs(v[:, i] - ref)) <= 1e-12 * scale, k
             if py is not None:
                 assert np.max(np.abs(py.signals[k] - ref)) <= 1e-12 * scale, k
+
+
+def test_stability_grid_tiled_on_executors_equals_one_call():
+    """Tiles of rows on the local pool equal the tiles in this process exactly, and the verdicts and
+    rightmost real parts of one stability_grid call over the whole grid."""
+    from strongarm.analysis.delays import stability_grid, stability_grid_tiled
+    from strongarm.delay import QPoly
+
+    s = QPoly([1.0, 0.0])
+    d1, d2 = QPoly.delay("d1"), QPoly.delay("d2")
+    P = s * s + 0.3 * s + 1.0 + 0.4 * d1 + 0.5 * s * d2
+    a1, a2 = np.linspace(0, 6, 13), np.linspace(0, 4, 9)
+    whole = stability_grid(P, a1, a2)
+    here = stability_grid_tiled(P, a1, a2, rows_per_task=4)
+    with PoolExecutor(2) as ex:
+        there = stability_grid_tiled(P, a1, a2, executor=ex, rows_per_task=4)
+    assert np.array_equal(here.stable, there.stable) and np.array_equal(here.max_real, there.max_real)
+    assert np.array_equal(here.stable, whole.stable) and 0 < whole.stable.sum() < whole.stable.size
+    assert np.allclose(here.max_real, whole.max_real, rtol=1e-9, atol=1e-12)
+    assert here.stable.shape == (13, 9) and any("4 tiles" in n for n in here.notes)

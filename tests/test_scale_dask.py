@@ -237,6 +237,6 @@ def test_without_dask_the_local_pool_and_one_note(local_table, tmp_path):
     r = subprocess.run([PY, "-m", "strongarm.cli", *BATCH, "-o", str(out)],
                        env=_env(PYTHONPATH=f"{block}{os.pathsep}{SRC}"), capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    assert r.stderr.count("dask extra is not installed") == 1
+    assert (r.stdout + r.stderr).count("dask extra is not installed") == 1  # once, in the summary
     assert "ran on                   local (" in r.stdout
     assert out.read_bytes() == local_table

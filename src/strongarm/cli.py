@@ -275,8 +275,7 @@ def cmd_simulate(args) -> int:
         from .sim.batch import batch_tasks, run_batch
 
         with _executor(args, batch_tasks(cfg, args.samples, args.spread, args.seed, args.duration, args.dt,
-                                          args.input, args.Ts)) as ex:
-            _notes(ex.notes)
+                                          args.input, args.Ts)) as ex:  # its notes are in the summary
             res = run_batch(cfg, args.samples, args.spread, seed=args.seed, duration=args.duration, dt=args.dt,
                             input_spec=args.input, Ts=args.Ts, executor=ex, out=out, progress=_progress("batch"))
         if args.json:

@@ -67,7 +67,7 @@ from .._spectral import RightmostRoots, StabilityGrid, rightmost_roots, stabilit
 from ._terms import _zero_delay_state
 from .rekasius import RekasiusCrossing, RekasiusResult, rekasius_single_delay
 from .single import SingleDelayResult, Switch, single_delay
-from .sweeps import CriticalDelaySweep, TwoDelaySweep, critical_delay_sweep, two_delay_sweep
+from .sweeps import CriticalDelaySweep, TwoDelaySweep, critical_delay_sweep, stability_grid_tiled, two_delay_sweep
 from .unequal import StableSquare, stable_square
 from .two import MAX_MAP_POINTS, MAX_POINTS_PER_CURVE, CrossingCurve, TwoDelayMap, two_delay_map
 
@@ -87,6 +87,7 @@ __all__ = [
     "rightmost_roots",
     "StabilityGrid",
     "stability_grid",
+    "stability_grid_tiled",
     "CriticalDelaySweep",
     "critical_delay_sweep",
     "TwoDelaySweep",

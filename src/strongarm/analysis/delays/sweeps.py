@@ -9,6 +9,7 @@ import numpy as np
 
 from ...delay import QPoly
 from ...errors import ModelError, StrongarmError
+from .._spectral import StabilityGrid, stability_grid
 from .single import single_delay
 from .two import two_delay_map
 
@@ -131,3 +132,54 @@ def two_delay_sweep(
         raise ModelError(f"unknown keyword(s) {sorted(bad)} for two_delay_map", "kw")
     vals, maps = _run_sweep(builder, values, progress, "two", kw, executor)
     return TwoDelaySweep(values=vals, maps=tuple(maps))
+
+
+#: Rows of ``names[0]`` per task of :func:`stability_grid_tiled`.
+GRID_ROWS_PER_TASK = 8
+
+
+def _grid_task(shared, lo, hi):
+    P, d1, d2, names, kw = shared
+    return stability_grid(P, d1[lo:hi], d2, names, **kw)
+
+
+def stability_grid_tiled(P: QPoly, d1_values, d2_values, names=("d1", "d2"), executor=None,
+                         rows_per_task: int = GRID_ROWS_PER_TASK, progress=None, **kw):
+    """:func:`stability_grid` in tasks of ``rows_per_task`` rows of ``d1`` on ``executor``
+    (:mod:`strongarm.executors`; default this process), merged into one ``StabilityGrid``.
+
+    Each tile is a complete :func:`stability_grid` call, so each has its own root-region radius,
+    from its own largest delays: the verdicts are those of one call over the whole grid (the radius
+    is a bound, exact either way); ``max_real`` of a stable point may differ where a root outside a
+    smaller disc lies further right.  The tiles depend on ``rows_per_task`` only, so every executor
+    gives the same grid.  ``radius_rad_s`` is the largest tile radius, ``rechecked`` the sum.
+    ``**kw``: ``margin``, ``max_size`` of :func:`stability_grid`.
+    """
+    bad = set(kw) - {"margin", "max_size"}
+    if bad:
+        raise ModelError(f"unknown keyword(s) {sorted(bad)} for stability_grid", "kw")
+    if isinstance(rows_per_task, bool) or not isinstance(rows_per_task, (int, np.integer)) or rows_per_task < 1:
+        raise ModelError(f"must be a positive integer, got {rows_per_task!r}", "rows_per_task")
+    d1 = np.asarray(d1_values, dtype=float).ravel()
+    d2 = np.asarray(d2_values, dtype=float).ravel()
+    if d1.size == 0:
+        raise ModelError(f"grid values of {names[0]!r} must be finite and >= 0", "delays")
+    if executor is None:
+        from ...executors import SerialExecutor
+
+        executor = SerialExecutor()
+    tiles = [(a, min(d1.size, a + rows_per_task)) for a in range(0, d1.size, rows_per_task)]
+    parts = list(executor.imap(_grid_task, tiles, done=progress, shared=(P, d1, d2, tuple(names), kw)))
+    notes = []
+    for g in parts:
+        notes += [n for n in g.notes if n not in notes]
+    if len(parts) > 1:
+        notes.append(f"computed in {len(parts)} tiles of <= {rows_per_task} rows of {names[0]}, each with its own "
+                     "root-region radius")
+    return StabilityGrid(
+        names=tuple(names), d1_s=d1, d2_s=d2,
+        stable=np.concatenate([g.stable for g in parts], axis=0),
+        max_real=np.concatenate([g.max_real for g in parts], axis=0),
+        margin=parts[0].margin, radius_rad_s=max(g.radius_rad_s for g in parts),
+        rechecked=sum(g.rechecked for g in parts), notes=tuple(notes),
+    )
