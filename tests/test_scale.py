@@ -184,3 +184,28 @@ def test_stability_grid_tiled_on_executors_equals_one_call():
     assert np.array_equal(here.stable, whole.stable) and 0 < whole.stable.sum() < whole.stable.size
     assert np.allclose(here.max_real, whole.max_real, rtol=1e-9, atol=1e-12)
     assert here.stable.shape == (13, 9) and any("4 tiles" in n for n in here.notes)
+
+
+def test_delay_only_spread_builds_one_model_per_chunk_with_the_same_table(delayed, monkeypatch):
+    """Spreading only delays: the plant matrices are built once per chunk (and checked against the
+    chunk's last sample built in full); the columns equal those of building every sample, exactly."""
+    from strongarm.sim import batch as B
+    from strongarm.sim import run as R
+
+    spreads = [B.parse_spread(s, delayed) for s in ("human.d1=0.08:0.12", "human.d2=10%")]
+    job = B._plan(delayed, 24, ["human.d1=0.08:0.12", "human.d2=10%"], 3, 1.5, None, None, None, 24, 5)["job"]
+    assert job["spreads"] == tuple(spreads)
+    calls = []
+    real = R.config_model
+    monkeypatch.setattr(R, "config_model", lambda *a, **k: calls.append(1) or real(*a, **k))
+    shared = B._chunk_task(job, 0, 24, 1)
+    assert len(calls) == 2  # the first and the last sample
+    full = B._chunk_task(dict(job, share_delays=False), 0, 24, 1)
+    assert len(calls) == 2 + 24
+    for k in full[1]:
+        assert np.array_equal(shared[1][k], full[1][k], equal_nan=True), k
+    # a spread of a non-delay parameter is built sample by sample
+    job2 = B._plan(delayed, 6, SPREADS, 3, 0.5, None, None, None, 6, 5)["job"]
+    calls.clear()
+    B._chunk_task(job2, 0, 6, 1)
+    assert len(calls) == 6

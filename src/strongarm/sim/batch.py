@@ -317,21 +317,58 @@ def _sample_config(cfg, params: dict, i: int):
     return LoadedConfig(raw, validate(raw, cfg.source), cfg.source, cfg.variant, cfg.sets)
 
 
+def _delay_only_taus(job: dict, ref, a: int, b: int):
+    """When every spread parameter is a delay (nonzero in every sample), the plant matrices do not
+    depend on the samples: the model of sample ``a`` (``ref``) serves them all and each sample gets
+    only its delays.  Returns the per-sample delays ``taus`` (s), or None (build every sample).
+    Checked, not assumed: the last sample is also built in full and must give the same matrices and
+    delays exactly, else None."""
+    from .run import config_model
+
+    cfg, params = job["cfg"], job["params"]
+    leaves = {p: p.split(".")[-1] for p in params}
+    names = set(ref.plant.delay_names)
+    for p, leaf in leaves.items():
+        v = np.asarray(params[p][a:b], float)
+        if leaf not in names or ref.delays.get(leaf) != float(params[p][a]) or not np.all(v > 0):
+            return None
+    taus = np.stack([ref.plant.delay_seconds(dict(ref.delays, **{leaves[p]: float(params[p][i]) for p in params}))
+                     for i in range(a, b)])
+    if b - a > 1:
+        last = config_model(_sample_config(cfg, params, b - 1), job["Ts"])
+        same = all(np.array_equal(getattr(last.plant, k), getattr(ref.plant, k))
+                   for k in ("Lx", "Ld", "Lr", "Ax", "Bd", "Br"))
+        if (not same or last.plant.signals != ref.plant.signals or last.plant.delayed != ref.plant.delayed
+                or last.plant.inputs != ref.plant.inputs
+                or not np.array_equal(last.plant.delay_seconds(last.delays), taus[-1])):
+            return None
+    return taus
+
+
 def _chunk(job: dict, a: int, b: int, threads):
     """Build, run and summarise samples [a, b) (runs in a worker process)."""
     from .run import config_model
 
     cfg, params, st = job["cfg"], job["params"], job["st"]
-    models = [config_model(_sample_config(cfg, params, i), job["Ts"]) for i in range(a, b)]
-    ref = models[0]
-    for m in models[1:]:
-        if (m.plant.signals != ref.plant.signals or m.plant.inputs != ref.plant.inputs
-                or m.plant.delayed != ref.plant.delayed or m.plant.n != ref.plant.n):
-            raise ModelError("the samples do not share one model structure (a parameter changes the "
-                             "model's order); narrow the spread", "--spread")
-    stack = lambda name: np.stack([getattr(m.plant, name) for m in models])
-    batch = Batch(len(models), stack("Lx"), stack("Ld"), stack("Lr"), stack("Ax"), stack("Bd"), stack("Br"),
-                  np.stack([m.plant.delay_seconds(m.delays) for m in models]))
+    first = config_model(_sample_config(cfg, params, a), job["Ts"])
+    shared = _delay_only_taus(job, first, a, b) if job.get("share_delays", True) else None
+    if shared is not None:
+        ref, taus, models = first, shared, [first]
+        stack = lambda name: getattr(ref.plant, name)[None]  # noqa: E731  (one set of matrices, shared)
+    else:
+        models = [first] + [config_model(_sample_config(cfg, params, i), job["Ts"]) for i in range(a + 1, b)]
+        ref = models[0]
+        for m in models[1:]:
+            if (m.plant.signals != ref.plant.signals or m.plant.inputs != ref.plant.inputs
+                    or m.plant.delayed != ref.plant.delayed or m.plant.n != ref.plant.n):
+                raise ModelError("the samples do not share one model structure (a parameter changes the "
+                                 "model's order); narrow the spread", "--spread")
+        stack = lambda name: np.stack([getattr(m.plant, name) for m in models])  # noqa: E731
+        taus = np.stack([m.plant.delay_seconds(m.delays) for m in models])
+    mats = [stack(k) for k in ("Lx", "Ld", "Lr", "Ax", "Bd", "Br")]
+    if shared is not None:
+        mats = [np.broadcast_to(M, (b - a,) + M.shape[1:]) for M in mats]
+    batch = Batch(b - a, *mats, taus)
     res = simulate(ref, job["human"], job["load"], duration=job["duration"], dt=job["dt"], initial=st["initial"],
                    batch=batch, record_every=job["record_every"], threads=threads)
     return summarize_batch(res)
