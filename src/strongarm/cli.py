@@ -139,6 +139,26 @@ def _load(args):
     return cfg
 
 
+def _scheduler_arg(p: argparse.ArgumentParser):
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="where a batch or sweep runs: tcp://HOST:PORT (a Dask scheduler), cluster (an embedded "
+                        "Dask LocalCluster, the default with the dask extra), local (process pool) or serial; "
+                        "default $STRONGARM_SCHEDULER")
+
+
+def _executor(args, tasks: int, default: str = "cluster"):
+    """The executor of ``--scheduler`` for ``tasks`` tasks (see strongarm.executors)."""
+    from .executors import make_executor
+
+    return make_executor(args.scheduler, tasks=tasks, default=default)
+
+
+def _notes(notes):
+    """Print an executor's notes once, on stderr."""
+    for n in notes:
+        print(f"strongarm: note: {n}", file=sys.stderr)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="strongarm", description=__doc__.splitlines()[0])
     from . import __version__
@@ -183,6 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="batch: spread a parameter, e.g. human.K=30%% or human.S_h.num[2]=30%% (uniform +-30%%; "
                         "repeatable)")
     m.add_argument("--seed", type=int, default=0, help="batch: random seed")
+    _scheduler_arg(m)
 
     d = sub.add_parser("delays", help="stability under reflex delays: critical delay, switches, two-delay maps, sweeps")
     _config_arg(d)
@@ -198,6 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("-o", "--output", default=None, metavar="FILE.csv")
     d.add_argument("--png", default=None, metavar="FILE")
     d.add_argument("--force", action="store_true")
+    _scheduler_arg(d)
 
     x = sub.add_parser(
         "export-c",
@@ -273,12 +295,12 @@ def cmd_simulate(args) -> int:
                 raise ConfigError("is for a single run, not a batch (--samples)", flag)
     cfg = _load(args)
     if args.samples is not None:
-        from .sim.batch import run_batch, write_table
+        from .sim.batch import batch_tasks, run_batch
 
-        res = run_batch(cfg, args.samples, args.spread, seed=args.seed, duration=args.duration, dt=args.dt,
-                        input_spec=args.input, Ts=args.Ts)
-        if out is not None:
-            write_table(res, out)
+        with _executor(args, batch_tasks(cfg, args.samples, args.spread, args.seed, args.duration, args.dt,
+                                          args.input, args.Ts)) as ex:  # its notes are in the summary
+            res = run_batch(cfg, args.samples, args.spread, seed=args.seed, duration=args.duration, dt=args.dt,
+                            input_spec=args.input, Ts=args.Ts, executor=ex, out=out, progress=_progress("batch"))
         if args.json:
             print(json.dumps(clean(res.summary), indent=2))
         else:
@@ -343,9 +365,11 @@ def cmd_delays(args) -> int:
     maps = args.map or (args.sweep and args.maps)
     for flag, given, ok in (("--maps", args.maps or None, bool(args.sweep)),
                             ("--d1-max", args.d1_max, maps), ("--d2-max", args.d2_max, maps),
-                            ("--points", args.points, maps), ("--horizon", args.horizon, not (args.map or args.sweep))):
+                            ("--points", args.points, maps), ("--horizon", args.horizon, not (args.map or args.sweep)),
+                            ("--scheduler", args.scheduler, bool(args.sweep))):
         if given is not None and not ok:
-            need = {"--maps": "--sweep", "--horizon": "neither --map nor --sweep"}.get(flag, "--map or --sweep --maps")
+            need = {"--maps": "--sweep", "--horizon": "neither --map nor --sweep", "--scheduler": "--sweep"}.get(
+                flag, "--map or --sweep --maps")
             raise ConfigError(f"has no effect here: it needs {need}", flag)
     cfg = _load(args)
     system = build_system(cfg)
@@ -393,7 +417,10 @@ def cmd_delays(args) -> int:
         if args.maps:
             d1m = args.d1_max or 1.0
             d2m = args.d2_max or 0.5
-            sw = DS.sweep_maps(cfg, key, values, d1m, d2m, args.points or 500, progress=_progress("two-delay maps"))
+            with _executor(args, len(values), "local") as ex:
+                _notes(ex.notes)
+                sw = DS.sweep_maps(cfg, key, values, d1m, d2m, args.points or 500, progress=_progress("two-delay maps"),
+                                   executor=ex)
             if out is not None:
                 parts = [np.column_stack([np.full(len(r), v), r]) for v, mp in zip(sw.values, sw.maps) for r in [mp.rows()]]
                 np.savetxt(out, np.vstack(parts), delimiter=",", header=f"{key},curve,d1_s,d2_s,w_rad_s,n1,n2",
@@ -403,7 +430,9 @@ def cmd_delays(args) -> int:
 
                 plot_map_sweep(sw, key, png)
         else:
-            sw = DS.sweep_critical(cfg, key, values, progress=_progress("critical delay"))
+            with _executor(args, len(values), "local") as ex:
+                _notes(ex.notes)
+                sw = DS.sweep_critical(cfg, key, values, progress=_progress("critical delay"), executor=ex)
             if out is not None:
                 np.savetxt(out, np.column_stack([sw.values, sw.critical_delay_s, sw.crossing_frequency_rad_s]),
                            delimiter=",", header=f"{key},critical_delay_s,crossing_frequency_rad_s", comments="", fmt="%.10g")
