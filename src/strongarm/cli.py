@@ -25,54 +25,15 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from .cliutil import Parser as _Parser
+from .cliutil import UsageError as _UsageError
+from .cliutil import figure_path
+from .cliutil import outputs as _outputs
 from .errors import ConfigError, StrongarmError
 
 __all__ = ["main"]
 
 DEFAULT_EXAMPLE = "kazerooni_part2"
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors and exit status 2."""
-
-    def error(self, message):  # noqa: D401
-        raise _UsageError(f"{self.prog}: {message}")
-
-
-class _UsageError(Exception):
-    pass
-
-
-def output_path(path: str, force: bool, what: str = "-o") -> Path:
-    """A path to write: refuse to overwrite an existing file unless ``force``."""
-    p = Path(path)
-    if p.exists() and p.is_dir():
-        raise ConfigError(f"{p} is a directory, not a file", what)
-    if p.exists() and not force:
-        raise ConfigError(f"{p} exists; use --force to overwrite it", what)
-    if not p.parent.exists():
-        raise ConfigError(f"folder {p.parent} does not exist", what)
-    return p
-
-
-FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
-
-
-def figure_path(path: str, force: bool, what: str = "--png") -> Path:
-    """:func:`output_path` for a figure: the name must say a format matplotlib writes."""
-    p = output_path(path, force, what)
-    if p.suffix.lower() not in FIGURE_SUFFIXES:
-        raise ConfigError("the figure must end in .png, .pdf or .svg", what)
-    return p
-
-
-def _outputs(args) -> tuple[Path | None, Path | None]:
-    """``-o`` and ``--png`` of a command, checked, and never one file for both."""
-    out = output_path(args.output, args.force) if args.output else None
-    png = figure_path(args.png, args.force) if args.png else None
-    if out is not None and png is not None and out.resolve() == png.resolve():
-        raise ConfigError(f"-o and --png both name {out}: one would overwrite the other", "--png")
-    return out, png
 
 
 class _options:

@@ -286,7 +286,7 @@ def _figure(d: dict, path) -> None:
 
 def run(args) -> int:
     """Run ``strongarm design``; returns the exit status."""
-    from ..cli import _outputs
+    from ..cliutil import outputs as _outputs
     from .output import write_config
 
     out, png = _outputs(args)

@@ -312,7 +312,7 @@ def _text(result, extras) -> str:
 
 def run(args) -> int:
     """Run ``strongarm identify`` (see :func:`add_parser`)."""
-    from ..cli import figure_path, output_path
+    from ..cliutil import figure_path, output_path
 
     fixed = _parse_fix(args.fix)
     cfg = None

@@ -267,7 +267,7 @@ def cheap(cfg, rate_hz: float | None = None, with_sim: bool = True) -> dict:
 def design(cfg, options: list, progress=None) -> dict:
     """``strongarm design CONFIG --set ... OPTIONS --json`` for the page's design panel: the same
     parser, search and certificate as the CLI (the values on screen are the ``--set`` overrides)."""
-    from ..cli import _Parser, _UsageError
+    from ..cliutil import Parser as _Parser, UsageError as _UsageError
     from ..design import cli as design_cli
 
     opts = [str(o) for o in options]
