@@ -50,6 +50,7 @@ def run(args, default_example: str) -> int:
         sock.bind(info[4])
     except OSError as e:
         raise ConfigError(f"cannot listen on {args.host}:{args.port}: {e.strerror or e}", "--host") from None
+    sock.listen(128)  # connections made as soon as the URL is printed wait in the backlog for uvicorn
     host, port = sock.getsockname()[:2]
     shown = f"[{host}]" if ":" in host else host
     url = f"http://{shown}:{port}/"
