@@ -1,7 +1,7 @@
 """Benchmark: the web designer, slider event to repainted panels, measured in the browser.
 
 Starts ``strongarm serve`` (its own process, 127.0.0.1, stopped by PID), opens the page in
-Debian's chromium with Playwright, and steps a slider with the keyboard N times.  For each
+Debian's chromium with Playwright, and drags a slider with the mouse in N small steps.  For each
 event the page records ``performance.now()`` when the request leaves and when the reply for
 that very request has been drawn (``window.__sa.perf``); the script prints the median and p95
 of those latencies for the cheap panels (verdicts, bound, amplification, one simulation), and
@@ -61,13 +61,24 @@ def main():
             pg.goto(url)
             wait_painted(pg, "cheap")
             slider = pg.locator(f'.slider[data-key="{a.key}"] input[type=range]')
-            slider.focus()
-            # one event at a time: wait for its reply before the next, so each latency is one event's
+            box = slider.bounding_box()
+            y = box["y"] + box["height"] / 2
+            x0 = box["x"] + 0.5 * box["width"]
+            # a drag: the button held down, one small move at a time (input events only, as a person
+            # dragging a slider makes them); wait for each reply before the next move, so each
+            # latency is one event's
+            pg.mouse.move(x0, y)
+            pg.mouse.down()
             pg.evaluate("() => { window.__sa.perf.painted.cheap = {}; }")
             for i in range(a.events):
-                pg.keyboard.press("ArrowRight" if (i // 20) % 2 == 0 else "ArrowLeft")
+                step = 1 if (i // 20) % 2 == 0 else -1
+                x0 += step * box["width"] / 400
+                pg.mouse.move(x0, y)
                 wait_painted(pg, "cheap")
+            pg.mouse.up()
+            wait_painted(pg, "cheap")
             cheap = latencies(pg, "cheap")
+            slider.focus()
             maps = []
             for i in range(a.maps):
                 pg.evaluate("() => { window.__sa.perf.painted.map = {}; }")

@@ -159,9 +159,11 @@ function release() {
   if (snap !== lastCommitted) S.lastCommit = { key: S.lastKey, t: now };
   lastCommitted = snap;
   updateUndo();
-  send("intervals", { key: S.lastKey || null });
-  requestLocus();
-  requestMap();
+  // heavy panels after the last of a burst of commits (arrow keys commit on every press): each
+  // newer request would cancel the older anyway, but starting them costs the cheap panels CPU
+  for (const op of ["intervals", "locus", "map"]) markStale(op, true);
+  clearTimeout(S.heavyTimer);
+  S.heavyTimer = setTimeout(() => { send("intervals", { key: S.lastKey || null }); requestLocus(); requestMap(); }, 250);
 }
 
 function restore(snap) {
