@@ -19,6 +19,7 @@ from pydantic import BaseModel
 from pydantic_core import PydanticUndefined
 
 from . import config_schema as S
+from .config import _members
 
 __all__ = ["config_markdown"]
 
@@ -70,15 +71,6 @@ def _cell(text: str) -> str:
 
 def _rst_to_md(text: str) -> str:
     return text.replace("``", "`")
-
-
-def _members(ann) -> list:
-    origin = typing.get_origin(ann)
-    if origin is Annotated:
-        return _members(typing.get_args(ann)[0])
-    if origin is Union or type(ann).__name__ == "UnionType":
-        return [m for a in typing.get_args(ann) for m in _members(a)]
-    return [] if ann is type(None) else [ann]
 
 
 def _annotated(ann) -> list:
