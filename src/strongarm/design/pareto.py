@@ -43,36 +43,52 @@ def delay_values(D: float, n: int) -> np.ndarray:
     return np.linspace(1.5 * D, 0.5 * D, n) if n > 1 else np.array([D])
 
 
+def _sweep(steps, start: dict, verify: bool, verify_samples: int):
+    """The warm-started epsilon-constraint sweep both fronts share.
+
+    ``steps`` yields ``(value, problem, label, stricter)``: each problem is searched from the
+    previous design; an infeasible one is left out with a note (``label``); when the search finds
+    less than the previous point's design and that design still meets this problem's
+    requirements, it is kept (the front is monotone) with a note naming the previous point as
+    ``stricter``.  Returns ``([(value, problem, design, certificate, notes)], notes)``."""
+    out: list = []
+    notes: list[str] = []
+    warm = dict(start)
+    for value, p, label, stricter in steps:
+        try:
+            res = robust_search(p, warm)
+        except InfeasibleError as e:
+            notes.append(f"{label}: infeasible ({e.message})")
+            continue
+        design, pnotes = res.design, list(res.notes)
+        if out:
+            prev = out[-1][2]
+            prev_val = min(p.objective.value(prev, q) for q in res.active)
+            ok_prev = all(min(r.evaluate(prev, q) for q in res.active) >= 0 for r in p.requirements)
+            if ok_prev and prev_val > res.objective:
+                design = dict(prev)
+                pnotes.append(f"the search found less than the previous ({stricter}) point's design, which is kept")
+        cert = certify(p, design, verify=verify, verify_samples=verify_samples, notes=pnotes)
+        out.append((value, p, design, cert, tuple(pnotes)))
+        warm = design
+    return out, notes
+
+
 def pareto_front(prob, start: dict, D: float, n: int, verify: bool = True, verify_samples: int = 32):
     """``(points, notes)``: the front over :func:`delay_values` (infeasible margins left out, noted)."""
     idx = [i for i, r in enumerate(prob.requirements) if isinstance(r, DelayMargin)]
     if not idx:
         raise ValueError("pareto_front needs a DelayMargin requirement")
     j = idx[0]
-    points: list[ParetoPoint] = []
-    notes: list[str] = []
-    warm = dict(start)
-    for Dk in delay_values(D, n):
-        reqs = list(prob.requirements)
-        reqs[j] = DelayMargin(prob.builder, D=float(Dk))
-        p = replace(prob, requirements=reqs)
-        try:
-            res = robust_search(p, warm)
-        except InfeasibleError as e:
-            notes.append(f"delay margin {Dk:.6g} s: infeasible ({e.message})")
-            continue
-        design, pnotes = res.design, list(res.notes)
-        if points:
-            prev = points[-1]
-            prev_val = min(p.objective.value(prev.design, q) for q in res.active)
-            ok_prev = all(min(r.evaluate(prev.design, q) for q in res.active) >= 0 for r in reqs)
-            if ok_prev and prev_val > res.objective:
-                design = dict(prev.design)
-                pnotes.append("the search found less than the previous (stricter) point's design, which is kept")
-        cert = certify(p, design, verify=verify, verify_samples=verify_samples, notes=pnotes)
-        points.append(ParetoPoint(float(Dk), float(cert.objective["value"]), design, cert, tuple(pnotes)))
-        warm = design
-    return points, notes
+
+    def steps():
+        for Dk in delay_values(D, n):
+            reqs = list(prob.requirements)
+            reqs[j] = DelayMargin(prob.builder, D=float(Dk))
+            yield float(Dk), replace(prob, requirements=reqs), f"delay margin {Dk:.6g} s", "stricter"
+
+    done, notes = _sweep(steps(), start, verify, verify_samples)
+    return [ParetoPoint(Dk, float(cert.objective["value"]), design, cert, pn) for Dk, _, design, cert, pn in done], notes
 
 
 @dataclass(frozen=True)
@@ -102,25 +118,8 @@ def spread_front(prob, start: dict, n: int, verify: bool = True, verify_samples:
     """``(points, notes)`` over the box scales ``1, (n-1)/n, ..., 1/n``."""
     if not prob.uset.box:
         raise ValueError("spread_front needs a box of people")
-    points: list[SpreadPoint] = []
-    notes: list[str] = []
-    warm = dict(start)
-    for s in np.linspace(1.0, 1.0 / n, n):
-        p = replace(prob, uset=scaled_box(prob.uset, prob.builder.cfg, float(s)))
-        try:
-            res = robust_search(p, warm)
-        except InfeasibleError as e:
-            notes.append(f"box scale {s:.4g}: infeasible ({e.message})")
-            continue
-        design, pnotes = res.design, list(res.notes)
-        if points:
-            prev = points[-1]
-            prev_val = min(p.objective.value(prev.design, q) for q in res.active)
-            ok_prev = all(min(r.evaluate(prev.design, q) for q in res.active) >= 0 for r in p.requirements)
-            if ok_prev and prev_val > res.objective:
-                design = dict(prev.design)
-                pnotes.append("the search found less than the previous (larger box) point's design, which is kept")
-        cert = certify(p, design, verify=verify, verify_samples=verify_samples, notes=pnotes)
-        points.append(SpreadPoint(float(s), p.uset.box, float(cert.objective["value"]), design, cert, tuple(pnotes)))
-        warm = design
-    return points, notes
+    steps = ((float(s), replace(prob, uset=scaled_box(prob.uset, prob.builder.cfg, float(s))), f"box scale {s:.4g}",
+              "larger box") for s in np.linspace(1.0, 1.0 / n, n))
+    done, notes = _sweep(steps, start, verify, verify_samples)
+    return [SpreadPoint(s, p.uset.box, float(cert.objective["value"]), design, cert, pn)
+            for s, p, design, cert, pn in done], notes
