@@ -54,9 +54,6 @@ from .worker import Background, Cancelled, TaskError
 
 __all__ = ["create_app", "Request", "SaveRequest"]
 
-HEAVY = ("intervals", "locus", "map", "design")
-
-
 class _Msg(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
@@ -226,7 +223,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
         hosts = {server[0], "127.0.0.1", "localhost", "[::1]"}
         return origin in {f"http://{h}:{port}" for h in hosts}
 
-    def _compute(op: str, req: Request):
+    def _compute(req: Request):
         cfg = design.config(req.params)
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -275,7 +272,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 if req is None:
                     continue
                 try:
-                    data = await asyncio.to_thread(_compute, "cheap", req)
+                    data = await asyncio.to_thread(_compute, req)
                     await send({"id": req.id, "op": "cheap", "ok": True, "data": data})
                 except Exception as e:  # noqa: BLE001 - every error goes to the page
                     await send({"id": req.id, "op": "cheap", "ok": False, "error": _error(e)})

@@ -108,10 +108,6 @@ def tunables(cfg) -> list[dict]:
     return out
 
 
-def _sampled(a) -> dict | None:
-    return None if a.sampled is None else {"stable": a.sampled.stable, "spectral_radius": a.sampled.spectral_radius}
-
-
 def verdicts(cfg, rate_hz: float | None = None) -> dict:
     """The ``strongarm analyze --json --no-variants [--rate HZ]`` object of ``cfg``, plus the
     curves the page draws from the same results (the small-gain sides and the amplification
