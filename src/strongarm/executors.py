@@ -181,7 +181,7 @@ class DaskExecutor(Executor):
         if address is None:
             n = max(1, workers or os.cpu_count() or 1)
             self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                         dashboard_address=None, host="127.0.0.1", silence_logs=40)
+                                         dashboard_address=":0", host="127.0.0.1", silence_logs=40)
             self._client = Client(self._cluster, set_as_default=False)
             name = "cluster"
         else:
