@@ -67,6 +67,9 @@ def cli(capsys, *args):
          "more than once"),
         (("plot", GADI, "--what", "rootlocus", "--gain", "human.d1", "-o", "{tmp}/r.png"), "human.d1", "is a delay"),
         (("plot", P2, "--what", "amplification", "-o", "{tmp}/a.png"), "--what", "free space"),
+        # a missing recording names the option that gave it, not an internal "csv"
+        (("simulate", GADI, "--replay", "{tmp}/missing.csv"), "--replay", "CSV file not found"),
+        (("simulate", GADI, "--input", "csv:file={tmp}/missing.csv,column=f_eh"), "--input", "CSV file not found"),
     ],
 )
 def test_refused_with_status_2_and_one_line(capsys, tmp_path, args, field, text):

@@ -241,7 +241,7 @@ def from_mapping(d: dict, field_: str = "input", base: Path | None = None, read_
         path = Path(params["file"])
         if base is not None and not path.is_absolute() and not path.exists():
             path = base / path
-        data = load_csv(path, params["column"], params["time"])
+        data = load_csv(path, params["column"], params["time"], field_)
     return Signal(kind, params, data)
 
 
@@ -293,52 +293,53 @@ def parse_spec(text: str, field_: str = "--input") -> Signal:
     return from_mapping(d, field_)
 
 
-def load_csv(path: Path, column: str, time: str = "t") -> tuple[np.ndarray, np.ndarray]:
+def load_csv(path: Path, column: str, time: str = "t", field: str = "csv") -> tuple[np.ndarray, np.ndarray]:
     """Read ``time`` and ``column`` from a CSV with a header line.
 
     Rejects: a missing file or column, an empty table, a non-numeric or missing
-    value (naming the line), non-finite values, and non-increasing time.
+    value (naming the line), non-finite values, and non-increasing time; each error names
+    ``field`` (the option or config key that gave the file, e.g. ``--replay``).
     """
     from ..textfile import read_text
 
     path = Path(path)
-    text = read_text(path, "csv", "CSV file", InputError)
+    text = read_text(path, field, "CSV file", InputError)
     try:
         # (line number, fields) of every non-comment line
         rows = [(n, r) for n, r in ((i, next(csv.reader([ln]), [])) for i, ln in enumerate(text.splitlines(), start=1)
                                     if not ln.lstrip().startswith("#"))]
     except csv.Error as e:
-        raise InputError(f"{path}: malformed CSV ({e})", "csv") from None
+        raise InputError(f"{path}: malformed CSV ({e})", field) from None
     rows = [(n, r) for n, r in rows if any(c.strip() for c in r)]
     if not rows:
-        raise InputError(f"{path} is empty", "csv")
+        raise InputError(f"{path} is empty", field)
     header = [h.strip() for h in rows[0][1]]
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
-        raise InputError(f"{path}: repeated column name(s) {dup}", "csv")
+        raise InputError(f"{path}: repeated column name(s) {dup}", field)
     for name in (time, column):
         if name not in header:
-            raise InputError(f"{path}: no column {name!r} (columns: {', '.join(header)})", "csv")
+            raise InputError(f"{path}: no column {name!r} (columns: {', '.join(header)})", field)
     it, ic = header.index(time), header.index(column)
     ts, vs, lines = [], [], []
     for lineno, row in rows[1:]:
         if len(row) > len(header):
-            raise InputError(f"{path}:{lineno}: {len(row)} fields, the header has {len(header)}", "csv")
+            raise InputError(f"{path}:{lineno}: {len(row)} fields, the header has {len(header)}", field)
         if len(row) <= max(it, ic) or not row[it].strip() or not row[ic].strip():
-            raise InputError(f"{path}:{lineno}: missing value", "csv")
+            raise InputError(f"{path}:{lineno}: missing value", field)
         try:
             tv, vv = float(row[it]), float(row[ic])
         except ValueError:
-            raise InputError(f"{path}:{lineno}: non-numeric value", "csv") from None
+            raise InputError(f"{path}:{lineno}: non-numeric value", field) from None
         if not (math.isfinite(tv) and math.isfinite(vv)):
-            raise InputError(f"{path}:{lineno}: non-finite value", "csv")
+            raise InputError(f"{path}:{lineno}: non-finite value", field)
         ts.append(tv)
         vs.append(vv)
         lines.append(lineno)
     if len(ts) < 2:
-        raise InputError(f"{path}: needs at least two rows of data", "csv")
+        raise InputError(f"{path}: needs at least two rows of data", field)
     t = np.asarray(ts)
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
-        raise InputError(f"{path}:{lines[bad[0] + 1]}: time does not increase", "csv")
+        raise InputError(f"{path}:{lines[bad[0] + 1]}: time does not increase", field)
     return t, np.asarray(vs)
