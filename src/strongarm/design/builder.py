@@ -2,7 +2,8 @@
 
 A design and a person are both ``{config key: value}`` mappings applied over the
 base config exactly as ``--set`` applies them
-(:meth:`strongarm.config.LoadedConfig.with_value`, which revalidates); the
+(:meth:`strongarm.config.LoadedConfig.with_value`, which revalidates; a complex pair's
+coordinates through :func:`.variables.apply_design`); the
 system is :func:`strongarm.config.build_system` of the result.  The search asks
 for the same pairs repeatedly (active set, adversary starts, polish), hence the
 cache (least recently built dropped first).
@@ -45,14 +46,15 @@ class Builder:
         """The base config with ``design`` then ``person`` applied (validated)."""
         import copy
 
-        from ..config import LoadedConfig, validate
-        from ..config import apply_override
+        from ..config import LoadedConfig, apply_override, validate
+        from .variables import apply_design
 
         k = (_key(design), _key(person))
         c = self._cfgs.get(k)
         if c is None:
             raw = copy.deepcopy(self.cfg.raw)
-            for path, v in list(design.items()) + list(person.items()):
+            apply_design(raw, design)  # pair coordinates (poles[0].wn) write both entries of the pair
+            for path, v in person.items():
                 apply_override(raw, path, float(v))
             c = LoadedConfig(raw, validate(raw, self.cfg.source), self.cfg.source, self.cfg.variant, self.cfg.sets)
             self._put(self._cfgs, k, c)

@@ -142,9 +142,9 @@ def design_from_args(args, progress=None):
         reqs.append(SmallGain(b))
     if args.limits:
         reqs.append(Limits(b))
-    from ..config import get_path
+    from .variables import configured_value
 
-    start = {v.key: min(v.hi, max(v.lo, float(get_path(cfg.raw, v.key)))) for v in variables}
+    start = {v.key: min(v.hi, max(v.lo, configured_value(cfg, v.key))) for v in variables}
     nominal = nominal_person(uset, cfg, uset.rows()[0])
     # refuse requests that cannot apply before searching (one line naming the option)
     objective.check(start, nominal)

@@ -19,12 +19,11 @@ __all__ = ["designed_raw", "write_config"]
 
 def designed_raw(cfg, design: dict) -> dict:
     """``cfg.raw`` with the design applied and ``variants`` removed."""
-    from ..config import apply_override
+    from .variables import apply_design
 
     raw = copy.deepcopy(cfg.raw)
     raw.pop("variants", None)
-    for k, v in design.items():
-        apply_override(raw, k, float(v))
+    apply_design(raw, design)
     if design and isinstance(raw.get("title"), str):
         raw["title"] = raw["title"] + " [designed: " + ", ".join(f"{k} = {v:.6g}" for k, v in design.items()) + "]"
     return raw

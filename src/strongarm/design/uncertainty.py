@@ -11,6 +11,8 @@ A table and a box may be combined when they name different keys: each row of
 the table is then combined with the box's vertices, centre and samples.
 
 Every person is a dict ``{key: value}`` applied over the config like ``--set``.
+An unknown key (of ``--human`` or a table's column) is refused with the config
+loader's suggestion of the nearest allowed key.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
+from .variables import key_error
 
 __all__ = ["Interval", "UncertaintySet", "parse_human", "load_people"]
 
@@ -51,7 +54,7 @@ def _check_domain(cfg, key: str, lo: float, hi: float, field: str) -> None:
     try:
         dlo, dhi, lo_open = param_domain(cfg, key)
     except ConfigError as e:
-        raise ConfigError(e.message, field) from None
+        raise key_error(cfg, key, e, field) from None
     if lo < dlo or (lo == dlo and lo_open) or hi > dhi:
         raise ConfigError(f"the range [{lo:g}, {hi:g}] leaves the parameter's domain {domain_text(dlo, dhi, lo_open)}", field)
 
@@ -67,8 +70,8 @@ def parse_human(text: str, cfg, option: str = "--human") -> Interval:
         field = f"{option} {key}"
         try:
             v = cfg.raw_value(key)
-        except ConfigError:
-            raise ConfigError("unknown key", field) from None
+        except ConfigError as e:
+            raise key_error(cfg, key, e, field) from None
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise ConfigError("is not a scalar number", field)
         if v == 0:
