@@ -27,7 +27,9 @@ re-derived here:
 * :class:`DelayBox`: every ``(d1, d2)`` in ``[0, D1] x [0, D2]``, the crossing
   curves of :func:`strongarm.analysis.delays.two_delay_map` (Gadi et al. eqs
   35-47), ``margin = lambda - 1`` with ``lambda`` the factor by which the box can
-  be scaled about the origin before it meets a crossing curve;
+  be scaled about the origin before it meets a crossing curve,
+  ``lambda = min over the curves of max(d1/D1, d2/D2)``, found on each curve's own
+  parametrisation by root-finding and bounded minimisation (:func:`box_scale`);
 * :class:`Sampled`: the loop with the controller at the device rate,
   :func:`strongarm.analysis.sampled.sampled_stability`, ``margin = 1 - max|z|``;
 * :class:`SmallGain`: Part I eqs 29-36, :func:`strongarm.analysis.small_gain.small_gain`,
@@ -56,6 +58,7 @@ __all__ = [
     "Limits",
     "AmplificationFloor",
     "REFUSED",
+    "box_scale",
 ]
 
 #: The margin given to a (design, person) an analysis refuses (extreme values): infeasible.
@@ -176,6 +179,98 @@ class DelayMargin(Requirement):
                 "frequencies of the delay equation)")
 
 
+#: Tolerance of the delay-box margin (box scale, dimensionless): what :func:`box_scale` meets.
+BOX_SCALE_TOL = 1e-9
+
+
+def box_scale(m, D1: float, D2: float, xtol: float = 1e-12) -> tuple[float, tuple | None]:
+    """``lambda = min over the crossing curves of max(d1/D1, d2/D2)`` and where it is attained.
+
+    The box ``[0, lambda D1] x [0, lambda D2]`` is the largest scaled copy of
+    ``[0, D1] x [0, D2]`` that no stability crossing curve of the map ``m``
+    (:func:`strongarm.analysis.delays.two_delay_map`, Gadi et al. eqs 35-47) enters.
+    Along a curve ``g(t) = max(f1(t), f2(t))``, ``f_i = d_i(t)/D_i`` on the curve's
+    branch parameter ``t`` (:meth:`CrossingCurve.at_parameter`); its minimum is an
+    end of the curve, a point where ``f1 = f2`` (a kink of ``g``) or a smooth local
+    minimum of the larger ratio.  Hence, between the polyline's points:
+
+    * every sign change of ``f1 - f2`` is a root found by Brent's method
+      (``brentq``) to ``xtol`` (relative) in ``t``;
+    * around every local minimum of ``g`` on the points (the curve's ends
+      included) ``g`` is minimised by bounded Brent (``minimize_scalar``) on the
+      bracket of the neighbouring points, to ``xtol`` in ``t``;
+
+    and the smallest of these and of the points themselves is ``lambda``
+    (:data:`BOX_SCALE_TOL` in ``lambda``; a minimum narrower than the spacing of
+    the points with no local minimum of the points beside it would be missed).
+    ``inf`` and None when no curve lies in the map's box.
+
+    Returns
+    -------
+    lambda : float
+    point : (d1, d2, w) or None
+        The delays (s) and crossing frequency (rad/s) where ``lambda`` is attained.
+    """
+    from scipy.optimize import brentq, minimize_scalar
+
+    best, where = math.inf, None
+
+    def consider(val, pt):
+        nonlocal best, where
+        if math.isfinite(val) and val < best:
+            best, where = float(val), tuple(float(x) for x in pt)
+
+    for c in m.curves:
+        pts = np.asarray(c.points, float)
+        if not len(pts):
+            continue
+        f1, f2 = pts[:, 0] / D1, pts[:, 1] / D2
+        g = np.maximum(f1, f2)
+        k = int(np.argmin(g))
+        consider(g[k], pts[k])
+        if not c._trace or len(pts) < 2:
+            continue
+        tq = np.asarray(c._trace[3], float)
+
+        def at(t, c=c):
+            a, b, w = c.at_parameter(float(t))
+            return float(a) / D1, float(b) / D2, (float(a), float(b), float(w))
+
+        def gap(t):
+            a, b, _ = at(t)
+            return a - b
+
+        def big(t):
+            a, b, _ = at(t)
+            v = max(a, b)
+            return v if math.isfinite(v) else math.inf
+
+        h = f1 - f2
+        for i in np.nonzero(h[:-1] * h[1:] < 0)[0]:  # f1 = f2 between two points: a kink of g
+            lo, hi = float(tq[i]), float(tq[i + 1])
+            try:
+                t = brentq(gap, lo, hi, xtol=xtol * max(1.0, abs(lo), abs(hi)), rtol=4 * np.finfo(float).eps)
+            except (ValueError, FloatingPointError):  # not finite or no sign change at the exact curve
+                continue
+            a, b, pt = at(t)
+            consider(max(a, b), pt)
+        n = len(g)
+        for i in range(n):  # local minima of g on the points, the ends included
+            if (i > 0 and g[i] > g[i - 1]) or (i < n - 1 and g[i] > g[i + 1]):
+                continue
+            lo, hi = float(tq[max(i - 1, 0)]), float(tq[min(i + 1, n - 1)])
+            if not hi > lo:
+                continue
+            try:
+                r = minimize_scalar(big, bounds=(lo, hi), method="bounded",
+                                    options={"xatol": xtol * max(1.0, abs(lo), abs(hi))})
+            except FloatingPointError:
+                continue
+            a, b, pt = at(r.x)
+            consider(max(a, b), pt)
+    return best, where
+
+
 @dataclass
 class DelayBox(Requirement):
     """Stable for every ``(d1, d2)`` in ``[0, D1] x [0, D2]`` (s)."""
@@ -188,9 +283,14 @@ class DelayBox(Requirement):
 
     def __post_init__(self):
         self.name = f"delay box ([0, {self.D1:g}] x [0, {self.D2:g}] s)"
-        self.tolerance = 2.0 / self.points_per_curve
+        self.tolerance = BOX_SCALE_TOL
 
     def _margin(self, design, person):
+        return self.scale_of(design, person)[0] - 1.0
+
+    def scale_of(self, design, person) -> tuple[float, tuple | None]:
+        """``(lambda, (d1, d2, w))`` of :func:`box_scale` (``lambda`` capped at 2, the reach of the
+        map; 0 and None when the origin itself is unstable)."""
         from ..analysis.delays import two_delay_map
 
         system = self.builder.system(design, person)
@@ -202,18 +302,15 @@ class DelayBox(Requirement):
         m = two_delay_map(system.force_characteristic, tuple(names), reach * self.D1, reach * self.D2,
                           self.points_per_curve, region=False)
         if not m.stable_at_origin:
-            return -1.0
-        lam = reach
-        for c in m.curves:
-            pts = c.points
-            if len(pts):
-                lam = min(lam, float(np.min(np.maximum(pts[:, 0] / self.D1, pts[:, 1] / self.D2))))
-        return lam - 1.0
+            return 0.0, None
+        lam, where = box_scale(m, self.D1, self.D2)
+        return (lam, where) if lam < reach else (reach, None)
 
     def describe(self):
         return (f"stable for every (d1, d2) in [0, {self.D1:g}] x [0, {self.D2:g}] s: the box scaled about the origin "
-                f"until it meets a stability crossing curve (curves exact at {self.points_per_curve} points each; "
-                "the margin is their minimum over those points, capped at 1)")
+                f"until it meets a stability crossing curve (exact curves, traced at {self.points_per_curve} points "
+                "each; the scale refined between them on each curve's parametrisation by Brent's method, where "
+                f"d1/D1 = d2/D2 and at local minima, to {BOX_SCALE_TOL:g}; capped at 2)")
 
 
 @dataclass
