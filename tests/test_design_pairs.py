@@ -20,7 +20,7 @@ from strongarm.design.builder import Builder
 from strongarm.design.objectives import Static
 from strongarm.design.requirements import BOX_SCALE_TOL, DelayBox, Stability
 from strongarm.design.search import Problem, robust_search
-from strongarm.design.uncertainty import UncertaintySet, parse_human
+from strongarm.design.uncertainty import UncertaintySet
 from strongarm.design.variables import apply_design, configured_value, parse_tune
 from strongarm.errors import ConfigError
 
