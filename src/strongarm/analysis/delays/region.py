@@ -133,9 +133,37 @@ def curve_segments(curves, D1: float, D2: float):
     return np.vstack(A_), np.vstack(B_), np.vstack(N_)
 
 
+#: Pairs (point, segment) :func:`path_counts` tests per pass (memory bound).
+PAIRS_PER_PASS = 2_000_000
+#: Angular margin (rad) of the candidate filter of :func:`path_counts`: far above the rounding of a
+#: side test (about 1e-16 rad), so every pair the exact test can count is a candidate.
+_ANGLE_MARGIN = 1e-9
+
+
+def _angle_spans(A, Bv):
+    """Polar-angle interval ``[lo, hi]`` (rad) that each segment subtends at the origin, and a mask
+    of the segments to test against every path (an end at the origin, or a span of a quarter turn or
+    more, where the interval would not be reliable)."""
+    ta = np.arctan2(A[:, 1], A[:, 0])
+    tb = np.arctan2(Bv[:, 1], Bv[:, 0])
+    d = tb - ta
+    d = np.where(d > np.pi, d - 2 * np.pi, np.where(d <= -np.pi, d + 2 * np.pi, d))
+    lo = ta + np.minimum(d, 0.0)
+    hi = ta + np.maximum(d, 0.0)
+    every = ((A[:, 0] == 0) & (A[:, 1] == 0)) | ((Bv[:, 0] == 0) & (Bv[:, 1] == 0)) | (np.abs(d) >= 0.5 * np.pi)
+    every |= (lo < -0.5 * np.pi) | (hi > np.pi)
+    return lo - _ANGLE_MARGIN, hi + _ANGLE_MARGIN, every
+
+
 def path_counts(q: np.ndarray, n0: int, segments) -> np.ndarray:
     """Count at each point of ``q`` ``(M, 2)``: ``n0`` plus the signed crossings (2 per pair)
-    of the straight segment from the origin with the curve segments."""
+    of the straight segment from the origin with the curve segments.
+
+    A path at polar angle ``theta`` can only meet a segment whose angular span (seen from the
+    origin) contains ``theta``: the points are sorted by angle and each segment is tested, exactly,
+    against the points of its span widened by ``1e-9`` rad only (:func:`_angle_spans`), so the cost
+    is the number of (point, segment) pairs that can meet, not ``M`` times the segments.
+    """
     q = np.asarray(q, dtype=float).reshape(-1, 2)
     out = np.full(q.shape[0], int(n0), dtype=int)
     if not segments or q.shape[0] == 0:
@@ -145,22 +173,47 @@ def path_counts(q: np.ndarray, n0: int, segments) -> np.ndarray:
     lo, hi = np.minimum(q.min(axis=0), 0.0), np.maximum(q.max(axis=0), 0.0)
     near = np.all((np.minimum(A, Bv) <= hi) & (np.maximum(A, Bv) >= lo), axis=1)
     A, Bv, N = A[near], Bv[near], N[near]
+    if len(A) == 0:
+        return out
     sv = Bv - A
     cross_a = A[:, 0] * sv[:, 1] - A[:, 1] * sv[:, 0]
-    chunk = max(1, 2_000_000 // max(len(A), 1))
-    for i0 in range(0, q.shape[0], chunk):
-        r = q[i0:i0 + chunk]
+    # candidate pairs: the points whose angle lies in each segment's span
+    th = np.arctan2(q[:, 1], q[:, 0])
+    order = np.argsort(th, kind="stable")
+    ths = th[order]
+    a_lo, a_hi, every = _angle_spans(A, Bv)
+    i0 = np.searchsorted(ths, a_lo, side="left")
+    i1 = np.searchsorted(ths, a_hi, side="right")
+    i0 = np.where(every, 0, i0)
+    i1 = np.where(every, len(ths), i1)
+    cnt = np.maximum(i1 - i0, 0)
+    acc = np.zeros(q.shape[0])
+    segs = np.flatnonzero(cnt)
+    csum = np.cumsum(cnt[segs])
+    start = 0
+    while start < len(segs):
+        stop = int(np.searchsorted(csum, (csum[start - 1] if start else 0) + PAIRS_PER_PASS, side="right"))
+        stop = max(stop, start + 1)
+        s = segs[start:stop]
+        c = cnt[s]
+        sid = np.repeat(s, c)
+        off = np.arange(sid.size) - np.repeat(np.cumsum(c) - c, c)
+        pid = order[np.repeat(i0[s], c) + off]
+        r0, r1 = q[pid, 0], q[pid, 1]
+        Ax, Ay, Bx, By = A[sid, 0], A[sid, 1], Bv[sid, 0], Bv[sid, 1]
         # the side of the path's line each end lies on, half-open (>= 0): an end shared by two
         # segments has one side, so a path through a vertex counts the curve once, or not at all
         # where the curve only touches the line
-        sa = r[:, None, 0] * A[None, :, 1] - r[:, None, 1] * A[None, :, 0] >= 0
-        sb = r[:, None, 0] * Bv[None, :, 1] - r[:, None, 1] * Bv[None, :, 0] >= 0
-        den = r[:, None, 0] * sv[None, :, 1] - r[:, None, 1] * sv[None, :, 0]
+        sa = r0 * Ay - r1 * Ax >= 0
+        sb = r0 * By - r1 * Bx >= 0
+        den = r0 * sv[sid, 1] - r1 * sv[sid, 0]
         with np.errstate(divide="ignore", invalid="ignore"):
-            lam = cross_a[None, :] / den  # where along the path (0: origin, 1: the point)
+            lam = cross_a[sid] / den  # where along the path (0: origin, 1: the point)
         hit = (sa != sb) & (den != 0) & (lam > 0) & (lam <= 1)
-        sgn = np.sign(r @ N.T)  # (m, S): the side each crossing goes to
-        out[i0:i0 + chunk] += 2 * np.sum(np.where(hit, sgn, 0.0), axis=1).astype(int)
+        sgn = np.sign(r0[hit] * N[sid[hit], 0] + r1[hit] * N[sid[hit], 1])  # the side each crossing goes to
+        acc += np.bincount(pid[hit], weights=sgn, minlength=q.shape[0])
+        start = stop
+    out += 2 * acc.astype(int)
     return out
 
 
@@ -178,8 +231,6 @@ def column_counts(n0: int, segments, D1: float, D2: float, columns: int = COLUMN
     xs = (np.arange(n) + 0.5) * width
     base = path_counts(np.column_stack([xs, np.zeros(n)]), n0, segments)
     top = path_counts(np.column_stack([xs, np.full(n, D2)]), n0, segments)  # another path: a check
-    edges, counts = [], []
-    consistent = True
     cols = np.zeros(0, dtype=int)
     ys = np.zeros(0)
     sg = np.zeros(0, dtype=int)
@@ -192,7 +243,7 @@ def column_counts(n0: int, segments, D1: float, D2: float, columns: int = COLUMN
         j0, j1 = np.clip(j0, 0, n), np.clip(j1, 0, n)
         span = np.maximum(j1 - j0, 0)
         seg = np.repeat(np.arange(len(A)), span)
-        cols = np.concatenate([np.arange(a, b) for a, b in zip(j0[span > 0], j1[span > 0])]) if seg.size else seg
+        cols = np.repeat(j0, span) + (np.arange(seg.size) - np.repeat(np.cumsum(span) - span, span))
         x = xs[cols]
         ok = (x0[seg] <= x) & (x < x1[seg])
         seg, cols, x = seg[ok], cols[ok], x[ok]
@@ -203,16 +254,39 @@ def column_counts(n0: int, segments, D1: float, D2: float, columns: int = COLUMN
         sg = np.where(N[seg, 1] > 0, 2, -2)
         order = np.lexsort((ys, cols))
         cols, ys, sg = cols[order], ys[order], sg[order]
+    # every column at once, in flat arrays: column j holds its k_j crossings (sorted by d2) after a
+    # head (the count at d2 = 0) and, for the edges, between 0 and d2_max
     bounds = np.searchsorted(cols, np.arange(n + 1))
-    for j in range(n):
-        y, g = ys[bounds[j]:bounds[j + 1]], sg[bounds[j]:bounds[j + 1]]
-        c = base[j] + np.concatenate([[0], np.cumsum(g)]).astype(int)
-        e = np.concatenate([[0.0], y, [D2]])
-        if np.any(c < 0) or c[-1] != top[j]:
-            consistent = False
-        # merge neighbouring intervals with the same count (a curve met twice at one point)
-        keep_e = np.concatenate([[True], np.diff(c) != 0, [True]])
-        keep_c = np.concatenate([[True], np.diff(c) != 0])
-        edges.append(e[keep_e])
-        counts.append(c[keep_c])
+    k = np.diff(bounds)
+    ar = np.arange(n)
+    head = bounds[:-1] + ar  # where column j's head lies in the flat counts
+    v = np.empty(cols.size + n, dtype=np.int64)
+    v[head] = base
+    body = np.ones(v.size, dtype=bool)
+    body[head] = False
+    v[body] = sg
+    F = np.cumsum(v)
+    c = F - np.repeat(F[head] - base, k + 1)  # the count on each interval, column by column
+    last = head + k
+    consistent = not (np.any(c < 0) or np.any(c[last] != top))
+    e = np.empty(cols.size + 2 * n)
+    eh = bounds[:-1] + 2 * ar
+    e[eh] = 0.0
+    e[eh + k + 1] = D2
+    ebody = np.ones(e.size, dtype=bool)
+    ebody[eh] = False
+    ebody[eh + k + 1] = False
+    e[ebody] = ys
+    # merge neighbouring intervals with the same count (a curve met twice at one point)
+    change = np.ones(c.size, dtype=bool)
+    change[1:] = c[1:] != c[:-1]
+    change[head] = True
+    keep_c = change
+    keep_e = np.ones(e.size, dtype=bool)
+    keep_e[ebody] = change[body]
+    cb = np.concatenate([[0], np.cumsum(np.add.reduceat(keep_c, head))]) if n else np.zeros(1, dtype=int)
+    eb = np.concatenate([[0], np.cumsum(np.add.reduceat(keep_e, eh))]) if n else np.zeros(1, dtype=int)
+    ck, ek = c[keep_c].astype(int), e[keep_e]
+    counts = [ck[i:j] for i, j in zip(cb[:-1].tolist(), cb[1:].tolist())]
+    edges = [ek[i:j] for i, j in zip(eb[:-1].tolist(), eb[1:].tolist())]
     return RegionCounts(xs, float(width), tuple(edges), tuple(counts), bool(consistent), bool(never_stable))

@@ -213,9 +213,21 @@ def _crossing_set(a0, a1, a2) -> tuple[list[tuple[float, float]], list[str]]:
     return out, notes
 
 
+def _abs_jw(c: list, x: float) -> float:
+    """``|c(jx)|`` for one frequency (Horner in Python complex arithmetic: a scalar is cheaper so
+    than through numpy)."""
+    s = 1j * x
+    v = 0j
+    for ck in c:
+        v = v * s + ck
+    return abs(v)
+
+
 def _polish_end(a0, a1, a2, w: float) -> float:
+    cs = [[float(ck) for ck in c] for c in (a0, a1, a2)]
+
     def sides(x):
-        m = [abs(_poly.polyval(c, 1j * x)) for c in (a0, a1, a2)]
+        m = [_abs_jw(c, x) for c in cs]
         return [m[0] - m[1] - m[2], m[1] - m[0] - m[2], m[2] - m[0] - m[1]], sum(m)
 
     f, tot = sides(w)
@@ -240,11 +252,56 @@ def _polish_end(a0, a1, a2, w: float) -> float:
     return 0.5 * (lo + hi)
 
 
+def _even_odd(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients (highest first, in ``x = -w^2``) of ``Re a(jw)`` and of ``Im a(jw) / w``.
+
+    ``a(jw) = sum_k c_k (jw)^k``: the even powers give ``sum c_{2i} x^i``, the odd ones
+    ``w sum c_{2i+1} x^i`` -- exact rearrangement, real arithmetic only.
+    """
+    low = np.asarray(c, dtype=float)[::-1]  # lowest power first
+    return low[0::2][::-1].copy(), low[1::2][::-1].copy()
+
+
+class _JwValues:
+    """``a0, a1, a2`` at ``s = jw``, vectorised over ``w`` (real Horner on their even and odd
+    parts in ``x = -w^2``, all three polynomials in one pass)."""
+
+    def __init__(self, polys):
+        eo = [_even_odd(c) for c in polys]
+        ne = max(len(e) for e, _ in eo)
+        no = max(len(o) for _, o in eo)
+        self.E = np.zeros((3, ne))
+        self.O = np.zeros((3, max(no, 1)))
+        for i, (e, o) in enumerate(eo):
+            self.E[i, ne - len(e):] = e
+            if len(o):
+                self.O[i, self.O.shape[1] - len(o):] = o
+
+    def __call__(self, w):
+        """``(re, im)``, each ``(3,) + w.shape``: real and imaginary parts of ``a_i(jw)``."""
+        w = np.asarray(w, dtype=float)
+        shape, w = w.shape, w.ravel()
+        x = -(w * w)
+        re = np.empty((3, w.size))
+        re[:] = self.E[:, :1]
+        for k in range(1, self.E.shape[1]):
+            re *= x
+            re += self.E[:, k:k + 1]
+        im = np.empty((3, w.size))
+        im[:] = self.O[:, :1]
+        for k in range(1, self.O.shape[1]):
+            im *= x
+            im += self.O[:, k:k + 1]
+        im *= w
+        return re.reshape((3,) + shape), im.reshape((3,) + shape)
+
+
 class _Family:
     """The two triangle branches over one interval of the crossing set (scaled units)."""
 
     def __init__(self, polys, wl, wr, n_base=2048):
         self.a0, self.a1, self.a2 = polys
+        self._jw = _JwValues(polys)
         self.wl, self.wr = float(wl), float(wr)
         self.open = self.wl == 0.0
         if self.open:
@@ -269,12 +326,13 @@ class _Family:
         # (1 - cos t)/2 written as sin^2(t/2): exact near t = 0, where 1 - cos t rounds to 0 (w = 0)
         w = self.wl + (self.wr - self.wl) * np.sin(0.5 * t) ** 2
         sig = np.where(np.mod(t, TWO_PI) <= np.pi, 1.0, -1.0)
-        s = 1j * w
-        v0 = _poly.polyval(self.a0, s)
-        v1 = _poly.polyval(self.a1, s)
-        v2 = _poly.polyval(self.a2, s)
-        q1, q2 = v1 / v0, v2 / v0
-        r1, r2 = np.abs(q1), np.abs(q2)
+        (x0, x1, x2), (y0, y1, y2) = self._jw(w)
+        # q_i = a_i / a0 = (x_i + j y_i) conj(a0) / |a0|^2
+        n0 = np.hypot(x0, y0)
+        r1 = np.hypot(x1, y1) / n0
+        r2 = np.hypot(x2, y2) / n0
+        arg1 = np.arctan2(y1 * x0 - x1 * y0, x1 * x0 + y1 * y0)
+        arg2 = np.arctan2(y2 * x0 - x2 * y0, x2 * x0 + y2 * y0)
         with np.errstate(divide="ignore", invalid="ignore"):
             c1 = np.clip((r2 * r2 - 1.0 - r1 * r1) / (2.0 * r1), -1.0, 1.0)
         phi1 = sig * np.arccos(c1)
@@ -282,8 +340,8 @@ class _Family:
         # Taking phi2 from the closure (not from its own arccos) keeps the
         # residual at rounding level where the triangle degenerates and arccos
         # turns a 1e-16 error in the cosine into 1e-8 in the angle.
-        phi2 = np.angle(-1.0 - r1 * np.exp(1j * phi1))
-        return w, np.angle(q1) - phi1, np.angle(q2) - phi2
+        phi2 = np.arctan2(-r1 * np.sin(phi1), -1.0 - r1 * np.cos(phi1))
+        return w, arg1 - phi1, arg2 - phi2
 
     def at(self, t):
         """w, alpha1, alpha2 on the continuous (unwrapped) branch at parameters t."""
@@ -421,8 +479,7 @@ def two_delay_map(
     curves: list[CrossingCurve] = []
     for wl, wr in intervals:
         fam = _Family(polys, wl, wr)
-        for k1, k2, ta, tb_, full_loop in _clip_pieces(fam, _branch_pieces(fam, D1, D2), D1, D2):
-            curves.append(_piece(fam, polys, k1, k2, ta, tb_, D1, D2, ppc, rho, full_loop))
+        curves.extend(_pieces(fam, polys, _clip_pieces(fam, _branch_pieces(fam, D1, D2), D1, D2), D1, D2, ppc, rho))
     segs = curve_segments(curves, D1p, D2p)
     counts = None
     if region:
@@ -498,6 +555,47 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return [(int(a), int(b) - 1) for a, b in zip(idx[0::2], idx[1::2])]
 
 
+#: Halvings of a base-grid step that place a crossing curve's end on the box, and how many of them
+#: one evaluation of the branches covers (every midpoint of that many levels at once).
+BOX_HALVINGS, LEVELS_PER_PASS = 45, 5
+
+
+def _bisect_box(fam: _Family, a, b, k1, k2, D1, D2):
+    """Bisection of ``t`` between ``a`` (inside the box) and ``b`` (outside) on the branches
+    ``(k1, k2)``, :data:`BOX_HALVINGS` halvings; returns the last inside point.
+
+    The same halvings as one midpoint at a time, evaluated :data:`LEVELS_PER_PASS` levels per
+    pass: the midpoints of every path of those levels (``2^L - 1`` per end) go through
+    :meth:`_Family.point` together, then the path the inside/outside tests choose is followed.
+    """
+    n = len(a)
+    rows = np.arange(n)[:, None]
+    done = 0
+    while done < BOX_HALVINGS:
+        L = min(LEVELS_PER_PASS, BOX_HALVINGS - done)
+        lo, hi = a[:, None], b[:, None]
+        mids = []
+        for _ in range(L):
+            m = 0.5 * (lo + hi)
+            mids.append(m)
+            # child 2j: m outside, interval (lo, m); child 2j + 1: m inside, interval (m, hi)
+            lo = np.stack([lo, m], axis=2).reshape(n, -1)
+            hi = np.stack([m, hi], axis=2).reshape(n, -1)
+        allm = np.concatenate(mids, axis=1)
+        d1, d2, _w = fam.point(allm, k1[:, None], k2[:, None])
+        inside = np.maximum(np.maximum(-d1, d1 - D1), np.maximum(-d2, d2 - D2)) <= 0
+        j = np.zeros(n, dtype=int)
+        for lev in range(L):
+            col = (1 << lev) - 1 + j
+            ins = inside[rows[:, 0], col]
+            m = allm[rows[:, 0], col]
+            a = np.where(ins, m, a)
+            b = np.where(ins, b, m)
+            j = 2 * j + ins
+        done += L
+    return a
+
+
 def _clip_pieces(fam: _Family, pieces, D1, D2):
     """Parameter ranges of the pieces, each end moved to the exact box crossing.
 
@@ -524,49 +622,54 @@ def _clip_pieces(fam: _Family, pieces, D1, D2):
         if i1 < last:
             t_in.append(tval(i1)); t_out.append(tval(i1 + 1)); kk1.append(k1); kk2.append(k2); slot.append((pi, 1))
     if t_in:
-        a, b = np.array(t_in), np.array(t_out)
-        k1a, k2a = np.array(kk1), np.array(kk2)
-        for _ in range(45):
-            m = 0.5 * (a + b)
-            d1, d2, _w = fam.point(m, k1a, k2a)
-            o = np.maximum.reduce([-d1, d1 - D1, -d2, d2 - D2])
-            inside = o <= 0
-            a = np.where(inside, m, a)
-            b = np.where(inside, b, m)
+        a = _bisect_box(fam, np.array(t_in), np.array(t_out), np.array(kk1), np.array(kk2), D1, D2)
         for (pi, e), v in zip(slot, a):
             ranges[pi][e] = float(v)
     return [(k1, k2, ranges[pi][0], ranges[pi][1], full) for pi, (k1, k2, _i0, _i1, full) in enumerate(pieces)]
 
 
-def _piece(fam: _Family, polys, k1, k2, ta, tb_, D1, D2, ppc, rho, full_loop) -> CrossingCurve:
-    # uniform arc length (box-normalised coordinates)
-    tf = np.linspace(ta, tb_, max(8 * ppc, 2000))
+def _pieces(fam: _Family, polys, clipped, D1, D2, ppc, rho) -> list[CrossingCurve]:
+    """The crossing curves of the clipped pieces ``(k1, k2, ta, tb, full_loop)`` of one family,
+    every piece resampled to ``ppc`` points equally spaced in arc length (box-normalised
+    coordinates, measured on ``max(8 ppc, 2000)`` points of the exact branch).  All pieces of the
+    family are evaluated together (one pass of :meth:`_Family.point` for the dense points, one for
+    the output points)."""
+    if not clipped:
+        return []
+    k1 = np.array([c[0] for c in clipped], dtype=float)[:, None]
+    k2 = np.array([c[1] for c in clipped], dtype=float)[:, None]
+    ta = np.array([c[2] for c in clipped])
+    tb_ = np.array([c[3] for c in clipped])
+    tf = np.linspace(ta, tb_, max(8 * ppc, 2000), axis=1)
     d1, d2, _ = fam.point(tf, k1, k2)
-    seg = np.hypot(np.diff(d1) / D1, np.diff(d2) / D2)
+    seg = np.hypot(np.diff(d1, axis=1) / D1, np.diff(d2, axis=1) / D2)
     seg = np.where(np.isfinite(seg), seg, 0.0)
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    if cum[-1] > 0:
-        tq = np.interp(np.linspace(0.0, cum[-1], ppc), cum, tf)
-    else:
-        tq = np.linspace(ta, tb_, ppc)
+    cum = np.concatenate([np.zeros((len(clipped), 1)), np.cumsum(seg, axis=1)], axis=1)
+    tq = np.empty((len(clipped), ppc))
+    for i in range(len(clipped)):
+        if cum[i, -1] > 0:
+            tq[i] = np.interp(np.linspace(0.0, cum[i, -1], ppc), cum[i], tf[i])
+        else:
+            tq[i] = np.linspace(ta[i], tb_[i], ppc)
     d1, d2, w = fam.point(tq, k1, k2)
     if not (np.all(np.isfinite(d1)) and np.all(np.isfinite(d2))):
         raise AnalysisError("a crossing curve could not be evaluated (degenerate triangle)", "P")
     d1 = np.clip(d1, 0.0, D1)
     d2 = np.clip(d2, 0.0, D2)
-    g = _grad_re_s(polys, w, d1, d2)
-    nrm = g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-300)
-    tan = np.gradient(np.stack([d1, d2], axis=1), axis=0)
-    cross = tan[:, 0] * nrm[:, 1] - tan[:, 1] * nrm[:, 0]
-    side = 1 if np.all(cross > 0) else (-1 if np.all(cross < 0) else 0)
-    pts = np.column_stack([d1 / rho, d2 / rho, w * rho])
-    return CrossingCurve(
-        points=pts,
-        normals=nrm,
-        unstable_side=side,
-        interval_rad_s=(fam.wl * rho, fam.wr * rho),
-        k=(int(k1), int(k2)),
-        closed=bool(full_loop),
-        _trace=(fam, int(k1), int(k2), tq, float(rho)),
-    )
-
+    g = _grad_re_s(polys, w, d1, d2)  # (pieces, ppc, 2)
+    nrm = g / np.maximum(np.linalg.norm(g, axis=2, keepdims=True), 1e-300)
+    tan = np.gradient(np.stack([d1, d2], axis=2), axis=1)
+    cross = tan[..., 0] * nrm[..., 1] - tan[..., 1] * nrm[..., 0]
+    out = []
+    for i, (kk1, kk2, _ta, _tb, full_loop) in enumerate(clipped):
+        side = 1 if np.all(cross[i] > 0) else (-1 if np.all(cross[i] < 0) else 0)
+        out.append(CrossingCurve(
+            points=np.column_stack([d1[i] / rho, d2[i] / rho, w[i] * rho]),
+            normals=nrm[i],
+            unstable_side=side,
+            interval_rad_s=(fam.wl * rho, fam.wr * rho),
+            k=(int(kk1), int(kk2)),
+            closed=bool(full_loop),
+            _trace=(fam, int(kk1), int(kk2), tq[i], float(rho)),
+        ))
+    return out
