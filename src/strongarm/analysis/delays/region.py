@@ -60,6 +60,16 @@ class RegionCounts:
     consistent: bool
     never_stable: bool = False
 
+    def __reduce__(self):
+        # a map's hundreds of small per-column arrays pickle slowly one by one (a sweep's maps come
+        # back from its worker processes): send them as two flat arrays and their bounds
+        ne = np.fromiter((len(e) for e in self.d2_edges), dtype=np.int64, count=len(self.d2_edges))
+        nc = np.fromiter((len(c) for c in self.counts), dtype=np.int64, count=len(self.counts))
+        flat_e = np.concatenate(self.d2_edges) if len(ne) else np.zeros(0)
+        flat_c = np.concatenate(self.counts) if len(nc) else np.zeros(0, dtype=int)
+        return (_region_from_flat, (self.d1_s, self.width_s, flat_e, ne, flat_c, nc, self.consistent,
+                                    self.never_stable))
+
     def count_at(self, d1, d2) -> np.ndarray:
         """Count of the interval of the nearest column that contains ``d2`` (vectorised).
 
@@ -103,6 +113,16 @@ class RegionCounts:
             k = np.clip(np.searchsorted(e, y, side="right") - 1, 0, len(c) - 1)
             mask[:, j] = c[k] == 0
         return mask
+
+
+def _split(flat: np.ndarray, sizes) -> list:
+    b = np.concatenate([[0], np.cumsum(sizes)]).tolist()
+    return [flat[i:j] for i, j in zip(b[:-1], b[1:])]
+
+
+def _region_from_flat(d1_s, width_s, flat_e, ne, flat_c, nc, consistent, never_stable) -> RegionCounts:
+    return RegionCounts(d1_s, width_s, tuple(_split(flat_e, ne)), tuple(_split(flat_c, nc)), consistent,
+                        never_stable)
 
 
 def curve_segments(curves, D1: float, D2: float):
@@ -284,9 +304,6 @@ def column_counts(n0: int, segments, D1: float, D2: float, columns: int = COLUMN
     keep_c = change
     keep_e = np.ones(e.size, dtype=bool)
     keep_e[ebody] = change[body]
-    cb = np.concatenate([[0], np.cumsum(np.add.reduceat(keep_c, head))]) if n else np.zeros(1, dtype=int)
-    eb = np.concatenate([[0], np.cumsum(np.add.reduceat(keep_e, eh))]) if n else np.zeros(1, dtype=int)
-    ck, ek = c[keep_c].astype(int), e[keep_e]
-    counts = [ck[i:j] for i, j in zip(cb[:-1].tolist(), cb[1:].tolist())]
-    edges = [ek[i:j] for i, j in zip(eb[:-1].tolist(), eb[1:].tolist())]
+    counts = _split(c[keep_c].astype(int), np.add.reduceat(keep_c, head) if n else [])
+    edges = _split(e[keep_e], np.add.reduceat(keep_e, eh) if n else [])
     return RegionCounts(xs, float(width), tuple(edges), tuple(counts), bool(consistent), bool(never_stable))

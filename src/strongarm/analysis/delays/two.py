@@ -327,20 +327,22 @@ class _Family:
         w = self.wl + (self.wr - self.wl) * np.sin(0.5 * t) ** 2
         sig = np.where(np.mod(t, TWO_PI) <= np.pi, 1.0, -1.0)
         (x0, x1, x2), (y0, y1, y2) = self._jw(w)
-        # q_i = a_i / a0 = (x_i + j y_i) conj(a0) / |a0|^2
-        n0 = np.hypot(x0, y0)
-        r1 = np.hypot(x1, y1) / n0
-        r2 = np.hypot(x2, y2) / n0
+        # q_i = a_i / a0 = (x_i + j y_i) conj(a0) / |a0|^2 (scaled units: no overflow in the squares)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            n0 = x0 * x0 + y0 * y0
+            r1s = (x1 * x1 + y1 * y1) / n0
+            r2s = (x2 * x2 + y2 * y2) / n0
+            r1 = np.sqrt(r1s)
+            c1 = np.clip((r2s - 1.0 - r1s) / (2.0 * r1), -1.0, 1.0)
         arg1 = np.arctan2(y1 * x0 - x1 * y0, x1 * x0 + y1 * y0)
         arg2 = np.arctan2(y2 * x0 - x2 * y0, x2 * x0 + y2 * y0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            c1 = np.clip((r2 * r2 - 1.0 - r1 * r1) / (2.0 * r1), -1.0, 1.0)
         phi1 = sig * np.arccos(c1)
         # the third side closes the triangle: 1 + r1 e^{j phi1} + r2 e^{j phi2} = 0.
         # Taking phi2 from the closure (not from its own arccos) keeps the
         # residual at rounding level where the triangle degenerates and arccos
         # turns a 1e-16 error in the cosine into 1e-8 in the angle.
-        phi2 = np.arctan2(-r1 * np.sin(phi1), -1.0 - r1 * np.cos(phi1))
+        # (cos phi1 = c1, sin phi1 = sig sqrt((1 - c1)(1 + c1)).)
+        phi2 = np.arctan2(-r1 * sig * np.sqrt((1.0 - c1) * (1.0 + c1)), -1.0 - r1 * c1)
         return w, arg1 - phi1, arg2 - phi2
 
     def at(self, t):
@@ -573,15 +575,16 @@ def _bisect_box(fam: _Family, a, b, k1, k2, D1, D2):
     done = 0
     while done < BOX_HALVINGS:
         L = min(LEVELS_PER_PASS, BOX_HALVINGS - done)
+        allm = np.empty((n, (1 << L) - 1))
         lo, hi = a[:, None], b[:, None]
-        mids = []
-        for _ in range(L):
-            m = 0.5 * (lo + hi)
-            mids.append(m)
+        for lev in range(L):
+            m = allm[:, (1 << lev) - 1:(2 << lev) - 1]
+            np.multiply(0.5, lo + hi, out=m)
             # child 2j: m outside, interval (lo, m); child 2j + 1: m inside, interval (m, hi)
-            lo = np.stack([lo, m], axis=2).reshape(n, -1)
-            hi = np.stack([m, hi], axis=2).reshape(n, -1)
-        allm = np.concatenate(mids, axis=1)
+            nlo, nhi = np.empty((n, 2 << lev)), np.empty((n, 2 << lev))
+            nlo[:, 0::2], nlo[:, 1::2] = lo, m
+            nhi[:, 0::2], nhi[:, 1::2] = m, hi
+            lo, hi = nlo, nhi
         d1, d2, _w = fam.point(allm, k1[:, None], k2[:, None])
         inside = np.maximum(np.maximum(-d1, d1 - D1), np.maximum(-d2, d2 - D2)) <= 0
         j = np.zeros(n, dtype=int)
