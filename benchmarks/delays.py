@@ -1,11 +1,12 @@
 """Benchmark of the delay analyses against a naive Pade baseline (not a test).
 
-    PYTHONPATH=src python benchmarks/delays.py [--repeats N] [--quick]
+    PYTHONPATH=src python benchmarks/delays.py [--repeats N] [--quick] [--fig5]
 
 Runs on one core (BLAS threads set to 1 and the process pinned to one CPU
-before numpy is imported).  Prints, for each task, the median time of
-strongarm and of the baseline, the ratio, the target, and the baseline's
-accuracy error measured against the exact answer.
+before numpy is imported), except the last row, which runs the Fig. 5 sweep on
+two cores.  Prints, for each task, the median time of strongarm and of the
+baseline, the ratio, the target, and the baseline's accuracy error measured
+against the exact answer.
 
 Tasks (the example config ``gadi2013``: Gadi et al., K_A = 125, K_d = 65, K_p = 45 unless swept;
 its characteristic quasi-polynomial is the product's own, built from the config's blocks):
@@ -29,6 +30,14 @@ its characteristic quasi-polynomial is the product's own, built from the config'
    K_A and a contour of it; run on 5 of the 151 values and extrapolated.
    Error: misclassified grid points against the exact map, and the boundary
    error along the d1 axis (half a grid step at best).
+4. the same Fig. 5 sweep on 2 cores (issue 11 target < 2 s)
+   strongarm: ``sweep_maps`` on the local process pool of 2 workers (``executor=
+   PoolExecutor(2)``, what the CLI uses for ``--maps`` sweeps), the process unpinned
+   for this row.
+   baseline: task 3, the same sweep on one core in this process, in this run.
+   Error: whether the 2-core maps equal the 1-core maps (curves and counts).
+   For the record (not measured here): before issue 11 task 3 took about 12.6 s on
+   this machine (commit 9b95bb6: dense path counts, one column at a time).
 """
 
 from __future__ import annotations
@@ -38,9 +47,10 @@ import os
 for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_v] = "1"
 try:  # one core
-    os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    ALL_CPUS = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {sorted(ALL_CPUS)[0]})
 except (AttributeError, OSError):
-    pass
+    ALL_CPUS = None
 
 import argparse  # noqa: E402
 import statistics  # noqa: E402
@@ -59,6 +69,7 @@ from strongarm.analysis.delays import (  # noqa: E402
 )
 from strongarm.config import build_system, load_example  # noqa: E402
 from strongarm.delay import QPoly  # noqa: E402
+from strongarm.executors import PoolExecutor  # noqa: E402
 
 CFG = load_example("gadi2013")
 BOX = (1.0, 0.5)
@@ -122,16 +133,7 @@ def fmt(t):
     return f"{t * 1e3:.2f} ms" if t < 1 else f"{t:.2f} s"
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=3, help="repeats of the expensive tasks (median)")
-    ap.add_argument("--quick", action="store_true", help="one repeat of the expensive tasks")
-    a = ap.parse_args(argv)
-    rep = 1 if a.quick else max(1, a.repeats)
-    P = gadi()
-    print(f"python {sys.version.split()[0]}, numpy {np.__version__}, control {control.__version__}; one core")
-    print(f"{'task':<44} {'strongarm':>10} {'baseline':>12} {'ratio':>9}  {'target':>8}        baseline error")
-
+def tasks_1_2(P, rep):
     # 1. critical delay ------------------------------------------------------
     t_ours, r = timed(lambda: single_delay(P), 51)
     t_base, d_base = timed(lambda: baseline_critical_delay(P), max(3, rep))
@@ -152,6 +154,21 @@ def main(argv=None) -> int:
     row("200 x 200 (d1, d2) grid by rightmost roots", t_ours, t_base, 60.0,
         f"{wrong} of 40000 points misclassified by Pade(5) ({100 * wrong / 40000:.2f} %); "
         f"spectral grid = curves at {agree} of 40000", "(baseline: 1 run)")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3, help="repeats of the expensive tasks (median)")
+    ap.add_argument("--quick", action="store_true", help="one repeat of the expensive tasks")
+    ap.add_argument("--fig5", action="store_true", help="only tasks 3 and 4 (the Fig. 5 sweep)")
+    a = ap.parse_args(argv)
+    rep = 1 if a.quick else max(1, a.repeats)
+    P = gadi()
+    print(f"python {sys.version.split()[0]}, numpy {np.__version__}, control {control.__version__}; one core (task 4: two)")
+    print(f"{'task':<44} {'strongarm':>10} {'baseline':>12} {'ratio':>9}  {'target':>8}        baseline error")
+
+    if not a.fig5:
+        tasks_1_2(P, rep)
 
     # 3. Fig. 5 sweep ----------------------------------------------------------
     KAs = np.linspace(50, 200, 151)
@@ -179,7 +196,29 @@ def main(argv=None) -> int:
     row(f"Fig. 5 sweep: 151 K_A, curves >= {npts} pts + region", t_ours, t_base, 10.0,
         f"100x50 Pade grid: {wrong} of {tot} misclassified, d1-axis boundary off by {bnd_err:.2e} s",
         f"(baseline extrapolated from {len(sub)} values)")
-    return 0
+
+    # 4. the same sweep on 2 cores ----------------------------------------------
+    if ALL_CPUS is None or len(ALL_CPUS) < 2:
+        print("Fig. 5 sweep on 2 cores: skipped (fewer than 2 CPUs available to this process)")
+        return 0
+    one = {os.sched_getaffinity(0).pop()}
+    os.sched_setaffinity(0, set(sorted(ALL_CPUS)[:2]))
+    def on_two_cores():  # the pool's start and close included, as the CLI runs it
+        with PoolExecutor(2) as ex:
+            return sweep_maps(CFG, "controller.KA", KAs, BOX[0], BOX[1], points=500, executor=ex)
+
+    try:
+        t_two, sw2 = timed(on_two_cores, rep)
+    finally:
+        os.sched_setaffinity(0, one)
+    same = all(len(a.curves) == len(b.curves)
+               and all(np.array_equal(c.points, d.points) for c, d in zip(a.curves, b.curves))
+               and all(np.array_equal(x, y) for x, y in zip(a.region.counts, b.region.counts))
+               for a, b in zip(sw.maps, sw2.maps))
+    row("Fig. 5 sweep on 2 cores (local pool)", t_two, t_ours, 2.0,
+        f"maps {'equal' if same else 'DIFFER from'} the 1-core maps (curves and counts)",
+        "(baseline: task 3, 1 core, this run)")
+    return 0 if same else 1
 
 
 if __name__ == "__main__":
