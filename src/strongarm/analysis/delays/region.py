@@ -154,7 +154,7 @@ def curve_segments(curves, D1: float, D2: float):
 
 
 #: Pairs (point, segment) :func:`path_counts` tests per pass (memory bound).
-PAIRS_PER_PASS = 2_000_000
+PAIRS_PER_PASS = 65_536
 #: Angular margin (rad) of the candidate filter of :func:`path_counts`: far above the rounding of a
 #: side test (about 1e-16 rad), so every pair the exact test can count is a candidate.
 _ANGLE_MARGIN = 1e-9

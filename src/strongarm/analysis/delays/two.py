@@ -296,6 +296,10 @@ class _JwValues:
         return re.reshape((3,) + shape), im.reshape((3,) + shape)
 
 
+#: Largest number of parameters :meth:`_Family.at` evaluates in one pass.
+EVAL_CHUNK = 4096
+
+
 class _Family:
     """The two triangle branches over one interval of the crossing set (scaled units)."""
 
@@ -348,6 +352,16 @@ class _Family:
     def at(self, t):
         """w, alpha1, alpha2 on the continuous (unwrapped) branch at parameters t."""
         t = np.asarray(t, dtype=float)
+        if t.size <= EVAL_CHUNK:
+            return self._at(t)
+        # in chunks: the many temporaries of one evaluation then stay in cache (twice as fast)
+        flat = t.ravel()
+        out = np.empty((3, flat.size))
+        for i in range(0, flat.size, EVAL_CHUNK):
+            out[:, i:i + EVAL_CHUNK] = self._at(flat[i:i + EVAL_CHUNK])
+        return tuple(o.reshape(t.shape) for o in out)
+
+    def _at(self, t):
         if self.open:
             tt = t
             shift1 = shift2 = 0.0
@@ -643,15 +657,16 @@ def _pieces(fam: _Family, polys, clipped, D1, D2, ppc, rho) -> list[CrossingCurv
     k2 = np.array([c[1] for c in clipped], dtype=float)[:, None]
     ta = np.array([c[2] for c in clipped])
     tb_ = np.array([c[3] for c in clipped])
-    tf = np.linspace(ta, tb_, max(8 * ppc, 2000), axis=1)
-    d1, d2, _ = fam.point(tf, k1, k2)
-    seg = np.hypot(np.diff(d1, axis=1) / D1, np.diff(d2, axis=1) / D2)
-    seg = np.where(np.isfinite(seg), seg, 0.0)
-    cum = np.concatenate([np.zeros((len(clipped), 1)), np.cumsum(seg, axis=1)], axis=1)
+    nf = max(8 * ppc, 2000)
     tq = np.empty((len(clipped), ppc))
-    for i in range(len(clipped)):
-        if cum[i, -1] > 0:
-            tq[i] = np.interp(np.linspace(0.0, cum[i, -1], ppc), cum[i], tf[i])
+    for i in range(len(clipped)):  # piece by piece: the dense arrays stay in cache
+        tf = np.linspace(ta[i], tb_[i], nf)
+        d1, d2, _ = fam.point(tf, k1[i, 0], k2[i, 0])
+        seg = np.hypot(np.diff(d1) / D1, np.diff(d2) / D2)
+        seg = np.where(np.isfinite(seg), seg, 0.0)
+        cum = np.concatenate([[0.0], np.cumsum(seg)])
+        if cum[-1] > 0:
+            tq[i] = np.interp(np.linspace(0.0, cum[-1], ppc), cum, tf)
         else:
             tq[i] = np.linspace(ta[i], tb_[i], ppc)
     d1, d2, w = fam.point(tq, k1, k2)
