@@ -90,6 +90,27 @@ def timed(fn, repeats):
     return statistics.median(ts), out
 
 
+def timed_cpu(fn, repeats):
+    """Median wall time, median CPU time (this process and its finished children) and the result.
+    The CPU time shows what the work costs when other processes share the cores (the wall time
+    then also holds their share)."""
+    ts, cs, out = [], [], None
+    for _ in range(repeats):
+        c0, t = os.times(), time.perf_counter()
+        out = fn()
+        ts.append(time.perf_counter() - t)
+        c1 = os.times()
+        cs.append(sum(c1[:4]) - sum(c0[:4]))
+    return statistics.median(ts), statistics.median(cs), out
+
+
+def load_note():
+    try:
+        return f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs"
+    except OSError:
+        return "load average unknown"
+
+
 # --------------------------------------------------------------------------- baselines
 def _pade(d, n=5):
     if d <= 0:
@@ -172,7 +193,7 @@ def main(argv=None) -> int:
 
     # 3. Fig. 5 sweep ----------------------------------------------------------
     KAs = np.linspace(50, 200, 151)
-    t_ours, sw = timed(lambda: sweep_maps(CFG, "controller.KA", KAs, BOX[0], BOX[1], points=500), rep)
+    t_ours, c_ours, sw = timed_cpu(lambda: sweep_maps(CFG, "controller.KA", KAs, BOX[0], BOX[1], points=500), rep)
     npts = min(len(c.points) for mp in sw.maps for c in mp.curves)
     sub = [50.0, 87.5, 125.0, 162.5, 200.0]
     g1, g2 = np.linspace(0, BOX[0], 100), np.linspace(0, BOX[1], 50)
@@ -195,7 +216,7 @@ def main(argv=None) -> int:
     t_base = (time.perf_counter() - t0) / len(sub) * len(KAs)
     row(f"Fig. 5 sweep: 151 K_A, curves >= {npts} pts + region", t_ours, t_base, 10.0,
         f"100x50 Pade grid: {wrong} of {tot} misclassified, d1-axis boundary off by {bnd_err:.2e} s",
-        f"(baseline extrapolated from {len(sub)} values)")
+        f"(baseline extrapolated from {len(sub)} values; strongarm CPU {fmt(c_ours)}, {load_note()})")
 
     # 4. the same sweep on 2 cores ----------------------------------------------
     if ALL_CPUS is None or len(ALL_CPUS) < 2:
@@ -208,7 +229,7 @@ def main(argv=None) -> int:
             return sweep_maps(CFG, "controller.KA", KAs, BOX[0], BOX[1], points=500, executor=ex)
 
     try:
-        t_two, sw2 = timed(on_two_cores, rep)
+        t_two, c_two, sw2 = timed_cpu(on_two_cores, rep)
     finally:
         os.sched_setaffinity(0, one)
     same = all(len(a.curves) == len(b.curves)
@@ -217,7 +238,7 @@ def main(argv=None) -> int:
                for a, b in zip(sw.maps, sw2.maps))
     row("Fig. 5 sweep on 2 cores (local pool)", t_two, t_ours, 2.0,
         f"maps {'equal' if same else 'DIFFER from'} the 1-core maps (curves and counts)",
-        "(baseline: task 3, 1 core, this run)")
+        f"(baseline: task 3, 1 core, this run; CPU {fmt(c_two)} in all processes, {load_note()})")
     return 0 if same else 1
 
 

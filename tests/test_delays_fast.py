@@ -3,8 +3,7 @@
 * root counts: :func:`path_counts` (a candidate filter by polar angle) and :func:`column_counts`
   (flat arrays) against the dense versions they replace (every point with every segment, one
   column at a time; written out below), identical, on the Gadi maps and on a map with islands;
-* the box ends: the bisection evaluated five levels per pass against the same halvings one at a
-  time;
+* the box ends: the 32-way search (nine passes) against 45 halvings one at a time;
 * whole maps against ``tests/data/fig5_golden.json``, written by the code before issue 11
   (``tests/data/fig5_golden.py``): the same curves to 1e-6 relative (the curve ends at the ends of
   the crossing set, where the triangle degenerates, are conditioned like ``sqrt(eps)``: the two
@@ -139,7 +138,7 @@ def test_region_counts_survive_pickling(maps):
     assert np.array_equal(back.stable_mask(50), rc.stable_mask(50))
 
 
-def test_box_ends_are_the_halvings_one_at_a_time():
+def test_box_ends_are_those_of_45_halvings_one_at_a_time():
     P = gadi_q(125.0)
     a0, a1, a2 = T._two_terms(P, ("d1", "d2"))
     a0s, (a1s, a2s), rho = T.scale_polys(a0, [a1, a2])
@@ -156,7 +155,7 @@ def test_box_ends_are_the_halvings_one_at_a_time():
             if inner == outer or i >= len(fam.t) - 1 and got == fam.t[-1]:
                 continue
             a, b = inner, outer
-            for _ in range(T.BOX_HALVINGS):
+            for _ in range(45):
                 m = 0.5 * (a + b)
                 x1, x2, _w = fam.point(np.array([m]), k1, k2)
                 if max(-x1[0], x1[0] - D1, -x2[0], x2[0] - D2) <= 0:

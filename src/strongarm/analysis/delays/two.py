@@ -571,52 +571,36 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return [(int(a), int(b) - 1) for a, b in zip(idx[0::2], idx[1::2])]
 
 
-#: Halvings of a base-grid step that place a crossing curve's end on the box, and how many of them
-#: one evaluation of the branches covers (every midpoint of that many levels at once).
-BOX_HALVINGS, LEVELS_PER_PASS = 45, 5
+#: A crossing curve's end on the box: the base-grid step that holds it is cut into
+#: ``BOX_SPLIT`` equal parts ``BOX_PASSES`` times (32^9 = 2^45: the bracket of 45 halvings).
+BOX_SPLIT, BOX_PASSES = 32, 9
 
 
 def _bisect_box(fam: _Family, a, b, k1, k2, D1, D2):
-    """Bisection of ``t`` between ``a`` (inside the box) and ``b`` (outside) on the branches
-    ``(k1, k2)``, :data:`BOX_HALVINGS` halvings; returns the last inside point.
+    """The box crossing of the branches ``(k1, k2)`` between ``t = a`` (inside the box) and
+    ``t = b`` (outside), to ``|b - a| / 2^45``; returns the inside end of the final bracket.
 
-    The same halvings as one midpoint at a time, evaluated :data:`LEVELS_PER_PASS` levels per
-    pass: the midpoints of every path of those levels (``2^L - 1`` per end) go through
-    :meth:`_Family.point` together, then the path the inside/outside tests choose is followed.
+    Each pass evaluates :data:`BOX_SPLIT` - 1 equally spaced points of every bracket in one call of
+    :meth:`_Family.point` and keeps the part between the last inside point before the first
+    outside one and that point (a 32-way bisection: the first crossing seen from ``a``).
     """
     n = len(a)
-    rows = np.arange(n)[:, None]
-    done = 0
-    while done < BOX_HALVINGS:
-        L = min(LEVELS_PER_PASS, BOX_HALVINGS - done)
-        allm = np.empty((n, (1 << L) - 1))
-        lo, hi = a[:, None], b[:, None]
-        for lev in range(L):
-            m = allm[:, (1 << lev) - 1:(2 << lev) - 1]
-            np.multiply(0.5, lo + hi, out=m)
-            # child 2j: m outside, interval (lo, m); child 2j + 1: m inside, interval (m, hi)
-            nlo, nhi = np.empty((n, 2 << lev)), np.empty((n, 2 << lev))
-            nlo[:, 0::2], nlo[:, 1::2] = lo, m
-            nhi[:, 0::2], nhi[:, 1::2] = m, hi
-            lo, hi = nlo, nhi
-        d1, d2, _w = fam.point(allm, k1[:, None], k2[:, None])
-        inside = np.maximum(np.maximum(-d1, d1 - D1), np.maximum(-d2, d2 - D2)) <= 0
-        j = np.zeros(n, dtype=int)
-        for lev in range(L):
-            col = (1 << lev) - 1 + j
-            ins = inside[rows[:, 0], col]
-            m = allm[rows[:, 0], col]
-            a = np.where(ins, m, a)
-            b = np.where(ins, b, m)
-            j = 2 * j + ins
-        done += L
+    rows = np.arange(n)
+    frac = np.arange(1, BOX_SPLIT) / BOX_SPLIT
+    for _ in range(BOX_PASSES):
+        m = a[:, None] + (b - a)[:, None] * frac
+        d1, d2, _w = fam.point(m, k1[:, None], k2[:, None])
+        out = np.maximum(np.maximum(-d1, d1 - D1), np.maximum(-d2, d2 - D2)) > 0
+        j = np.where(out.any(axis=1), np.argmax(out, axis=1), BOX_SPLIT - 1)  # first outside (or b)
+        ends = np.concatenate([a[:, None], m, b[:, None]], axis=1)
+        a, b = ends[rows, j], ends[rows, j + 1]
     return a
 
 
 def _clip_pieces(fam: _Family, pieces, D1, D2):
     """Parameter ranges of the pieces, each end moved to the exact box crossing.
 
-    All ends are bisected together (45 halvings of a base-grid step).  Ends at
+    All ends are refined together (:func:`_bisect_box`, to 2^-45 of a base-grid step).  Ends at
     the family's own parameter limits are seams with the next ``(k1, k2)``, or
     ``w -> 0`` on an open interval, and are kept.
     """
