@@ -201,3 +201,22 @@ def test_sweep_equals_one_map_per_value_serial_and_on_the_pool():
             assert all(np.array_equal(a, b) for a, b in zip(m.region.d2_edges, w.region.d2_edges))
             q = np.array([[0.3, 0.1], [0.9, 0.45], [0.05, 0.4]])
             assert np.array_equal(m.unstable_count(q[:, 0], q[:, 1]), w.unstable_count(q[:, 0], q[:, 1]))
+
+
+def test_a_sweep_on_the_pool_runs_in_chunks_with_the_same_maps_and_progress_per_value():
+    from strongarm.analysis.delays.sweeps import _chunk_size
+
+    assert _chunk_size(151, 1) == 1 and _chunk_size(151, 2) == 10 and _chunk_size(3, 2) == 1
+    kas = list(np.linspace(50.0, 200.0, 20))
+    serial = DS.sweep_maps(CFG, "controller.KA", kas, 1.0, 0.5, points=60)
+    steps = []
+    with PoolExecutor(2) as ex:
+        pooled = DS.sweep_maps(CFG, "controller.KA", kas, 1.0, 0.5, points=60, executor=ex,
+                               progress=lambda d, n: steps.append((d, n)))
+    assert steps[-1] == (20, 20) and all(n == 20 for _d, n in steps)
+    assert [d for d, _n in steps] == sorted({d for d, _n in steps}) and len(steps) == 10  # 10 chunks of 2
+    assert len(pooled.maps) == len(serial.maps) == 20
+    for a, b in zip(pooled.maps, serial.maps):
+        assert len(a.curves) == len(b.curves)
+        assert all(np.array_equal(c.points, d.points) for c, d in zip(a.curves, b.curves))
+        assert all(np.array_equal(x, y) for x, y in zip(a.region.counts, b.region.counts))

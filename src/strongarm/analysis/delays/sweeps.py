@@ -49,31 +49,56 @@ class TwoDelaySweep:
     maps: tuple
 
 
-def _sweep_task(shared, v):
-    """One sweep value (runs wherever the executor puts it): ``fn(builder(v), **kw)``."""
+#: Tasks per worker a sweep is cut into on a parallel executor (see :func:`_chunk_size`).
+SWEEP_TASKS_PER_WORKER = 8
+
+
+def _sweep_task(shared, vs):
+    """A chunk of sweep values (runs wherever the executor puts it): ``fn(builder(v), **kw)`` for each."""
     builder, name, kw = shared
     fn = {"single": single_delay, "two": two_delay_map}[name]
-    P = builder(float(v))
-    try:
-        return fn(P, **kw)
-    except StrongarmError as exc:
-        raise type(exc)(f"at value {v:g}: {exc.message}", exc.field) from exc
+    out = []
+    for v in vs:
+        P = builder(float(v))
+        try:
+            out.append(fn(P, **kw))
+        except StrongarmError as exc:
+            raise type(exc)(f"at value {v:g}: {exc.message}", exc.field) from exc
+    return out
+
+
+def _chunk_size(n: int, workers: int) -> int:
+    """Values per task: one in this process (the progress bar then moves per value); on ``workers``
+    processes about :data:`SWEEP_TASKS_PER_WORKER` tasks each, so the per-task cost (sending the
+    task, returning its results: about 1 ms on the local pool, more on Dask) is paid a few dozen
+    times instead of once per value, while the last task to finish -- the idle time of the other
+    workers -- is still only an eighth of a worker's share."""
+    if workers <= 1:
+        return 1
+    return max(1, -(-n // (SWEEP_TASKS_PER_WORKER * workers)))
 
 
 def _run_sweep(builder, values, progress, name, kw, executor=None):
-    """Each value a task (``executor``: :mod:`strongarm.executors`, default this process; the
-    builder must then be picklable, e.g. a module-level function or a class instance)."""
+    """The values in chunks of :func:`_chunk_size` (``executor``: :mod:`strongarm.executors`,
+    default this process; the builder must then be picklable, e.g. a module-level function or a
+    class instance).  Results in the order of the values; ``progress(done, total)`` counts values
+    as their chunk's results arrive in order."""
     if not callable(builder):
         raise ModelError("builder must be a callable value -> QPoly", "builder")
     vals = np.asarray(list(values), dtype=float)
     if vals.ndim != 1 or vals.size == 0:
         raise ModelError("values must be a non-empty 1-D sequence of numbers", "values")
-    tasks = [(float(v),) for v in vals]
     if executor is None:
         from ...executors import SerialExecutor
 
         executor = SerialExecutor()
-    out = list(executor.imap(_sweep_task, tasks, done=progress, shared=(builder, name, kw)))
+    size = _chunk_size(vals.size, int(getattr(executor, "workers", 1) or 1))
+    tasks = [(tuple(float(v) for v in vals[i:i + size]),) for i in range(0, vals.size, size)]
+    out = []
+    for chunk in executor.imap(_sweep_task, tasks, shared=(builder, name, kw)):
+        out.extend(chunk)
+        if progress is not None:
+            progress(len(out), vals.size)
     return vals, out
 
 
