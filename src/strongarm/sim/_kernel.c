@@ -13,45 +13,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define SK_OK 0
-#define SK_NOMEM 1
-
-typedef struct {
-    /* sizes */
-    int N, n, nS, nD, nK, nc, nm, nd, nrec;
-    int has_nl, has_u, cont_ctrl, digital, comp_delay;
-    int steps, ratio, record_every, Lbuf;
-    /* per-sample strides of the plant matrices (0: shared) */
-    long s_Lx, s_Ld, s_LrK, s_Lrnl, s_Lru, s_Ax, s_Bd, s_BrK, s_Brnl, s_Bru;
-    const double *Lx, *Ld, *LrK, *Lrnl, *Lru;   /* nS x n, nS x nD, nS x nK, nS, nS */
-    const double *Ax, *Bd, *BrK, *Brnl, *Bru;   /* n x n, n x nD, n x nK, n, n */
-    /* controller (shared) */
-    const double *cA, *cB, *cC, *cD;            /* continuous: nc x nc, nc x nm, nc, nm */
-    const double *dA, *dB, *dC, *dD;            /* digital:    nd x nd, nd x nm, nd, nm */
-    const int *meas_idx;                        /* nm indices into S */
-    /* known inputs at half steps: (2 steps + 1) x nK */
-    const double *R;
-    /* delays: per stage (3) and channel: start offset and 4 weights; per sample if s_delay */
-    long s_delay;
-    const int *dstart;                          /* [sample][3][nD] */
-    const double *dw;                           /* [sample][3][nD][4] */
-    const int *cidx;                            /* nD indices into S */
-    /* nonlinearity: 0 none, 1 gravity (p0 = m g l), 2 contact (K, C, y_c) */
-    int nl_kind;
-    double nl_p0, nl_p1, nl_p2;
-    int iy, iv;
-    /* command limits */
-    double lo, hi, rate;
-    int limits_active;
-    /* recording */
-    const int *rec_idx;                         /* nrec indices into S (ignored where rec_cmd) */
-    const int *rec_cmd;                         /* nrec flags: record the command */
-    /* initial conditions, per sample */
-    const double *x0, *xc0, *xd0, *Sd0, *u0;    /* N x n, N x nc, N x nd, N x nD, N */
-    /* output: T_out x N x nrec */
-    double *out;
-    int T_out;
-} sk_problem;
+#include "_kernel.h"
 
 static double clampd(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
 

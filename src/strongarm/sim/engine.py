@@ -288,7 +288,8 @@ def simulate(
     record_every : int
         Keep every k-th step in the output.
     engine : str
-        ``"auto"`` (the C kernel when built, else numpy), ``"native"`` or ``"python"``.
+        ``"auto"`` (the C kernel when built, else numpy), ``"native"``, ``"native-single"`` (a batch
+        through the one-sample-at-a-time C kernel, the reference of the lane kernel) or ``"python"``.
         A ``model.digital`` that overrides :meth:`DiscreteController.step` (a controller
         in the loop, e.g. the C runtime through :mod:`strongarm.cosim`) always runs in the
         numpy loop, which calls ``step(x, m)`` exactly once per sample, in order.
@@ -377,13 +378,13 @@ def simulate(
     # a digital controller with its own step() (e.g. the C runtime in the loop, strongarm.cosim)
     # runs in the numpy loop, which calls step(x, m) exactly once per sample, in order
     custom = dig is not None and type(dig).step is not DiscreteController.step
-    if custom and engine == "native":
+    if custom and engine in ("native", "native-single"):
         raise NotSupportedError("a controller with its own step() runs only with engine='python'", "engine")
-    use_native = not custom and (engine == "native" or (engine == "auto" and _native_ok()))
+    use_native = not custom and (engine in ("native", "native-single") or (engine == "auto" and _native_ok()))
     if use_native:
         from .native import run_native
 
-        run_native(prob, N, dt, threads=threads)
+        run_native(prob, N, dt, threads=threads, kernel="single" if engine == "native-single" else "auto")
         used = "rk4 (native kernel)"
     else:
         _loop_python(prob, pl, dt)

@@ -1,8 +1,11 @@
 """ctypes bridge to the C simulation kernel (``_kernel.c``), the fast path of the engine.
 
 :func:`run_native` takes the same prepared problem as the Python loop in
-:mod:`strongarm.sim.engine` and fills the same output array.  Samples of a
-batch are split over threads (the GIL is released while C runs).
+:mod:`strongarm.sim.engine` and fills the same output array.  A batch runs
+through the lane kernel (``_lanes.c``: several samples per pass through the
+step loop, each lane the single-run kernel's operations, bit for bit); one
+sample, or ``kernel="single"``, through ``_kernel.c``.  Samples of a batch are
+split over threads (the GIL is released while C runs).
 """
 
 from __future__ import annotations
@@ -52,6 +55,9 @@ def _lib():
     if not getattr(lib, "_sk_ready", False):
         lib.sk_run.argtypes = [C.POINTER(_Problem), C.c_int, C.c_int, C.c_double]
         lib.sk_run.restype = C.c_int
+        lib.sk_run_lanes.argtypes = [C.POINTER(_Problem), C.c_int, C.c_int, C.c_double]
+        lib.sk_run_lanes.restype = C.c_int
+        lib.sk_lanes.restype = C.c_int
         lib.sk_sizeof_problem.restype = C.c_ulong
         if lib.sk_sizeof_problem() != C.sizeof(_Problem):
             raise ModelError("the native simulation kernel does not match its Python mirror (rebuild)", "native")
@@ -64,8 +70,13 @@ def _arr(a, dtype=np.float64):
     return a
 
 
-def run_native(prob: dict, N: int, dt: float, threads: int | None = None) -> None:
-    """Run the kernel on a prepared problem (see engine._prepare); fills prob["out"]."""
+def run_native(prob: dict, N: int, dt: float, threads: int | None = None, kernel: str = "auto") -> None:
+    """Run the kernel on a prepared problem (see engine._prepare); fills prob["out"].
+
+    ``kernel``: ``"auto"`` (the lane kernel for a batch, the single-run kernel for one sample),
+    ``"lanes"`` or ``"single"`` (one sample after another: the reference the lanes are tested on)."""
+    if kernel not in ("auto", "lanes", "single"):
+        raise ValueError(f"internal: unknown kernel {kernel!r}")
     lib = _lib()
     keep = []
 
@@ -95,14 +106,18 @@ def run_native(prob: dict, N: int, dt: float, threads: int | None = None) -> Non
     if not (out.flags.c_contiguous and out.dtype == np.float64):
         raise ModelError("internal: output array layout", "native")
     P.out = out.ctypes.data_as(_dp)
-    threads = threads or min(N, os.cpu_count() or 1)
+    lanes = kernel == "lanes" or (kernel == "auto" and N >= 2)
+    run = lib.sk_run_lanes if lanes else lib.sk_run
+    W = int(lib.sk_lanes()) if lanes else 1
+    threads = min(threads or os.cpu_count() or 1, -(-N // W))
     if threads <= 1 or N < 2:
-        rc = lib.sk_run(C.byref(P), 0, N, dt)
+        rc = run(C.byref(P), 0, N, dt)
         if rc:
             raise MemoryError("the simulation kernel could not allocate its buffers")
         return
-    bounds = np.linspace(0, N, threads + 1).astype(int)
+    # whole groups of lanes per thread (a thread's last group may be short)
+    bounds = np.minimum(N, W * np.round(np.linspace(0, -(-N // W), threads + 1))).astype(int)
     with ThreadPoolExecutor(max_workers=threads) as ex:
-        rcs = list(ex.map(lambda ab: lib.sk_run(C.byref(P), int(ab[0]), int(ab[1]), dt), zip(bounds[:-1], bounds[1:])))
+        rcs = list(ex.map(lambda ab: run(C.byref(P), int(ab[0]), int(ab[1]), dt), zip(bounds[:-1], bounds[1:])))
     if any(rcs):
         raise MemoryError("the simulation kernel could not allocate its buffers")

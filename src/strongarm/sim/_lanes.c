@@ -1,0 +1,406 @@
+/*
+ * strongarm batch kernel: the RK4 loop of _kernel.c (sk_run) over SK_LANES samples per pass
+ * through the step loop.
+ *
+ * Why lanes rather than one sample after another: one sample's step is a chain of short dot
+ * products (4 states and 11 signals for the Gadi system), each addition waiting for the one
+ * before; with SK_LANES independent samples side by side every operation becomes a loop over
+ * the lanes (innermost, unit stride), which the compiler turns into SIMD instructions and the
+ * processor pipelines.  The samples of a group share the time grid, the known inputs, the
+ * controller (the Python side checks it) and the step count; their plant matrices, delays
+ * (ring-buffer taps and weights), initial states and commands are per lane.
+ *
+ * Each lane performs exactly the operations of sk_run on its sample, in the same order (no
+ * reassociation: -ffp-contract=off, no fast-math), so the results are the single-run kernel's
+ * bit for bit; tests compare them.  A group shorter than SK_LANES (the end of a range) repeats
+ * its last sample in the spare lanes, which write nothing.
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "_kernel.h"
+
+#pragma GCC optimize("O3")
+
+#define W SK_LANES
+#define LANE for (int l = 0; l < W; ++l)
+/* inlined into each build of sk_run_lanes (so the AVX2 one runs AVX2 throughout) */
+#define HOT static inline __attribute__((always_inline))
+
+HOT double clampd(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
+
+/* the same as _kernel.c limit() */
+HOT double limit1(const sk_problem *P, double u, double u_prev, double dt, int have_prev) {
+    if (!P->limits_active) return u;
+    u = clampd(u, P->lo, P->hi);
+    if (isfinite(P->rate) && have_prev) {
+        double step = P->rate * dt;
+        u = clampd(u, u_prev - step, u_prev + step);
+    }
+    return u;
+}
+
+/* the same as _kernel.c f_nl() */
+HOT double f_nl1(const sk_problem *P, double y, double v) {
+    if (P->nl_kind == 1) return -P->nl_p0 * cos(y);
+    if (P->nl_kind == 2) {
+        double pen = y - P->nl_p2;
+        double push = P->nl_p0 * pen + P->nl_p1 * v;
+        if (pen > 0) return -(push > 0 ? push : 0.0);
+        return 0.0;
+    }
+    return 0.0;
+}
+
+/* plant matrices of a group, element-major: M[e * W + lane] */
+typedef struct {
+    double *Lx, *Ld, *LrK, *Lrnl, *Lru, *Ax, *Bd, *BrK, *Brnl, *Bru;
+} lane_mats;
+
+/* y[i] += (sum_j M[i][j] v[j]) per lane; M per lane (r x c elements), v per lane */
+HOT void mv_ll(double *y, const double *M, const double *v, int r, int c) {
+    for (int i = 0; i < r; ++i) {
+        double acc[W];
+        LANE acc[l] = 0.0;
+        const double *row = M + (long)i * c * W;
+        for (int j = 0; j < c; ++j) LANE acc[l] += row[j * W + l] * v[j * W + l];
+        LANE y[i * W + l] += acc[l];
+    }
+}
+
+/* M per lane, v shared (the known inputs) */
+HOT void mv_ls(double *y, const double *M, const double *v, int r, int c) {
+    for (int i = 0; i < r; ++i) {
+        double acc[W];
+        LANE acc[l] = 0.0;
+        const double *row = M + (long)i * c * W;
+        for (int j = 0; j < c; ++j) LANE acc[l] += row[j * W + l] * v[j];
+        LANE y[i * W + l] += acc[l];
+    }
+}
+
+/* M shared (the controller, r x c row-major), v per lane */
+HOT void mv_sl(double *y, const double *M, const double *v, int r, int c) {
+    for (int i = 0; i < r; ++i) {
+        double acc[W];
+        LANE acc[l] = 0.0;
+        const double *row = M + (long)i * c;
+        for (int j = 0; j < c; ++j) LANE acc[l] += row[j] * v[j * W + l];
+        LANE y[i * W + l] += acc[l];
+    }
+}
+
+/* one signal row per lane (_kernel.c signal_row) into out[W] */
+HOT void row_v(const sk_problem *P, const lane_mats *M, int i, const double *x, const double *Sd,
+                  const double *Rk, double *out) {
+    int n = P->n, nD = P->nD, nK = P->nK;
+    double a[W], v[W];
+    LANE a[l] = 0.0;
+    const double *lx = M->Lx + (long)i * n * W;
+    for (int j = 0; j < n; ++j) LANE a[l] += lx[j * W + l] * x[j * W + l];
+    LANE v[l] = 0.0 + a[l];
+    if (nD) {
+        double b[W];
+        LANE b[l] = 0.0;
+        const double *ld = M->Ld + (long)i * nD * W;
+        for (int j = 0; j < nD; ++j) LANE b[l] += ld[j * W + l] * Sd[j * W + l];
+        LANE v[l] += b[l];
+    }
+    if (nK) {
+        double c[W];
+        LANE c[l] = 0.0;
+        const double *lr = M->LrK + (long)i * nK * W;
+        for (int j = 0; j < nK; ++j) LANE c[l] += lr[j * W + l] * Rk[j];
+        LANE v[l] += c[l];
+    }
+    LANE out[l] = v[l];
+}
+
+HOT void add_row(double *S, const double *L, int r, const double *f) {
+    LANE S[r * W + l] += L[r * W + l] * f[l];
+}
+
+/* _kernel.c evaluate(), per lane: the same rows, the same operations in the same order */
+HOT void evaluate_v(const sk_problem *P, const lane_mats *M, const double *x, const double *xc,
+                       const double *Sd, const double *Rk, const double *u_held, const double *u_prev,
+                       int have_prev, double dt, double *S, double *xd, double *xcd, double *u_out,
+                       double *meas, int full) {
+    int nS = P->nS, n = P->n;
+    if (full == 1) {
+        for (int i = 0; i < nS; ++i) row_v(P, M, i, x, Sd, Rk, S + (long)i * W);
+    } else if (full == 2) {
+        for (int j = 0; j < P->nD; ++j) row_v(P, M, P->cidx[j], x, Sd, Rk, S + (long)P->cidx[j] * W);
+        if (P->has_nl) {
+            row_v(P, M, P->iy, x, Sd, Rk, S + (long)P->iy * W);
+            row_v(P, M, P->iv, x, Sd, Rk, S + (long)P->iv * W);
+        }
+        for (int j = 0; j < P->nm; ++j) row_v(P, M, P->meas_idx[j], x, Sd, Rk, S + (long)P->meas_idx[j] * W);
+    } else {
+        if (P->has_nl) {
+            row_v(P, M, P->iy, x, Sd, Rk, S + (long)P->iy * W);
+            row_v(P, M, P->iv, x, Sd, Rk, S + (long)P->iv * W);
+        }
+        if (P->cont_ctrl)
+            for (int j = 0; j < P->nm; ++j) row_v(P, M, P->meas_idx[j], x, Sd, Rk, S + (long)P->meas_idx[j] * W);
+    }
+    double fnl[W];
+    LANE fnl[l] = 0.0;
+    if (P->has_nl) {
+        LANE fnl[l] = f_nl1(P, S[P->iy * W + l], S[P->iv * W + l]);
+        if (full == 1) {
+            for (int i = 0; i < nS; ++i) add_row(S, M->Lrnl, i, fnl);
+        } else {
+            if (full == 2)
+                for (int j = 0; j < P->nD; ++j) add_row(S, M->Lrnl, P->cidx[j], fnl);
+            if (full == 2 || P->cont_ctrl)
+                for (int j = 0; j < P->nm; ++j) add_row(S, M->Lrnl, P->meas_idx[j], fnl);
+        }
+    }
+    double u[W];
+    LANE u[l] = u_held[l];
+    if (P->cont_ctrl) {
+        int nm = P->nm, nc = P->nc;
+        for (int j = 0; j < nm; ++j) LANE meas[j * W + l] = S[P->meas_idx[j] * W + l];
+        double ucmd[W];
+        LANE ucmd[l] = 0.0;
+        for (int j = 0; j < nc; ++j) LANE ucmd[l] += P->cC[j] * xc[j * W + l];
+        for (int j = 0; j < nm; ++j) LANE ucmd[l] += P->cD[j] * meas[j * W + l];
+        if (P->has_u) {
+            double b[W];
+            LANE b[l] = 0.0;
+            for (int j = 0; j < nm; ++j) LANE b[l] += P->cD[j] * M->Lru[P->meas_idx[j] * W + l];
+            LANE if (b[l] != 0.0) ucmd[l] = ucmd[l] / (1.0 - b[l]);
+        }
+        LANE u[l] = limit1(P, ucmd[l], u_prev[l], dt, have_prev);
+        if (P->has_u)
+            for (int j = 0; j < nm; ++j) {
+                const double *lru = M->Lru + (long)P->meas_idx[j] * W;
+                LANE if (lru[l] != 0.0) meas[j * W + l] += lru[l] * u[l];
+            }
+        for (int i = 0; i < nc * W; ++i) xcd[i] = 0.0;
+        mv_sl(xcd, P->cA, xc, nc, nc);
+        mv_sl(xcd, P->cB, meas, nc, nm);
+    }
+    if (P->has_u && full == 1)
+        for (int i = 0; i < nS; ++i) add_row(S, M->Lru, i, u);
+    else if (P->has_u && full == 2)
+        for (int j = 0; j < P->nD; ++j) add_row(S, M->Lru, P->cidx[j], u);
+    for (int i = 0; i < n * W; ++i) xd[i] = 0.0;
+    mv_ll(xd, M->Ax, x, n, n);
+    if (P->nD) mv_ll(xd, M->Bd, Sd, n, P->nD);
+    if (P->nK) mv_ls(xd, M->BrK, Rk, n, P->nK);
+    if (P->has_nl)
+        for (int i = 0; i < n; ++i) add_row(xd, M->Brnl, i, fnl);
+    if (P->has_u)
+        for (int i = 0; i < n; ++i) add_row(xd, M->Bru, i, u);
+    LANE u_out[l] = u[l];
+}
+
+static void *lalloc(size_t count, size_t size, void **list, int *nlist) {
+    void *p = calloc(count > 0 ? count : 1, size);
+    list[(*nlist)++] = p;
+    return p;
+}
+
+/* dst[e * W + l] = src[sid[l] * stride + e] for e < count (stride 0: one set for every lane) */
+static void gather(double *dst, const double *src, long stride, long count, const int *sid) {
+    for (long e = 0; e < count; ++e) LANE dst[e * W + l] = src[(long)sid[l] * stride + e];
+}
+
+/* Where the compiler and the C library can dispatch at load time (GCC, x86-64 Linux), the loop
+ * is also built for AVX2 (four lanes per instruction instead of two) and the processor's best
+ * is chosen.  AVX2 without FMA performs the same IEEE operations: the results do not change. */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define SK_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define SK_CLONES
+#endif
+
+/* Samples [i0, i1) of the batch, SK_LANES at a time; fills P->out like sk_run. */
+SK_CLONES int sk_run_lanes(const sk_problem *P, int i0, int i1, double dt) {
+    int n = P->n, nS = P->nS, nD = P->nD, nc = P->nc, nd = P->nd, nm = P->nm, nK = P->nK;
+    void *mem[48];
+    int nmem = 0;
+#define DBL(count) ((double *)lalloc((size_t)(count) * W, sizeof(double), mem, &nmem))
+    double *x = DBL(n), *xt = DBL(n), *k1 = DBL(n), *k2 = DBL(n), *k3 = DBL(n), *k4 = DBL(n);
+    double *xc = DBL(nc), *xcs = DBL(nc), *kc1 = DBL(nc), *kc2 = DBL(nc), *kc3 = DBL(nc), *kc4 = DBL(nc);
+    double *S = DBL(nS), *St = DBL(nS), *Sd1 = DBL(nD), *Sd2 = DBL(nD), *Sd3 = DBL(nD);
+    double *meas = DBL(nm), *dm = DBL(nm), *xdig = DBL(nd), *xdn = DBL(nd);
+    /* the history ring, its Lbuf rows stored twice (row r and r + Lbuf): four consecutive
+     * taps never wrap */
+    double *hist = DBL(2 * (long)P->Lbuf * (nD ? nD : 1));
+    double *dwl = DBL(3 * nD * 4);
+    int *dsl = (int *)lalloc((size_t)(3 * nD) * W, sizeof(int), mem, &nmem);
+    lane_mats M;
+    long cnt[10] = {(long)nS * n, (long)nS * nD, (long)nS * nK, P->has_nl ? nS : 0, P->has_u ? nS : 0,
+                    (long)n * n, (long)n * nD, (long)n * nK, P->has_nl ? n : 0, P->has_u ? n : 0};
+    const double *src[10] = {P->Lx, P->Ld, P->LrK, P->Lrnl, P->Lru, P->Ax, P->Bd, P->BrK, P->Brnl, P->Bru};
+    long str[10] = {P->s_Lx, P->s_Ld, P->s_LrK, P->s_Lrnl, P->s_Lru, P->s_Ax, P->s_Bd, P->s_BrK, P->s_Brnl, P->s_Bru};
+    double **dst[10] = {&M.Lx, &M.Ld, &M.LrK, &M.Lrnl, &M.Lru, &M.Ax, &M.Bd, &M.BrK, &M.Brnl, &M.Bru};
+    for (int k = 0; k < 10; ++k) *dst[k] = DBL(cnt[k]);
+#undef DBL
+    for (int i = 0; i < nmem; ++i)
+        if (!mem[i]) {
+            for (int j = 0; j < nmem; ++j) free(mem[j]);
+            return SK_NOMEM;
+        }
+    long Lbuf = P->Lbuf, hstride = (long)nD * W;
+    for (int g = i0; g < i1; g += W) {
+        int sid[W], alive[W], ring[W];
+        LANE {
+            sid[l] = g + l < i1 ? g + l : i1 - 1;
+            alive[l] = g + l < i1; /* spare lanes write nothing */
+        }
+        for (int k = 0; k < 10; ++k) gather(*dst[k], src[k], str[k], cnt[k], sid);
+        long sdel = P->s_delay;
+        for (int k = 0; k < 3 * nD; ++k) LANE dsl[k * W + l] = P->dstart[(long)sid[l] * sdel * 3 * nD + k];
+        for (int k = 0; k < 3 * nD * 4; ++k) LANE dwl[k * W + l] = P->dw[(long)sid[l] * sdel * 3 * nD * 4 + k];
+        /* the ring shortcut of sk_run, decided per sample as there */
+        int fast = 1, minstart = 0;
+        LANE {
+            ring[l] = 1;
+            for (int k = 0; k < 3 * nD; ++k) {
+                if (-(long)dsl[k * W + l] >= Lbuf) ring[l] = 0;
+                if (dsl[k * W + l] < minstart) minstart = dsl[k * W + l];
+                if (dsl[k * W + l] > -3) fast = 0; /* the engine's taps end 3 rows back or more */
+            }
+            if (!ring[l]) fast = 0;
+        }
+        gather(x, P->x0, n, n, sid);
+        if (nc) gather(xc, P->xc0, nc, nc, sid);
+        if (nd) gather(xdig, P->xd0, nd, nd, sid);
+        for (int j = 0; j < nD; ++j) LANE hist[j * W + l] = hist[(Lbuf * nD + j) * W + l] = P->Sd0[(long)sid[l] * nD + j];
+        double u[W], u_prev[W], pending[W], ucur[W], uu[W];
+        LANE u[l] = P->has_u ? P->u0[sid[l]] : 0.0;
+        LANE u_prev[l] = pending[l] = u[l];
+        int have_prev = P->has_u ? 1 : 0;
+        int k_out = 0;
+        long row = 0; /* step % Lbuf */
+        double *Sds[3] = {Sd1, Sd2, Sd3};
+        for (int step = 0; step <= P->steps; ++step, row = (row + 1 == Lbuf) ? 0 : row + 1) {
+            const double *Rk0 = P->R + (long)(2 * step) * nK;
+            if (fast && step + minstart >= 0) {
+                /* every tap lies in the past (no clamping): rows base .. base + 3 of the doubled
+                 * ring, base = row + start wrapped once (the rows sk_run reads, the same sums) */
+                for (int st = 0; st < 3; ++st)
+                    for (int j = 0; j < nD; ++j) {
+                        const int *start = dsl + (st * nD + j) * W;
+                        const double *w = dwl + (long)(st * nD + j) * 4 * W;
+                        LANE {
+                            long base = row + start[l];
+                            if (base < 0) base += Lbuf;
+                            const double *h = hist + (base * nD + j) * W + l;
+                            double acc = 0.0;
+                            acc += h[0] * w[l];
+                            acc += h[hstride] * w[W + l];
+                            acc += h[2 * hstride] * w[2 * W + l];
+                            acc += h[3 * hstride] * w[3 * W + l];
+                            Sds[st][j * W + l] = acc;
+                        }
+                    }
+            } else {
+                for (int st = 0; st < 3; ++st)
+                    for (int j = 0; j < nD; ++j) {
+                        const int *start = dsl + (st * nD + j) * W;
+                        const double *w = dwl + (long)(st * nD + j) * 4 * W;
+                        LANE {
+                            double acc = 0.0;
+                            for (int q = 0; q < 4; ++q) {
+                                long idx = (long)step + start[l] + q;
+                                if (idx < 0) idx = 0;
+                                if (idx > step) idx = step;
+                                long r;
+                                if (ring[l]) {
+                                    r = row - (step - idx);
+                                    if (r < 0) r += Lbuf;
+                                } else {
+                                    r = idx % Lbuf;
+                                }
+                                acc += hist[(r * nD + j) * W + l] * w[q * W + l];
+                            }
+                            Sds[st][j * W + l] = acc;
+                        }
+                    }
+            }
+            if (P->digital && step % P->ratio == 0) {
+                evaluate_v(P, &M, x, xc, Sd1, Rk0, u, u_prev, have_prev, dt, St, k1, kc1, uu, meas, 1);
+                for (int j = 0; j < nm; ++j) LANE dm[j * W + l] = St[P->meas_idx[j] * W + l];
+                double ucmd[W];
+                LANE ucmd[l] = 0.0;
+                for (int j = 0; j < nd; ++j) LANE ucmd[l] += P->dC[j] * xdig[j * W + l];
+                for (int j = 0; j < nm; ++j) LANE ucmd[l] += P->dD[j] * dm[j * W + l];
+                for (int i = 0; i < nd * W; ++i) xdn[i] = 0.0;
+                mv_sl(xdn, P->dA, xdig, nd, nd);
+                mv_sl(xdn, P->dB, dm, nd, nm);
+                memcpy(xdig, xdn, sizeof(double) * nd * W);
+                LANE {
+                    double c = limit1(P, ucmd[l], u_prev[l], dt * P->ratio, have_prev);
+                    double unew;
+                    if (P->comp_delay) {
+                        unew = pending[l];
+                        pending[l] = c;
+                    } else {
+                        unew = c;
+                    }
+                    u_prev[l] = unew;
+                    u[l] = unew;
+                }
+                have_prev = 1;
+            }
+            int rec_now = (step % P->record_every == 0) || (step == P->steps);
+            evaluate_v(P, &M, x, xc, Sd1, Rk0, u, u_prev, have_prev, dt, S, k1, kc1, ucur, meas, rec_now ? 1 : 2);
+            if (P->cont_ctrl) {
+                LANE u_prev[l] = ucur[l];
+                have_prev = 1;
+            }
+            for (int j = 0; j < nD; ++j)
+                LANE hist[(row * nD + j) * W + l] = hist[((row + Lbuf) * nD + j) * W + l] = S[P->cidx[j] * W + l];
+            if (step % P->record_every == 0 && k_out < P->T_out) {
+                LANE if (alive[l]) {
+                    double *o = P->out + ((long)k_out * P->N + g + l) * P->nrec;
+                    for (int j = 0; j < P->nrec; ++j) o[j] = P->rec_cmd[j] ? ucur[l] : S[P->rec_idx[j] * W + l];
+                }
+                ++k_out;
+            }
+            if (step == P->steps) break;
+            int live = 0;
+            LANE if (alive[l]) {
+                int finite = 1;
+                for (int i = 0; i < n; ++i)
+                    if (!isfinite(x[i * W + l])) finite = 0;
+                if (!finite) {
+                    /* as sk_run: the rest of this sample's record is NaN, and it writes no more */
+                    for (int k = k_out; k < P->T_out; ++k) {
+                        double *o = P->out + ((long)k * P->N + g + l) * P->nrec;
+                        for (int j = 0; j < P->nrec; ++j) o[j] = NAN;
+                    }
+                    alive[l] = 0;
+                } else {
+                    ++live;
+                }
+            }
+            if (!live) break;
+            const double *Rh = P->R + (long)(2 * step + 1) * nK;
+            const double *Re = P->R + (long)(2 * step + 2) * nK;
+            double h2 = 0.5 * dt;
+            for (int i = 0; i < n * W; ++i) xt[i] = x[i] + h2 * k1[i];
+            for (int i = 0; i < nc * W; ++i) xcs[i] = xc[i] + h2 * kc1[i];
+            evaluate_v(P, &M, xt, nc ? xcs : xc, Sd2, Rh, u, u_prev, have_prev, dt, St, k2, kc2, uu, meas, 0);
+            for (int i = 0; i < n * W; ++i) xt[i] = x[i] + h2 * k2[i];
+            for (int i = 0; i < nc * W; ++i) xcs[i] = xc[i] + h2 * kc2[i];
+            evaluate_v(P, &M, xt, nc ? xcs : xc, Sd2, Rh, u, u_prev, have_prev, dt, St, k3, kc3, uu, meas, 0);
+            for (int i = 0; i < n * W; ++i) xt[i] = x[i] + dt * k3[i];
+            for (int i = 0; i < nc * W; ++i) xcs[i] = xc[i] + dt * kc3[i];
+            evaluate_v(P, &M, xt, nc ? xcs : xc, Sd3, Re, u, u_prev, have_prev, dt, St, k4, kc4, uu, meas, 0);
+            double c6 = dt / 6.0;
+            for (int i = 0; i < n * W; ++i) x[i] = x[i] + c6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
+            for (int i = 0; i < nc * W; ++i) xc[i] = xc[i] + c6 * (kc1[i] + 2 * kc2[i] + 2 * kc3[i] + kc4[i]);
+        }
+    }
+    for (int j = 0; j < nmem; ++j) free(mem[j]);
+    return SK_OK;
+}
+
+/* for the Python side: the number of lanes */
+int sk_lanes(void) { return W; }
