@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, ModelError
+from ..errors import ConfigError
 from .engine import Batch, simulate
 from .summary import summarize_batch
 
@@ -161,6 +161,10 @@ def draw_parameters(seed: int, spreads, samples: int, a: int, b: int) -> dict:
     return out
 
 
+#: Settings every sample of a batch shares (a spread of one is refused).
+_SHARED_SETTINGS = ("simulation.duration", "simulation.dt", "simulation.Ts", "simulation.method")
+
+
 def _plan(cfg, samples, spreads, seed, duration, dt, input_spec, Ts, chunk, record_every) -> dict:
     """Every argument of a batch checked (before any process is started): the shared job and the chunks."""
     from .run import _number, config_input, config_load, settings
@@ -189,8 +193,13 @@ def _plan(cfg, samples, spreads, seed, duration, dt, input_spec, Ts, chunk, reco
     elif isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise ConfigError(f"must be a positive integer, got {chunk!r}", "chunk")
     human, load = config_input(cfg, input_spec), config_load(cfg)
+    for p, _, _ in parsed:
+        if p in _SHARED_SETTINGS:
+            raise ConfigError("cannot be spread: every sample of a batch runs on one time grid with one "
+                              "controller sample time (run separate batches instead)", f"--spread {p}")
     job = dict(cfg=cfg, spreads=tuple(parsed), seed=int(seed), samples=samples, Ts=Ts, st=st, human=human,
-               load=load, duration=duration, dt=dt, record_every=record_every, dt_field=dt_field)
+               load=load, duration=duration, dt=dt, record_every=record_every, dt_field=dt_field,
+               input_spec=input_spec)
     return dict(job=job, bounds=chunk_bounds(samples, int(chunk)), chunk=int(chunk), parsed=parsed,
                 duration=duration, dt=dt)
 
@@ -229,9 +238,13 @@ def run_batch(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None,
     done = None if progress is None else (lambda k, n: progress(min(samples, k * int(chunk)), samples))
     keep = out is None
     acc = _Accumulator(keep)
+    fallback: list[str] = []
     writer = None if out is None else _TableWriter(Path(out))
     try:
-        for (a, b), (params, cols) in zip(bounds, executor.imap(_chunk_task, tasks, done=done, shared=job)):
+        for (a, b), res in zip(bounds, executor.imap(_chunk_task, tasks, done=done, shared=job)):
+            params, cols = res[0], res[1]
+            if len(res) > 2:
+                fallback.append(res[2])
             if writer is not None:
                 writer.write(a, params, cols)
             acc.add(params, cols)
@@ -258,7 +271,11 @@ def run_batch(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None,
         wall_time_s=time.perf_counter() - t0,
         notes=list(executor.notes) + [
                "each sample is judged by its run's own evidence (3 time constants of its growth rate in the "
-               "window); batches are not cross-checked with the rightmost roots (a single run is)"],
+               "window); batches are not cross-checked with the rightmost roots (a single run is)"]
+        + (["batch kernel: samples that share one loop ran " + f"{_lanes()} per pass through the step loop of the "
+            "C lane kernel (each its own plant matrices and delays)"] if len(fallback) < len(bounds) else [])
+        + (fallback if len(fallback) <= 3 else fallback[:2] + [f"... and {len(fallback) - 2} more task(s) of "
+                                                               "samples ran one at a time for the same reason"]),
     )
     if acc.ratio.n:
         summary["steady_ratio_f_en_f_eh"] = acc.ratio.stats()
@@ -310,7 +327,9 @@ class _Accumulator:
 def _chunk_task(job: dict, a: int, b: int, threads):
     """One task: draw, build, run and summarise samples [a, b); returns (parameters, columns)."""
     params = draw_parameters(job["seed"], job["spreads"], job["samples"], a, b)
-    return params, _chunk(dict(job, params=params, offset=a), 0, b - a, threads)
+    cols = _chunk(dict(job, params=params, offset=a), 0, b - a, threads)
+    note = cols.pop("_note", None)
+    return (params, cols) if note is None else (params, cols, note)
 
 
 def _sample_config(cfg, params: dict, i: int):
@@ -346,8 +365,7 @@ def _delay_only_taus(job: dict, ref, a: int, b: int):
         last = config_model(_sample_config(cfg, params, b - 1), job["Ts"])
         same = all(np.array_equal(getattr(last.plant, k), getattr(ref.plant, k))
                    for k in ("Lx", "Ld", "Lr", "Ax", "Bd", "Br"))
-        if (not same or last.plant.signals != ref.plant.signals or last.plant.delayed != ref.plant.delayed
-                or last.plant.inputs != ref.plant.inputs
+        if (not same or not _same_loop(last, ref)
                 or not np.array_equal(last.plant.delay_seconds(last.delays), taus[-1])):
             return None
     return taus
@@ -386,11 +404,50 @@ def _check_delay_range(cfg, path: str, lo: float, hi: float, dt: float, dt_field
                 f"--spread {path}")
 
 
+def _same_loop(m, ref) -> bool:
+    """Does model ``m`` differ from ``ref`` only in its plant matrices and delays?  The batch
+    kernel takes everything else (controller, its discretisation, the nonlinear load, limits,
+    constant load, the model's structure) from one model of the chunk."""
+    P, R = m.plant, ref.plant
+    if (P.signals != R.signals or P.inputs != R.inputs or P.delayed != R.delayed or P.n != R.n
+            or P.delay_names != R.delay_names):
+        return False
+    if (m.family, m.human_input, m.command, tuple(m.meas), list(m.record), m.nonlinear, m.limits, m.load, m.Ts,
+            bool(m.computation_delay)) != (ref.family, ref.human_input, ref.command, tuple(ref.meas), list(ref.record),
+                                           ref.nonlinear, ref.limits, ref.load, ref.Ts, bool(ref.computation_delay)):
+        return False
+    if (m.controller is None) != (ref.controller is None) or (m.digital is None) != (ref.digital is None):
+        return False
+    if m.controller is not None:
+        C, D = m.controller, ref.controller
+        if C.signals != D.signals or C.inputs != D.inputs or not all(
+                np.array_equal(getattr(C, k), getattr(D, k)) for k in ("Lx", "Ld", "Lr", "Ax", "Bd", "Br")):
+            return False
+    if m.digital is not None:
+        if not all(np.array_equal(getattr(m.digital, k), getattr(ref.digital, k)) for k in ("Ad", "Bd", "Cd", "Dd")):
+            return False
+    return True
+
+
+#: Why a chunk ran sample by sample (the batch's notes say so).
+_FALLBACK_NOTE = ("samples {first}..{last}: {why}; they ran one at a time on the single-run path (each its own model "
+                  "and inputs, the one-sample C kernel)")
+
+
 def _chunk(job: dict, a: int, b: int, threads):
-    """Build, run and summarise samples [a, b) (runs in a worker process)."""
+    """Build, run and summarise samples [a, b) (runs in a worker process).
+
+    The samples share one run of the batch kernel when they differ only in their plant matrices
+    and delays (:func:`_same_loop`); otherwise (a spread of a controller gain with a sampled or
+    limited controller, of a nonlinear load's parameter, of the input, or one that changes the
+    model's order) each runs on its own (:func:`_single_runs`), and the returned columns carry
+    the reason under the key ``"_note"``."""
     from .run import config_model
 
     cfg, params, st = job["cfg"], job["params"], job["st"]
+    if any(p.startswith("simulation.") for p in params):
+        return _single_runs(job, a, b, threads, "a spread of a [simulation] setting (input, load, limits, "
+                            "initial state) changes what drives each sample")
     first = config_model(_sample_config(cfg, params, a), job["Ts"])
     shared = _delay_only_taus(job, first, a, b) if job.get("share_delays", True) else None
     if shared is not None:
@@ -400,27 +457,69 @@ def _chunk(job: dict, a: int, b: int, threads):
         models = [first] + [config_model(_sample_config(cfg, params, i), job["Ts"]) for i in range(a + 1, b)]
         ref = models[0]
         for m in models[1:]:
-            if (m.plant.signals != ref.plant.signals or m.plant.inputs != ref.plant.inputs
-                    or m.plant.delayed != ref.plant.delayed or m.plant.n != ref.plant.n):
-                raise ModelError("the samples do not share one model structure (a parameter changes the "
-                                 "model's order); narrow the spread", "--spread")
+            if not _same_loop(m, ref):
+                return _single_runs(job, a, b, threads, "the samples do not share one loop (a spread parameter "
+                                    "changes the controller, the nonlinear load, the limits or the model's order)",
+                                    models)
         stack = lambda name: np.stack([getattr(m.plant, name) for m in models])  # noqa: E731
         taus = np.stack([m.plant.delay_seconds(m.delays) for m in models])
-    pos = taus[taus > 0]
-    if pos.size and float(np.min(pos)) < job["dt"] * (1 - 1e-12):
-        # a spread that reaches delays shorter than the step (the range ends were checked up front)
-        i = a + int(np.argmin(np.where(taus > 0, taus, np.inf)) // max(taus.shape[1], 1))
-        raise ConfigError(
-            f"sample {job.get('offset', 0) + i} ({', '.join(f'{p} = {params[p][i]:.6g}' for p in params)}) has a delay of "
-            f"{float(np.min(pos)):.3g} s, shorter than the integration step dt = {job['dt']:g} s "
-            f"({job.get('dt_field', '--dt')}); narrow the spread or lower dt", "--spread " + ", ".join(params))
+    _check_sample_delays(job, taus, a)
     mats = [stack(k) for k in ("Lx", "Ld", "Lr", "Ax", "Bd", "Br")]
     if shared is not None:
         mats = [np.broadcast_to(M, (b - a,) + M.shape[1:]) for M in mats]
     batch = Batch(b - a, *mats, taus)
     res = simulate(ref, job["human"], job["load"], duration=job["duration"], dt=job["dt"], initial=st["initial"],
-                   batch=batch, record_every=job["record_every"], threads=threads)
+                   batch=batch, record_every=job["record_every"], threads=threads, engine=job.get("engine", "auto"))
     return summarize_batch(res)
+
+
+def _check_sample_delays(job: dict, taus: np.ndarray, a: int) -> None:
+    """A spread that reaches delays shorter than the step (the range ends were checked up front)."""
+    params = job["params"]
+    pos = taus[taus > 0]
+    if pos.size and float(np.min(pos)) < job["dt"] * (1 - 1e-12):
+        i = a + int(np.argmin(np.where(taus > 0, taus, np.inf)) // max(taus.shape[1], 1))
+        raise ConfigError(
+            f"sample {job.get('offset', 0) + i} ({', '.join(f'{p} = {params[p][i]:.6g}' for p in params)}) has a delay of "
+            f"{float(np.min(pos)):.3g} s, shorter than the integration step dt = {job['dt']:g} s "
+            f"({job.get('dt_field', '--dt')}); narrow the spread or lower dt", "--spread " + ", ".join(params))
+
+
+def _single_runs(job: dict, a: int, b: int, threads, why: str, models=None) -> dict:
+    """Samples [a, b) one at a time: each its own config, model, input, load and initial state,
+    through the single-run kernel; the columns of :func:`summarize_batch`, and ``"_note"``."""
+    from .engine import SimResult
+    from .run import config_input, config_load, config_model, settings
+
+    cfg, params = job["cfg"], job["params"]
+    parts = []
+    for k, i in enumerate(range(a, b)):
+        c = _sample_config(cfg, params, i)
+        m = models[k] if models is not None else config_model(c, job["Ts"])
+        _check_sample_delays(job, m.plant.delay_seconds(m.delays)[None, :], i)
+        sim_cfg = any(p.startswith("simulation.") for p in params)
+        human = config_input(c, job.get("input_spec")) if sim_cfg else job["human"]
+        load = config_load(c) if sim_cfg else job["load"]
+        initial = settings(c)["initial"] if sim_cfg else job["st"]["initial"]
+        r = simulate(m, human, load, duration=job["duration"], dt=job["dt"], initial=initial,
+                     record_every=job["record_every"], threads=1)
+        one = SimResult(r.t, {k2: v[:, None] for k2, v in r.signals.items()}, r.inputs, r.settle_time, r.dt,
+                        r.method, r.notes, r.input_period)
+        parts.append(summarize_batch(one))
+    cols = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    off = job.get("offset", 0)
+    cols["_note"] = _FALLBACK_NOTE.format(first=off + a, last=off + b - 1, why=why)
+    return cols
+
+
+def _lanes() -> int | str:
+    """Samples per pass of the lane kernel (``"several"`` without the native library)."""
+    try:
+        from ..native import library
+
+        return int(library().sk_lanes())
+    except Exception:  # noqa: BLE001 - the numpy engine runs the whole batch at once
+        return "several"
 
 
 def _row(i: int, values) -> list:
