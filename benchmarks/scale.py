@@ -12,13 +12,21 @@ Figures printed side by side with their baseline (the local process pool, today'
 2. Throughput per worker with 1 and 2 workers on the separate scheduler (scaling efficiency).
 3. From those figures, the projected time of 1,000,000 people on 50 workers -- a projection from
    this host's per-worker throughput and efficiency, not a measurement.
-4. ``--memory``: the peak resident memory (ru_maxrss of a fresh process) of a streamed batch
+4. ``--kernel``: the batch kernel (8 samples per pass through the step loop) against the previous
+   per-sample path (the baseline: every sample through the one-sample C kernel; run on
+   ``--baseline-samples`` of the batch and extrapolated, labelled so) and the issue's target.
+5. ``--memory-1e6``: the peak resident memory of a real streamed batch of 10^4, 10^5 and 10^6
+   samples (0.05 s runs, a delay spread, serial executor, a fresh process each): it must not grow
+   with N.
+6. ``--memory``: the peak resident memory (ru_maxrss of a fresh process) of a streamed batch
    (``-o``, serial executor, chunks of CHUNK_MAX samples) for growing N with a tiny run (0.02 s),
    and of the streaming pipeline
    alone (executor, ordered table writer, exact streamed statistics) up to 1,000,000 rows fed
    with synthetic chunk results.
 
     python benchmarks/scale.py [--samples 10000] [--duration 10] [--memory] [--skip-dask]
+    python benchmarks/scale.py --kernel [--baseline-samples 2000]
+    python benchmarks/scale.py --memory-1e6
 
 Every server started here binds to 127.0.0.1 and is stopped by its PID.
 """
@@ -45,14 +53,48 @@ def _env():
     return env
 
 
-def _batch(executor, samples, duration, out, chunk=None):
+def _batch(executor, samples, duration, out, chunk=None, kernel="lanes", spreads=SPREADS):
     from strongarm.config import load_example
     from strongarm.sim.batch import run_batch
 
     cfg = load_example("gadi2013", sets=["human.d1=0.12", "human.d2=0.1"])
     t = time.perf_counter()
-    res = run_batch(cfg, samples, SPREADS, seed=1, duration=duration, executor=executor, out=out, chunk=chunk)
+    res = run_batch(cfg, samples, spreads, seed=1, duration=duration, executor=executor, out=out, chunk=chunk,
+                    kernel=kernel)
     return time.perf_counter() - t, res.summary["chunks"]
+
+
+def _load():
+    return "load average " + ", ".join(f"{v:.2f}" for v in os.getloadavg()) + f" on {os.cpu_count()} core(s)"
+
+
+#: The issue's target for the 10,000-person batch on 2 cores (s).
+TARGET_S = 10.0
+
+
+def kernel_speed(a):
+    """The batch kernel against the previous per-sample path (the named baseline), same batch."""
+    from strongarm.executors import PoolExecutor
+    from strongarm.sim.batch import chunk_size
+
+    tmp = Path(tempfile.mkdtemp(prefix="strongarm-kernel-"))
+    N, nb = a.samples, min(a.samples, a.baseline_samples)
+    chunk = chunk_size(N, a.duration, 1e-3)
+    print(f"batch kernel: {N} people x {a.duration:g} s at 1 kHz, Gadi system with delays (human.K +-30 %, "
+          f"d1 in [0.08, 0.12] s), local process pool, chunks of {chunk}")
+    print(f"  before: {_load()}")
+    with PoolExecutor() as ex:
+        t_new, _ = _batch(ex, N, a.duration, tmp / "lanes.csv", chunk=chunk)
+        t_old, _ = _batch(ex, nb, a.duration, tmp / "single.csv", chunk=chunk, kernel="single")
+    t_old_n = t_old * N / nb
+    how = "measured" if nb == N else f"{nb} samples measured ({t_old:.2f} s), extrapolated x {N / nb:g}"
+    print(f"  {'path':<58} {'wall s':>8} {'ms/sample':>10}")
+    print(f"  {'lane kernel (8 samples per pass)':<58} {t_new:8.2f} {1e3 * t_new / N:10.3f}")
+    print(f"  {'baseline: one sample at a time (the previous path), ' + ('measured' if nb == N else 'extrap.'):<58} "
+          f"{t_old_n:8.2f} {1e3 * t_old / nb:10.3f}   ({how})")
+    print(f"  {'target (issue 11, 2 cores)':<58} {TARGET_S:8.2f}")
+    print(f"  speed-up {t_old_n / t_new:.2f}x; {'meets' if t_new < TARGET_S else 'misses'} the target")
+    print(f"  after: {_load()}")
 
 
 def _warm(ex):
@@ -199,6 +241,40 @@ def _child_pipeline(n, out):
     print(f"{_rss_mb():.1f}")
 
 
+def _child_million(n, out):
+    from strongarm.executors import SerialExecutor
+    from strongarm.sim.batch import CHUNK_MAX
+
+    t = time.perf_counter()
+    _batch(SerialExecutor(), n, MILLION_DURATION, out, chunk=CHUNK_MAX, spreads=MILLION_SPREADS)
+    print(f"{_rss_mb():.1f} {time.perf_counter() - t:.1f}")
+
+
+#: The 1,000,000-sample batch spreads a delay only (one model per chunk: the build of every
+#: sample's model, about 2-4 ms, would take an hour of CPU for 10^6 samples on this host).
+MILLION_SPREADS = ["human.d1=0.08:0.12"]
+MILLION_DURATION = 0.05
+
+
+def memory_million(a):
+    """Peak RSS of a real streamed batch of 10^4, 10^5 and 10^6 samples (fresh process each)."""
+    tmp = Path(tempfile.mkdtemp(prefix="strongarm-mem1e6-"))
+    print(f"peak resident memory of a real streamed batch (-o), Gadi system, {' '.join(MILLION_SPREADS)}, "
+          f"{MILLION_DURATION:g} s at 1 kHz, serial executor, chunks of CHUNK_MAX; a fresh process per N")
+    print(f"  before: {_load()}")
+    base = None
+    for n in a.million_sizes:
+        r = subprocess.run([sys.executable, __file__, "--_child", "million", str(n), str(tmp / f"{n}.csv")],
+                           env=_env(), capture_output=True, text=True, check=True)
+        rss, wall = (float(v) for v in r.stdout.strip().splitlines()[-1].split())
+        rows = sum(1 for _ in (tmp / f"{n}.csv").open()) - 1
+        base = rss if base is None else base
+        print(f"  N={n:>9,d}: peak RSS {rss:7.1f} MB ({rss / base:5.2f}x the first N's)   wall {wall:7.1f} s   "
+              f"{rows:,d} rows streamed")
+        (tmp / f"{n}.csv").unlink()
+    print(f"  after: {_load()}")
+
+
 def memory(a):
     tmp = Path(tempfile.mkdtemp(prefix="strongarm-mem-"))
     print("peak resident memory (ru_maxrss of a fresh process), streamed to -o, serial executor")
@@ -219,14 +295,25 @@ def main():
     ap.add_argument("--memory", action="store_true", help="only the peak-memory figures")
     ap.add_argument("--memory-real", type=int, nargs="*", default=[500, 2000, 8000])
     ap.add_argument("--memory-pipe", type=int, nargs="*", default=[10_000, 100_000, 1_000_000])
+    ap.add_argument("--kernel", action="store_true",
+                    help="only the batch kernel against the previous per-sample path (baseline) and the target")
+    ap.add_argument("--baseline-samples", type=int, default=2000,
+                    help="samples the baseline runs (its figure is extrapolated to --samples)")
+    ap.add_argument("--memory-1e6", action="store_true",
+                    help="only the peak memory of real streamed batches of 1e4, 1e5 and 1e6 samples")
+    ap.add_argument("--million-sizes", type=int, nargs="*", default=[10_000, 100_000, 1_000_000])
     ap.add_argument("--_child", nargs=3, help=argparse.SUPPRESS)
     a = ap.parse_args()
     sys.path.insert(0, SRC)
     if a._child:
         kind, n, out = a._child
-        (_child_real if kind == "real" else _child_pipeline)(int(n), out)
+        {"real": _child_real, "million": _child_million, "pipeline": _child_pipeline}[kind.rstrip(",")](int(n), out)
         return
-    if a.memory:
+    if a.kernel:
+        kernel_speed(a)
+    elif a.memory_1e6:
+        memory_million(a)
+    elif a.memory:
         memory(a)
     else:
         speed(a)

@@ -212,8 +212,12 @@ def batch_tasks(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=Non
 
 def run_batch(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None, input_spec=None, Ts=None,
               chunk: int | None = None, record_every: int = 5, progress=None, executor=None,
-              out: str | Path | None = None) -> BatchResult:
+              out: str | Path | None = None, kernel: str = "lanes") -> BatchResult:
     """Run ``samples`` parameter sets drawn from ``spreads`` (see the module docstring).
+
+    ``kernel``: ``"lanes"`` (the batch kernel, several samples per pass through the step loop) or
+    ``"single"`` (every sample of a chunk through the one-sample C kernel: the previous path, kept
+    as the benchmarks' baseline; the same table to 1e-12, bit for bit on the tested systems).
 
     ``executor``: where the chunks run (:mod:`strongarm.executors`; not closed here); None: the
     local process pool when there is more than one chunk.  ``chunk``: samples per task (default
@@ -226,7 +230,10 @@ def run_batch(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None,
     from ..executors import PoolExecutor, SerialExecutor
 
     t0 = time.perf_counter()
+    if kernel not in ("lanes", "single"):
+        raise ConfigError(f"unknown kernel {kernel!r} (lanes or single)", "kernel")
     plan = _plan(cfg, samples, spreads, seed, duration, dt, input_spec, Ts, chunk, record_every)
+    plan["job"]["engine"] = "auto" if kernel == "lanes" else "native-single"
     job, chunk, parsed, duration, dt = plan["job"], plan["chunk"], plan["parsed"], plan["duration"], plan["dt"]
     bounds = plan["bounds"]
     own = executor is None
@@ -273,7 +280,8 @@ def run_batch(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None,
                "each sample is judged by its run's own evidence (3 time constants of its growth rate in the "
                "window); batches are not cross-checked with the rightmost roots (a single run is)"]
         + (["batch kernel: samples that share one loop ran " + f"{_lanes()} per pass through the step loop of the "
-            "C lane kernel (each its own plant matrices and delays)"] if len(fallback) < len(bounds) else [])
+            "C lane kernel (each its own plant matrices and delays)"] if len(fallback) < len(bounds) and kernel == "lanes"
+           else [])
         + (fallback if len(fallback) <= 3 else fallback[:2] + [f"... and {len(fallback) - 2} more task(s) of "
                                                                "samples ran one at a time for the same reason"]),
     )
