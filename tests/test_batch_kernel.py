@@ -83,6 +83,7 @@ def test_gadi_differing_delays_every_column_and_series(gadi):
     d1 = res.parameters["human.d1"]
     assert np.unique(d1).size == n  # every sample its own delay (its own ring taps)
     assert any("lane kernel" in s for s in res.summary["notes"])
+    assert any("stacked arrays" in s for s in res.summary["notes"])  # the models built together
     assert not any("one at a time" in s for s in res.summary["notes"])
     # the recorded series of the batch kernel, sample by sample, on one and on two threads
     for threads in (1, 2):
@@ -102,7 +103,36 @@ def test_lane_kernel_equals_the_one_sample_kernel_bit_for_bit(gadi):
 
 def test_part2_every_column():
     cfg = load_example("kazerooni_part2")
-    _compare_batch(cfg, ["human.phi=20%", "compensator.Kh=10:20"], 10, 3.0)
+    res, _ = _compare_batch(cfg, ["human.phi=20%", "compensator.Kh=10:20"], 10, 3.0)
+    assert any("stacked arrays" in s for s in res.summary["notes"])
+
+
+@pytest.mark.parametrize("example, spreads, sets", [
+    ("gadi2013", [("human.K", 2.8, 5.2), ("human.B", 0.7, 1.1), ("human.d1", 0.08, 0.12)],
+     ["human.d1=0.12", "human.d2=0.1"]),
+    ("kazerooni_part2", [("human.phi", 1.2, 1.8), ("compensator.Kh", 10.0, 20.0), ("human.I_m1", 150.0, 250.0)], []),
+])
+def test_stacked_build_equals_each_samples_own_build(example, spreads, sets):
+    from strongarm.sim.vbuild import Tee, chunk_plants
+
+    cfg = load_example(example, sets=sets)
+    n = 7
+    params = B.draw_parameters(5, spreads, n, 0, n)
+    job = dict(cfg=cfg, params=params, Ts=None)
+    tee = Tee()
+    first = config_model(B._sample_config(cfg, params, 0), None, assembler=tee)
+    models, why = chunk_plants(job, first, 0, n, B._sample_config, tee.calls)
+    assert why is None
+    for i, m in enumerate(models):
+        own = config_model(B._sample_config(cfg, params, i), None).plant
+        assert m.plant.signals == own.signals and m.plant.delayed == own.delayed and m.plant.inputs == own.inputs
+        for k in ("Lx", "Ld", "Lr", "Ax", "Bd", "Br"):
+            assert np.array_equal(getattr(m.plant, k), getattr(own, k)), (i, k)
+        assert np.array_equal(m.plant.delay_seconds(m.delays), own.delay_seconds(dict(own_delays(cfg, params, i))))
+
+
+def own_delays(cfg, params, i):
+    return config_model(B._sample_config(cfg, params, i), None).delays
 
 
 def test_part2_sampled_controller_delay_free_batch():
@@ -110,6 +140,8 @@ def test_part2_sampled_controller_delay_free_batch():
     cfg = load_example("kazerooni_part2")
     res, _ = _compare_batch(cfg, ["human.gamma=20%"], 9, 2.0, Ts=0.002)
     assert not any("one at a time" in s for s in res.summary["notes"])
+    # the cut-out controller: the models are built one by one (labelled), the kernel still shared
+    assert any("built on its own (the controller is cut out" in s for s in res.summary["notes"])
 
 
 def test_spread_controller_gain_of_a_sampled_controller_falls_back(gadi):

@@ -246,12 +246,16 @@ def run_batch(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None,
     keep = out is None
     acc = _Accumulator(keep)
     fallback: list[str] = []
+    builds: dict[str, int] = {}
     writer = None if out is None else _TableWriter(Path(out))
     try:
         for (a, b), res in zip(bounds, executor.imap(_chunk_task, tasks, done=done, shared=job)):
             params, cols = res[0], res[1]
-            if len(res) > 2:
-                fallback.append(res[2])
+            info = res[2] if len(res) > 2 else {}
+            if info.get("fallback"):
+                fallback.append(info["fallback"])
+            if info.get("build"):
+                builds[info["build"]] = builds.get(info["build"], 0) + 1
             if writer is not None:
                 writer.write(a, params, cols)
             acc.add(params, cols)
@@ -283,7 +287,8 @@ def run_batch(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None,
             "C lane kernel (each its own plant matrices and delays)"] if len(fallback) < len(bounds) and kernel == "lanes"
            else [])
         + (fallback if len(fallback) <= 3 else fallback[:2] + [f"... and {len(fallback) - 2} more task(s) of "
-                                                               "samples ran one at a time for the same reason"]),
+                                                               "samples ran one at a time for the same reason"])
+        + [_build_note(k, v, len(bounds)) for k, v in builds.items()],
     )
     if acc.ratio.n:
         summary["steady_ratio_f_en_f_eh"] = acc.ratio.stats()
@@ -336,8 +341,8 @@ def _chunk_task(job: dict, a: int, b: int, threads):
     """One task: draw, build, run and summarise samples [a, b); returns (parameters, columns)."""
     params = draw_parameters(job["seed"], job["spreads"], job["samples"], a, b)
     cols = _chunk(dict(job, params=params, offset=a), 0, b - a, threads)
-    note = cols.pop("_note", None)
-    return (params, cols) if note is None else (params, cols, note)
+    info = {"fallback": cols.pop("_note", None), "build": cols.pop("_build", None)}
+    return params, cols, info
 
 
 def _sample_config(cfg, params: dict, i: int):
@@ -451,18 +456,27 @@ def _chunk(job: dict, a: int, b: int, threads):
     model's order) each runs on its own (:func:`_single_runs`), and the returned columns carry
     the reason under the key ``"_note"``."""
     from .run import config_model
+    from .vbuild import Tee, chunk_plants
 
     cfg, params, st = job["cfg"], job["params"], job["st"]
+    build = "one model per chunk (only delays move)"
     if any(p.startswith("simulation.") for p in params):
         return _single_runs(job, a, b, threads, "a spread of a [simulation] setting (input, load, limits, "
                             "initial state) changes what drives each sample")
-    first = config_model(_sample_config(cfg, params, a), job["Ts"])
+    tee = Tee()
+    first = config_model(_sample_config(cfg, params, a), job["Ts"], assembler=tee)
     shared = _delay_only_taus(job, first, a, b) if job.get("share_delays", True) else None
     if shared is not None:
         ref, taus, models = first, shared, [first]
         stack = lambda name: getattr(ref.plant, name)[None]  # noqa: E731  (one set of matrices, shared)
     else:
-        models = [first] + [config_model(_sample_config(cfg, params, i), job["Ts"]) for i in range(a + 1, b)]
+        models, why = (None, "the stacked build is off") if not job.get("stacked", True) else \
+            chunk_plants(job, first, a, b, _sample_config, tee.calls)
+        if models is None:
+            build = why
+            models = [first] + [config_model(_sample_config(cfg, params, i), job["Ts"]) for i in range(a + 1, b)]
+        else:
+            build = "stacked"
         ref = models[0]
         for m in models[1:]:
             if not _same_loop(m, ref):
@@ -478,7 +492,9 @@ def _chunk(job: dict, a: int, b: int, threads):
     batch = Batch(b - a, *mats, taus)
     res = simulate(ref, job["human"], job["load"], duration=job["duration"], dt=job["dt"], initial=st["initial"],
                    batch=batch, record_every=job["record_every"], threads=threads, engine=job.get("engine", "auto"))
-    return summarize_batch(res)
+    cols = summarize_batch(res)
+    cols["_build"] = build
+    return cols
 
 
 def _check_sample_delays(job: dict, taus: np.ndarray, a: int) -> None:
@@ -518,6 +534,18 @@ def _single_runs(job: dict, a: int, b: int, threads, why: str, models=None) -> d
     off = job.get("offset", 0)
     cols["_note"] = _FALLBACK_NOTE.format(first=off + a, last=off + b - 1, why=why)
     return cols
+
+
+def _build_note(build: str, tasks: int, total: int) -> str:
+    """How the models of ``tasks`` of the ``total`` tasks were built."""
+    if build == "stacked":
+        how = ("every sample's own config and equations, their algebraic loops solved together on stacked "
+               "arrays (strongarm.sim.vbuild)")
+    elif build.startswith("one model"):
+        how = build
+    else:
+        how = f"every sample's model built on its own ({build})"
+    return f"models of {tasks} of {total} task(s): {how}"
 
 
 def _lanes() -> int | str:

@@ -167,6 +167,7 @@ def build_sim_model(
     replay: bool = False,
     linear: bool = False,
     force_cut: bool = False,
+    assembler=None,
 ) -> SimModel:
     """The :class:`SimModel` of a (SISO) coupled system.
 
@@ -186,7 +187,11 @@ def build_sim_model(
     force_cut : bool
         Cut the controller out even when it is continuous without limits (for analyses
         of the loop broken at the command).
+    assembler : callable, optional
+        Stands in for :func:`~strongarm.sim.assemble.assemble` (same arguments): the batch build
+        (:mod:`strongarm.sim.vbuild`) records the equations of many samples and assembles them at once.
     """
+    asm = assemble if assembler is None else assembler
     if system.n != 1:
         raise NotSupportedError("simulation is implemented for one degree of freedom", "simulation")
     family = _family(system)
@@ -225,12 +230,12 @@ def build_sim_model(
     externals = [human_input, "f_ext", "f_nl"]
     cut = Ts is not None or limits.active or force_cut
     if not cut:
-        plant = assemble({**rows, **ctrl}, externals, delay_names)
+        plant = asm({**rows, **ctrl}, externals, delay_names)
         controller = None
         digital = None
     else:
-        plant = assemble(rows, externals + [command], delay_names)
-        controller = assemble(ctrl, list(meas))
+        plant = asm(rows, externals + [command], delay_names)
+        controller = asm(ctrl, list(meas))
         if controller.delayed:
             raise NotSupportedError("a controller with delays cannot be sampled here", "simulation")
         ci = plant.input_index(command)

@@ -45,9 +45,10 @@ def settings(cfg) -> dict:
     )
 
 
-def config_model(cfg, Ts: float | None, system=None, replay: bool = False) -> SimModel:
+def config_model(cfg, Ts: float | None, system=None, replay: bool = False, assembler=None) -> SimModel:
     """The :class:`SimModel` of a config with its ``[simulation]`` sampling and command limits,
-    sampled at ``Ts`` (None: continuous); ``system`` if it is already built."""
+    sampled at ``Ts`` (None: continuous); ``system`` if it is already built; ``assembler``: see
+    :func:`~strongarm.sim.model.build_sim_model`."""
     from ..config import build_system
 
     st = settings(cfg)
@@ -60,6 +61,7 @@ def config_model(cfg, Ts: float | None, system=None, replay: bool = False) -> Si
     return build_sim_model(
         build_system(cfg) if system is None else system, Ts=Ts, discretization=st["discretization"],
         prewarp_rad_s=st["prewarp_rad_s"], computation_delay=st["computation_delay"], limits=limits, replay=replay,
+        assembler=assembler,
     )
 
 
