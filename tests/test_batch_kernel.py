@@ -159,3 +159,51 @@ def test_spread_of_the_time_grid_is_refused(gadi):
 
     with pytest.raises(ConfigError, match="one time grid"):
         B.run_batch(gadi, 4, ["simulation.dt=0.0005:0.001"], duration=1.0, executor=SerialExecutor())
+
+
+def _elbow(tmp_path, environment, extra=""):
+    from elbow import elbow_toml
+
+    from strongarm.config import load_config
+
+    path = tmp_path / "elbow.toml"
+    path.write_text(elbow_toml(environment=environment, simulation="""
+[simulation]
+duration = 2.0
+dt = 0.0005
+input = { kind = "smooth", to = 0.3, t0 = 0.2, t1 = 0.8 }
+""" + extra))
+    return load_config(path)
+
+
+@pytest.mark.parametrize("environment, kind", [
+    ('type = "lifted_mass"\nm = 2.0\nl = 0.3\ny0 = 0.0', "gravity"),
+    ('type = "contact"\nC = 20.0\nK = 500.0\ny_c = 0.002', "contact"),
+])
+def test_nonlinear_loads_with_differing_delays(tmp_path, environment, kind):
+    # the nonlinear load runs in the lane kernel too (per lane); the models are built one by one
+    cfg = _elbow(tmp_path, environment)
+    assert config_model(cfg, None).nonlinear["kind"] == kind
+    res, singles = _compare_batch(cfg, ["human.K=30%", "human.d1=0.02:0.04", "human.d2=0.02:0.04"], 10, 2.0)
+    assert any("lane kernel" in s for s in res.summary["notes"])
+    assert any("built on its own (a nonlinear load)" in s for s in res.summary["notes"])
+    r = _batch_run(cfg, res.parameters, None, 2.0)
+    for i in range(10):
+        _close(r.signals["f_en"][:, i], singles[i].signals["f_en"], f"f_en of sample {i}")
+
+
+def test_command_limits_continuous_controller(tmp_path):
+    # a continuous controller cut out by command limits (the algebraic loop through the limiter
+    # per lane), with delays differing per sample: lanes equal the one-sample kernel bit for bit
+    cfg = _elbow(tmp_path, 'type = "lifted_mass"\nm = 2.0\nl = 0.3\ny0 = 0.0',
+                 "limits = { command_max = 3.0, rate_max = 20.0 }\n")
+    m = config_model(cfg, None)
+    assert m.controller is not None and m.digital is None and m.limits.active
+    params = B.draw_parameters(2, [("human.K", 7.0, 13.0), ("human.d1", 0.02, 0.04)], 9, 0, 9)
+    a = _batch_run(cfg, params, None, 2.0)
+    b = _batch_run(cfg, params, None, 2.0, engine="native-single")
+    u = a.signals["u_e"]
+    assert np.nanmax(u) <= 3.0 + 1e-12 and 0.05 < np.mean(u >= 3.0 - 1e-12) < 0.9  # the limit acts part of the time
+    for k in a.signals:
+        assert np.array_equal(a.signals[k], b.signals[k], equal_nan=True), k
+    _compare_batch(cfg, ["human.K=30%", "human.d1=0.02:0.04"], 9, 2.0)

@@ -284,7 +284,8 @@ def run_batch(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None,
                "each sample is judged by its run's own evidence (3 time constants of its growth rate in the "
                "window); batches are not cross-checked with the rightmost roots (a single run is)"]
         + (["batch kernel: samples that share one loop ran " + f"{_lanes()} per pass through the step loop of the "
-            "C lane kernel (each its own plant matrices and delays)"] if len(fallback) < len(bounds) and kernel == "lanes"
+            "C lane kernel (each its own plant matrices and delays)"]
+           if len(fallback) < len(bounds) and kernel == "lanes"
            else [])
         + (fallback if len(fallback) <= 3 else fallback[:2] + [f"... and {len(fallback) - 2} more task(s) of "
                                                                "samples ran one at a time for the same reason"])

@@ -242,7 +242,8 @@ def chunk_plants(job: dict, ref, a: int, b: int, sample_config, ref_calls: list)
     st, mats = out
     P = ref.plant
     if (st["signals"] != P.signals or st["inputs"] != P.inputs or st["delayed"] != P.delayed or st["n"] != P.n
-            or not all(np.array_equal(M[0], getattr(P, k)) for M, k in zip(mats, ("Lx", "Ld", "Lr", "Ax", "Bd", "Br")))):
+            or not all(np.array_equal(M[0], getattr(P, k))
+                       for M, k in zip(mats, ("Lx", "Ld", "Lr", "Ax", "Bd", "Br")))):
         return None, "the stacked assembly of the first sample differs from its own build"
     keys = ("Lx", "Ld", "Lr", "Ax", "Bd", "Br")
     for k, m in enumerate(models):
