@@ -12,7 +12,8 @@
  *
  * Each lane performs exactly the operations of sk_run on its sample, in the same order (no
  * reassociation: -ffp-contract=off, no fast-math), so the results are the single-run kernel's
- * bit for bit; tests compare them.  A group shorter than SK_LANES (the end of a range) repeats
+ * bit for bit (one exception: the terms of a load channel without a nonlinearity, which add
+ * zeros, are skipped, so a -0.0 of sk_run may be +0.0 here); tests compare them.  A group shorter than SK_LANES (the end of a range) repeats
  * its last sample in the spare lanes, which write nothing.
  */
 #include <math.h>
@@ -127,17 +128,20 @@ HOT void evaluate_v(const sk_problem *P, const lane_mats *M, const double *x, co
                        int have_prev, double dt, double *S, double *xd, double *xcd, double *u_out,
                        double *meas, int full) {
     int nS = P->nS, n = P->n;
+    /* the load's channel without a nonlinearity (nl_kind 0) carries f_nl = 0: its rows and terms
+     * add zeros and are skipped (the values are the same; at most a zero's sign differs) */
+    int nl = P->has_nl && P->nl_kind != 0;
     if (full == 1) {
         for (int i = 0; i < nS; ++i) row_v(P, M, i, x, Sd, Rk, S + (long)i * W);
     } else if (full == 2) {
         for (int j = 0; j < P->nD; ++j) row_v(P, M, P->cidx[j], x, Sd, Rk, S + (long)P->cidx[j] * W);
-        if (P->has_nl) {
+        if (nl) {
             row_v(P, M, P->iy, x, Sd, Rk, S + (long)P->iy * W);
             row_v(P, M, P->iv, x, Sd, Rk, S + (long)P->iv * W);
         }
         for (int j = 0; j < P->nm; ++j) row_v(P, M, P->meas_idx[j], x, Sd, Rk, S + (long)P->meas_idx[j] * W);
     } else {
-        if (P->has_nl) {
+        if (nl) {
             row_v(P, M, P->iy, x, Sd, Rk, S + (long)P->iy * W);
             row_v(P, M, P->iv, x, Sd, Rk, S + (long)P->iv * W);
         }
@@ -146,7 +150,7 @@ HOT void evaluate_v(const sk_problem *P, const lane_mats *M, const double *x, co
     }
     double fnl[W];
     LANE fnl[l] = 0.0;
-    if (P->has_nl) {
+    if (nl) {
         LANE fnl[l] = f_nl1(P, S[P->iy * W + l], S[P->iv * W + l]);
         if (full == 1) {
             for (int i = 0; i < nS; ++i) add_row(S, M->Lrnl, i, fnl);
@@ -190,7 +194,7 @@ HOT void evaluate_v(const sk_problem *P, const lane_mats *M, const double *x, co
     mv_ll(xd, M->Ax, x, n, n);
     if (P->nD) mv_ll(xd, M->Bd, Sd, n, P->nD);
     if (P->nK) mv_ls(xd, M->BrK, Rk, n, P->nK);
-    if (P->has_nl)
+    if (nl)
         for (int i = 0; i < n; ++i) add_row(xd, M->Brnl, i, fnl);
     if (P->has_u)
         for (int i = 0; i < n; ++i) add_row(xd, M->Bru, i, u);

@@ -215,9 +215,11 @@ def run_batch(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None,
               out: str | Path | None = None, kernel: str = "lanes") -> BatchResult:
     """Run ``samples`` parameter sets drawn from ``spreads`` (see the module docstring).
 
-    ``kernel``: ``"lanes"`` (the batch kernel, several samples per pass through the step loop) or
-    ``"single"`` (every sample of a chunk through the one-sample C kernel: the previous path, kept
-    as the benchmarks' baseline; the same table to 1e-12, bit for bit on the tested systems).
+    ``kernel``: ``"lanes"`` (the models of a chunk built together, :mod:`strongarm.sim.vbuild`, and
+    run through the batch kernel, several samples per pass through the step loop) or ``"single"``
+    (the previous path, kept as the benchmarks' baseline: every model built on its own, every
+    sample through the one-sample C kernel; the same table to 1e-12, bit for bit on the tested
+    systems).
 
     ``executor``: where the chunks run (:mod:`strongarm.executors`; not closed here); None: the
     local process pool when there is more than one chunk.  ``chunk``: samples per task (default
@@ -234,6 +236,7 @@ def run_batch(cfg, samples: int, spreads, seed: int = 0, duration=None, dt=None,
         raise ConfigError(f"unknown kernel {kernel!r} (lanes or single)", "kernel")
     plan = _plan(cfg, samples, spreads, seed, duration, dt, input_spec, Ts, chunk, record_every)
     plan["job"]["engine"] = "auto" if kernel == "lanes" else "native-single"
+    plan["job"]["stacked"] = kernel == "lanes"
     job, chunk, parsed, duration, dt = plan["job"], plan["chunk"], plan["parsed"], plan["duration"], plan["dt"]
     bounds = plan["bounds"]
     own = executor is None
