@@ -4,9 +4,15 @@
 configured value (``human.K=2:6`` draws uniformly in [2, 6]); ``--samples N``
 sets the count and ``--seed`` the generator.  Every sample gets its own plant
 matrices and delays; the structure (states, channels) must be the same for all
-samples, which holds when no parameter crosses zero.  The samples run through
-the C kernel in chunks, and each is summarised like a single run
-(:func:`strongarm.sim.summary.summarize_batch`).
+samples, which holds when no parameter crosses zero.  The samples run in chunks:
+a chunk's models are built together (each sample's own config and equations, the
+algebraic loops solved on stacked arrays: :mod:`strongarm.sim.vbuild`; one model
+when only delays move), its samples run through the C lane kernel (several samples
+per pass through the step loop, ``_lanes.c``), and each is summarised like a single
+run (:func:`strongarm.sim.summary.summarize_batch`).  Samples that do not share one
+loop (a spread of a sampled or limited controller's gain, of a nonlinear load, of the
+input; a change of the model's order) run one at a time on the single-run path, and
+the batch's notes say so.
 
 A chunk is a pure function of (config, spreads, seed, chunk bounds): it draws its
 own parameters from the seed (sample ``i`` of the ``p``-th spread is draw
@@ -129,8 +135,8 @@ def chunk_size(samples: int, duration: float, dt: float, record_every: int = 5) 
     """Samples per task: a function of the batch only (never of the executor or the number of
     workers), so every executor runs the same chunks and gives the same table.
 
-    Why this size: a sample costs 5-40 ms (building its model, about 20 ms, and the C kernel for
-    10 s at 1 kHz), a Dask task costs about 1-5 ms (scheduling, pickling a chunk's ~12 summary
+    Why this size: a sample costs 2-40 ms (building its model, about 1-4 ms, the C kernel for
+    10 s at 1 kHz, 1-4 ms, its summary, about 1 ms), a Dask task costs about 1-5 ms (scheduling, pickling a chunk's ~12 summary
     columns); at ``CHUNK_MAX = 250`` samples (seconds of work) the per-task overhead is under
     0.1 %.  Aiming at ``CHUNK_TASKS = 64`` tasks keeps both cores of a laptop and 50 workers busy
     to the end and bounds what a dead worker costs (its chunks are rerun).  A chunk also holds
