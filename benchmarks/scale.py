@@ -14,7 +14,9 @@ Figures printed side by side with their baseline (the local process pool, today'
    this host's per-worker throughput and efficiency, not a measurement.
 4. ``--kernel``: the batch kernel (8 samples per pass through the step loop) against the previous
    per-sample path (the baseline: every sample through the one-sample C kernel; run on
-   ``--baseline-samples`` of the batch and extrapolated, labelled so) and the issue's target.
+   ``--baseline-samples`` of the batch and extrapolated, labelled so) and the issue's target; first
+   the CPU time per sample of one chunk on each path (building, kernel, summary), the figure a
+   shared host disturbs least, with its 2-core projection.
 5. ``--memory-1e6``: the peak resident memory of a real streamed batch of 10^4, 10^5 and 10^6
    samples (0.05 s runs, a delay spread, serial executor, a fresh process each): it must not grow
    with N.
@@ -25,7 +27,7 @@ Figures printed side by side with their baseline (the local process pool, today'
    with synthetic chunk results.
 
     python benchmarks/scale.py [--samples 10000] [--duration 10] [--memory] [--skip-dask]
-    python benchmarks/scale.py --kernel [--baseline-samples 2000]
+    python benchmarks/scale.py --kernel [--baseline-samples 2000] [--cpu-only]
     python benchmarks/scale.py --memory-1e6
 
 Every server started here binds to 127.0.0.1 and is stopped by its PID.
@@ -72,6 +74,39 @@ def _load():
 TARGET_S = 10.0
 
 
+def _chunk_cpu(N, duration, chunk):
+    """CPU ms per sample of the first chunk of the batch on each path: building, kernel, summary."""
+    from strongarm.config import load_example
+    from strongarm.sim import batch as B
+    from strongarm.sim import native
+
+    cfg = load_example("gadi2013", sets=["human.d1=0.12", "human.d2=0.1"])
+    job = B._plan(cfg, N, SPREADS, 1, duration, None, None, None, chunk, 5)["job"]
+    out = {}
+    run, summ = native.run_native, B.summarize_batch
+    for key in ("single", "lanes", "single", "lanes"):  # each path twice: the second, warm, is kept
+        T = {"kernel": 0.0, "summary": 0.0}
+
+        def timed(f, k):
+            def g(*x, **kw):
+                t = time.process_time()
+                r = f(*x, **kw)
+                T[k] += time.process_time() - t
+                return r
+            return g
+
+        native.run_native, B.summarize_batch = timed(run, "kernel"), timed(summ, "summary")
+        try:
+            j = dict(job, engine="auto" if key == "lanes" else "native-single", stacked=key == "lanes")
+            t = time.process_time()
+            B._chunk_task(j, 0, chunk, 1)
+            tot = time.process_time() - t
+        finally:
+            native.run_native, B.summarize_batch = run, summ
+        out[key] = {k: 1e3 * v / chunk for k, v in dict(T, build=tot - T["kernel"] - T["summary"], total=tot).items()}
+    return out
+
+
 def kernel_speed(a):
     """The batch kernel against the previous per-sample path (the named baseline), same batch."""
     from strongarm.executors import PoolExecutor
@@ -83,6 +118,21 @@ def kernel_speed(a):
     print(f"batch kernel: {N} people x {a.duration:g} s at 1 kHz, Gadi system with delays (human.K +-30 %, "
           f"d1 in [0.08, 0.12] s), local process pool, chunks of {chunk}")
     print(f"  before: {_load()}")
+    cpu = _chunk_cpu(N, a.duration, chunk)
+    print(f"  CPU time per sample, one chunk of {chunk} in this process (time.process_time: the figure a shared "
+          "host disturbs least)")
+    print(f"  {'path':<58} {'build':>7} {'kernel':>7} {'summary':>8} {'total':>7}  ms/sample   2-core projection")
+    for name, key in (("lane kernel, models built together", "lanes"),
+                      ("baseline: one sample at a time (the previous path)", "single")):
+        c = cpu[key]
+        print(f"  {name:<58} {c['build']:7.2f} {c['kernel']:7.2f} {c['summary']:8.2f} {c['total']:7.2f}"
+              f"              {N * c['total'] / 1e3 / 2:6.1f} s")
+    print(f"  CPU speed-up {cpu['single']['total'] / cpu['lanes']['total']:.2f}x (kernel alone "
+          f"{cpu['single']['kernel'] / cpu['lanes']['kernel']:.2f}x, build {cpu['single']['build'] / cpu['lanes']['build']:.2f}x)"
+          f"; target {TARGET_S:g} s on 2 cores")
+    if a.cpu_only:
+        print(f"  after: {_load()}")
+        return
     with PoolExecutor() as ex:
         t_new, _ = _batch(ex, N, a.duration, tmp / "lanes.csv", chunk=chunk)
         t_old, _ = _batch(ex, nb, a.duration, tmp / "single.csv", chunk=chunk, kernel="single")
@@ -297,6 +347,7 @@ def main():
     ap.add_argument("--memory-pipe", type=int, nargs="*", default=[10_000, 100_000, 1_000_000])
     ap.add_argument("--kernel", action="store_true",
                     help="only the batch kernel against the previous per-sample path (baseline) and the target")
+    ap.add_argument("--cpu-only", action="store_true", help="with --kernel: only the CPU time per sample")
     ap.add_argument("--baseline-samples", type=int, default=2000,
                     help="samples the baseline runs (its figure is extrapolated to --samples)")
     ap.add_argument("--memory-1e6", action="store_true",
