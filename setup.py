@@ -11,6 +11,7 @@ native = Extension(
     "strongarm._native",
     sources=sorted(glob("runtime/src/*.c")) + ["src/strongarm/sim/_kernel.c", "src/strongarm/sim/_lanes.c"],
     include_dirs=["runtime/include", "runtime/src", "src/strongarm/sim"],
+    depends=["src/strongarm/sim/_kernel.h"],
     define_macros=[("SA_BUILD_SHARED", "1")],
     extra_compile_args=["-std=c99", "-O2", "-ffp-contract=off", "-fno-strict-aliasing"],
     libraries=["m"],
