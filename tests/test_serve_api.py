@@ -75,12 +75,37 @@ def gadi_client(tmp_path_factory):
 
 
 def ask(ws, msg):
-    """Send one request and return the final reply to it (progress messages skipped)."""
+    """Send one request and return the final reply to it (progress messages skipped; the parts of
+    a cheap reply merged, in ``parts`` the order they came in)."""
     ws.send_json(msg)
+    data, parts = {}, []
     while True:
         r = ws.receive_json()
-        if r.get("id") == msg["id"] and not r.get("progress"):
-            return r
+        if r.get("id") != msg["id"] or r.get("progress"):
+            continue
+        if r.get("part") and r["ok"]:
+            parts.append(r["part"])
+            data |= r["data"]
+            if r["part"] != "final":
+                continue
+            return dict(r, data=data, parts=parts)
+        return r
+
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "src/strongarm/examples"
+
+
+def without_gain(name, folder):
+    """A copy of an example config without its ``[analysis] gain`` (what the cheap path leaves out)."""
+    text = (EXAMPLES / f"{name}.toml").read_text()
+    out = folder / f"{name}_nogain.toml"
+    out.write_text("\n".join(line for line in text.splitlines() if not line.startswith("gain =")) + "\n")
+    return str(out)
+
+
+def same_but_source(a, b):
+    """Two ``analyze --json`` objects equal but for the config they name."""
+    return {k: v for k, v in a.items() if k != "config"} == {k: v for k, v in b.items() if k != "config"}
 
 
 def test_init_lists_every_model_parameter_with_its_domain(part2_client):
@@ -107,25 +132,34 @@ def test_page_and_vendored_plot_library_are_served_offline(part2_client):
 
 @pytest.mark.parametrize("params,rate", [({"compensator.Kh": 40.0}, None), ({"compensator.Kh": 130.0}, None),
                                          ({"compensator.Kh": 20.0, "compensator.tau": 0.05}, 500.0)])
-def test_cheap_verdicts_equal_the_cli_json(part2_client, params, rate):
+def test_cheap_verdicts_equal_the_cli_json(part2_client, params, rate, tmp_path):
     with part2_client.websocket_connect("/ws", headers=ORIGIN) as ws:
         r = ask(ws, {"id": 1, "op": "cheap", "params": params, "rate_hz": rate})
-    assert r["ok"], r
-    argv = ["analyze", "kazerooni_part2", *sets(params), "--json", "--no-variants"] + (["--rate", str(rate)] if rate else [])
-    assert r["data"]["analysis"] == cli_json(*argv)
+        full = ask(ws, {"id": 2, "op": "analysis", "params": params, "rate_hz": rate})
+    assert r["ok"] and full["ok"], (r, full)
+    assert r["parts"][0] == "stability" and r["parts"][-1] == "final"
+    rate_arg = ["--rate", str(rate)] if rate else []
+    # the cheap path: analyze without the [analysis] gain intervals; on release, analyze in full
+    nogain = cli_json("analyze", without_gain("kazerooni_part2", tmp_path), *sets(params), "--json", "--no-variants",
+                      *rate_arg)
+    assert same_but_source(r["data"]["analysis"], nogain)
+    assert full["data"]["analysis"] == cli_json("analyze", "kazerooni_part2", *sets(params), "--json", "--no-variants",
+                                                *rate_arg)
     # the plotted small-gain sides are the analysis' own: the worst ratio is on the curves
     b = r["data"]["bound"]
     ratio = np.array([l / h for l, h in zip(b["lhs"], b["rhs"]) if l is not None and h])
     assert ratio.max() <= r["data"]["analysis"]["small_gain"]["worst_ratio"] * (1 + 1e-9)
 
 
-def test_cheap_on_the_fad_with_delays_and_a_rate_equals_the_cli(gadi_client):
+def test_cheap_on_the_fad_with_delays_and_a_rate_equals_the_cli(gadi_client, tmp_path):
     params = {"human.d1": 0.05, "human.d2": 0.04, "controller.KA": 100.0}
     with gadi_client.websocket_connect("/ws", headers=ORIGIN) as ws:
         r = ask(ws, {"id": 7, "op": "cheap", "params": params, "rate_hz": 1000.0})
     assert r["ok"], r
-    cli = cli_json("analyze", "gadi2013", *sets(params), "--json", "--no-variants", "--rate", "1000")
-    assert r["data"]["analysis"] == cli
+    assert r["parts"] == ["stability", "small_gain", "delay", "simulation", "sampled", "final"]
+    cli = cli_json("analyze", without_gain("gadi2013", tmp_path), *sets(params), "--json", "--no-variants",
+                   "--rate", "1000")
+    assert same_but_source(r["data"]["analysis"], cli)
     assert r["data"]["analysis"]["delay"]["critical_delay_s"] is not None
     sim = r["data"]["simulation"]
     assert len(sim["t"]) <= 1500 and set(sim["signals"]) >= {"f_eh", "y_e"}
@@ -385,3 +419,54 @@ def test_design_panel_refuses_file_options_and_bad_requests(tmp_path, opts, fiel
         r = ask(ws, {"id": 1, "op": "design", "params": {}, "options": opts})
     assert r["ok"] is False and r["error"]["field"] == field, r
     assert not (tmp_path / "x.toml").exists()
+
+
+def test_cheap_parts_come_verdicts_first_and_each_is_the_final_objects(gadi_client):
+    params = {"controller.KA": 120.0, "human.d1": 0.03}
+    with gadi_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        ws.send_json({"id": 1, "op": "cheap", "params": params})
+        msgs = []
+        while not msgs or msgs[-1].get("part") != "final":
+            msgs.append(ws.receive_json())
+    assert all(m["ok"] and m["id"] == 1 for m in msgs)
+    assert [m["part"] for m in msgs] == ["stability", "small_gain", "delay", "simulation", "final"]
+    final = msgs[-1]["data"]["analysis"]
+    from strongarm.serve.panels import PART_KEYS
+
+    for m in msgs[:-1]:
+        if m["part"] in PART_KEYS:
+            assert m["data"]["analysis"] == {k: final[k] for k in PART_KEYS[m["part"]]}, m["part"]
+    # the intervals of [analysis] gain are not in the cheap path (the analysis op brings them)
+    assert final["exact"]["interval"] is None and final["small_gain"]["interval"] is None
+    # curves thinned for drawing: at most LIMITS['plot_points'] samples, the grid's peak kept
+    from strongarm.analysis.small_gain import small_gain
+    from strongarm.config import build_system, load_config
+
+    sg = small_gain(build_system(load_config("gadi2013", list(params.items()))))
+    bound = msgs[1]["data"]["bound"]
+    assert len(bound["x"]) <= 500 < len(sg.omega)
+    assert max(v for v in bound["lhs"] if v is not None) == float(np.nanmax(sg.lhs))
+    assert min(v for v in bound["rhs"] if v is not None) == float(np.nanmin(sg.rhs))
+
+
+def test_delay_map_sends_curves_and_stable_set_before_the_grid(gadi_client):
+    from strongarm.analysis import delay_study
+    from strongarm.config import build_system, load_config
+
+    with gadi_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        ws.send_json({"id": 1, "op": "map", "params": {"controller.KA": 110.0}, "points": 8, "curve_points": 100})
+        first = ws.receive_json()
+        last = ws.receive_json()
+    assert first["progress"] == [1, 2] and "grid" not in first["partial"] and last["ok"] and "grid" in last["data"]
+    coarse = first["partial"]
+    m = delay_study.delay_map(build_system(load_config("gadi2013", [("controller.KA", 110.0)])), points=100)
+    assert coarse["d1_max"] == m.d1_max and coarse["d2_max"] == m.d2_max and len(coarse["curves"]) == len(m.curves)
+    assert coarse["region"]["stable"] == [list(t) for t in m.region.stable_intervals()]
+    # the spectral grid agrees with the stable set except where it says so (next to a curve)
+    g = last["data"]["grid"]
+    differs = {tuple(p) for p in g["differs"]}
+    assert len(differs) <= 4
+    for i in range(8):
+        for j in range(8):
+            shade = bool(m.region.stable_at(g["d1_s"][i], g["d2_s"][j]))
+            assert (shade == g["stable"][i][j]) != ((i, j) in differs)

@@ -6,10 +6,17 @@ where ``params`` maps config keys to numbers (applied to the given config as
 
 ``cheap``      verdicts, poles, small-gain sides, amplification, one simulated run
                (recomputed on every slider event; a newer ``cheap`` request
-               supersedes one still queued, so the page only ever waits for the newest);
+               supersedes one still queued, so the page only ever waits for the newest).
+               The reply comes in parts, each sent as soon as it is computed
+               (``{"part": "stability" | "small_gain" | "delay" | "simulation" |
+               "sampled" | "final", "data": ...}``, see
+               :func:`strongarm.serve.panels.cheap_parts`): verdicts first;
+``analysis``   the whole ``analyze --json`` object with the intervals of the config's
+               ``[analysis] gain`` (on release, in the background);
 ``intervals``  the exact and small-gain interval of every slider key (on release);
 ``locus``      the root locus over one key (on release);
-``map``        the two-delay map (on release);
+``map``        the two-delay map (on release): the crossing curves and the stable set
+               first (a ``progress`` message with ``partial``), then the spectral grid;
 ``design``     ``strongarm design`` with the page's options, the values on screen as ``--set``
                (progress messages while it runs; ``cancel`` with slot ``design`` stops it);
 ``cancel``     stop a running heavy task (``slot``).
@@ -34,6 +41,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import math
 import warnings
 from importlib import resources
@@ -62,7 +70,7 @@ class Request(_Msg):
     """One message from the page."""
 
     id: int = Field(ge=0)
-    op: Literal["cheap", "intervals", "locus", "map", "design", "cancel"]
+    op: Literal["cheap", "analysis", "intervals", "locus", "map", "design", "cancel"]
     params: dict[str, float] = Field(default_factory=dict)
     rate_hz: float | None = None
     key: str | None = None  # locus: the parameter; intervals: the key to do first; cancel: the slot
@@ -70,6 +78,7 @@ class Request(_Msg):
     lo: float | None = None
     hi: float | None = None
     points: int | None = None
+    curve_points: int | None = None  # map: points per crossing curve
     scale: Literal["log", "linear"] = "log"
     d1_max: float | None = None
     d2_max: float | None = None
@@ -145,7 +154,9 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
     static = resources.files("strongarm.serve") / "static"
     @contextlib.asynccontextmanager
     async def lifespan(app):
+        warm = asyncio.create_task(asyncio.to_thread(background.warm))  # while the page loads
         yield
+        warm.cancel()
         background.close()  # no child outlives the server
 
     app = FastAPI(title="strongarm designer", docs_url=None, redoc_url=None, openapi_url=None, lifespan=lifespan)
@@ -203,8 +214,6 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
 
     @app.get("/api/cli")
     def cli(params: str = "", rate_hz: float | None = None):
-        import json
-
         try:
             p = json.loads(params) if params else {}
             if not isinstance(p, dict):
@@ -223,11 +232,16 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
         hosts = {server[0], "127.0.0.1", "localhost", "[::1]"}
         return origin in {f"http://{h}:{port}" for h in hosts}
 
-    def _compute(req: Request):
+    def _parts(req: Request):
+        """The cheap parts of ``req`` (a generator: one ``next`` per part, run in a thread)."""
         cfg = design.config(req.params)
-        with warnings.catch_warnings(), np.errstate(all="ignore"):
-            warnings.simplefilter("ignore", RuntimeWarning)
-            return panels.cheap(cfg, req.rate_hz)
+        gen = panels.cheap_parts(cfg, req.rate_hz)
+
+        def step():
+            with warnings.catch_warnings(), np.errstate(all="ignore"):
+                warnings.simplefilter("ignore", RuntimeWarning)
+                return next(gen, None)
+        return step
 
     def _heavy_args(req: Request) -> tuple[str, dict]:
         if req.op == "intervals":  # the moved key first, then the others
@@ -243,7 +257,10 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
             return "locus", {"key": req.key, "lo": req.lo, "hi": req.hi, "n": req.points or 200, "scale": req.scale}
         if req.op == "design":
             return "design", {"options": list(req.options)}
-        return "delay_map", {"d1_max": req.d1_max, "d2_max": req.d2_max, "n": req.points or 40}
+        if req.op == "analysis":
+            return "analysis", {"rate_hz": req.rate_hz}
+        return "delay_map", {"d1_max": req.d1_max, "d2_max": req.d2_max, "n": req.points or 40,
+                             "curve_points": req.curve_points or 200}
 
     @app.websocket("/ws")
     async def ws_endpoint(ws: WebSocket):
@@ -257,9 +274,13 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
         tasks: dict[str, asyncio.Task] = {}
 
         async def send(msg):
+            try:  # the panels' data is plain JSON already; clean() only what is not
+                text = json.dumps(msg, allow_nan=False, separators=(",", ":"))
+            except (TypeError, ValueError):
+                text = json.dumps(clean(msg), separators=(",", ":"))
             async with send_lock:
                 try:
-                    await ws.send_json(clean(msg))
+                    await ws.send_text(text)
                 except (WebSocketDisconnect, RuntimeError):  # the page has gone: nobody to tell
                     pass
 
@@ -271,9 +292,11 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 pending["cheap"] = None
                 if req is None:
                     continue
-                try:
-                    data = await asyncio.to_thread(_compute, req)
-                    await send({"id": req.id, "op": "cheap", "ok": True, "data": data})
+                try:  # each part goes to the page as soon as it is computed
+                    step = await asyncio.to_thread(_parts, req)
+                    while (got := await asyncio.to_thread(step)) is not None:
+                        part, data = got
+                        await send({"id": req.id, "op": "cheap", "ok": True, "part": part, "data": data})
                 except Exception as e:  # noqa: BLE001 - every error goes to the page
                     await send({"id": req.id, "op": "cheap", "ok": False, "error": _error(e)})
 
@@ -285,7 +308,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 fn, kwargs = _heavy_args(req)
                 sets = design.sets(req.params)
                 data = await background.run(req.op, fn, design.source, design.variant, sets, kwargs,
-                                            on_progress=progress if req.op in ("intervals", "design") else None)
+                                            on_progress=progress if req.op in ("intervals", "design", "map") else None)
                 await send({"id": req.id, "op": req.op, "ok": True, "data": data})
             except Cancelled:
                 await send({"id": req.id, "op": req.op, "ok": False, "cancelled": True})

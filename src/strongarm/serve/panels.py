@@ -25,16 +25,17 @@ import numpy as np
 
 from ..errors import ConfigError, StrongarmError
 
-__all__ = ["LIMITS", "tunables", "verdicts", "intervals", "locus", "delay_map", "simulation", "cheap", "cli_line",
-           "design", "DESIGN_OPTIONS"]
+__all__ = ["LIMITS", "PART_KEYS", "tunables", "verdicts", "intervals", "locus", "delay_map", "simulation", "cheap",
+           "cheap_parts", "analysis", "cli_line", "design", "DESIGN_OPTIONS"]
 
 #: Upper bounds on the work one request may ask for.
 LIMITS = {
     "locus_points": 400,
     "map_points": 80,
+    "map_curve_points": 500,
     "sim_duration_s": 60.0,
     "sim_steps": 200_000,
-    "plot_points": 1500,
+    "plot_points": 500,
     "rate_hz": 1e6,
     "design_samples": 64,
     "design_tune": 4,
@@ -115,8 +116,7 @@ def verdicts(cfg, rate_hz: float | None = None) -> dict:
     from ..analysis import analyze
     from ..report.jsonout import analysis_to_json
 
-    if rate_hz is not None and not (math.isfinite(rate_hz) and 0 < rate_hz <= LIMITS["rate_hz"]):
-        raise ConfigError(f"must be > 0 and at most {LIMITS['rate_hz']:g}, got {rate_hz}", "--rate")
+    _check_rate(rate_hz)
     a = analyze(cfg, gain=None, include_variants=False, rate_hz=rate_hz)
     out = {"analysis": analysis_to_json(a)}
     sg = a.small_gain
@@ -128,14 +128,55 @@ def verdicts(cfg, rate_hz: float | None = None) -> dict:
     return out
 
 
+def analysis(cfg, rate_hz: float | None = None) -> dict:
+    """The ``strongarm analyze --json --no-variants [--rate HZ]`` object of ``cfg`` alone
+    (with the intervals of the config's ``[analysis] gain``): the page asks for it on release."""
+    from ..analysis import analyze
+    from ..report.jsonout import analysis_to_json
+
+    _check_rate(rate_hz)
+    return {"analysis": analysis_to_json(analyze(cfg, gain=None, include_variants=False, rate_hz=rate_hz))}
+
+
 def _curves(x, ys: dict) -> dict:
     x = np.asarray(x, float)
-    idx = _thin(len(x), LIMITS["plot_points"])
+    idx = _thin(len(x), LIMITS["plot_points"], list(ys.values()))
     return {"x": _finite(x[idx])} | {k: _finite(np.asarray(v, float)[idx]) for k, v in ys.items()}
 
 
-def _thin(n: int, m: int) -> np.ndarray:
-    return np.arange(n) if n <= m else np.unique(np.linspace(0, n - 1, m).round().astype(int))
+def _thin(n: int, m: int, ys=()) -> np.ndarray:
+    """Indices of at most ``m`` of ``n`` samples for drawing: the first and the last, the start
+    of each of ``b`` equal buckets, and in each bucket the smallest and the largest sample of
+    every curve in ``ys`` (so no peak or trough of a curve is lost; a chart a few hundred pixels
+    wide shows no more).  ``b`` shrinks until the union has at most ``m`` indices (with more
+    curves than ``m / 4``, evenly spaced samples)."""
+    if n <= m:
+        return np.arange(n)
+    arrays = [np.asarray(y, float).ravel() for y in ys]
+    arrays = [y for y in arrays if y.size == n]
+    b = max(2, m // 3)
+    while True:
+        idx = _bucket_extrema(n, b, arrays)
+        if idx.size <= m:
+            return idx
+        if b <= 2:
+            return np.unique(np.linspace(0, n - 1, m).round().astype(int))
+        b = max(2, int(b * m / idx.size * 0.95))
+
+
+def _bucket_extrema(n: int, b: int, arrays) -> np.ndarray:
+    size = -(-n // b)  # samples per bucket (the last one may be short)
+    starts = np.arange(0, n, size)
+    keep = [starts, np.array([n - 1])]
+    pad = starts.size * size - n
+    for y in arrays:
+        hi = np.where(np.isfinite(y), y, -np.inf)
+        lo = np.where(np.isfinite(y), y, np.inf)
+        hi = np.concatenate([hi, np.full(pad, -np.inf)]).reshape(-1, size)
+        lo = np.concatenate([lo, np.full(pad, np.inf)]).reshape(-1, size)
+        keep += [starts + np.argmax(hi, axis=1), starts + np.argmin(lo, axis=1)]
+    idx = np.unique(np.concatenate(keep))
+    return idx[idx < n]
 
 
 def _finite(a: np.ndarray) -> list:
@@ -200,9 +241,18 @@ def locus(cfg, key: str, lo: float, hi: float, n: int = 200, scale: str = "log")
     }
 
 
-def delay_map(cfg, d1_max: float | None = None, d2_max: float | None = None, n: int = 40) -> dict:
-    """The two-delay map: rightmost-root verdicts on an ``n x n`` grid (the shading) and the
-    exact crossing curves (Gadi et al. Fig. 4)."""
+def delay_map(cfg, d1_max: float | None = None, d2_max: float | None = None, n: int = 40, curve_points: int = 200,
+              progress=None) -> dict:
+    """The two-delay map (Gadi et al. Fig. 4), in two steps.
+
+    First the exact crossing curves of :func:`~strongarm.analysis.delay_study.delay_map` with
+    ``curve_points`` points each and the stable set their root counts give (``region``: on each
+    column of ``d1``, the intervals of ``d2`` with no root in ``Re s > 0``, exact in ``d2`` and
+    sampled in ``d1``; what ``strongarm delays --map --png`` shades), passed to
+    ``progress(1, 2, coarse)`` as soon as they exist; then, returned with them, the rightmost-root
+    verdicts on an ``n x n`` grid (:func:`~strongarm.analysis.delays.stability_grid`, a spectral
+    check of the shading, slower by an order of magnitude).
+    """
     from ..analysis import delays as D
     from ..analysis import delay_study
     from ..config import build_system
@@ -210,20 +260,36 @@ def delay_map(cfg, d1_max: float | None = None, d2_max: float | None = None, n: 
     n = int(n)
     if not 4 <= n <= LIMITS["map_points"]:
         raise ConfigError(f"must be between 4 and {LIMITS['map_points']}, got {n}", "map.points")
+    curve_points = int(curve_points)
+    if not 20 <= curve_points <= LIMITS["map_curve_points"]:
+        raise ConfigError(f"must be between 20 and {LIMITS['map_curve_points']}, got {curve_points}",
+                          "map.curve_points")
     system = build_system(cfg)
-    m = delay_study.delay_map(system, d1_max, d2_max, points=200)
-    g = D.stability_grid(system.force_characteristic, np.linspace(0.0, m.d1_max, n),
-                         np.linspace(0.0, m.d2_max, n), names=m.names)
-    return {
+    m = delay_study.delay_map(system, d1_max, d2_max, points=curve_points)
+    rc = m.region
+    out = {
         "names": list(m.names),
         "d1_max": m.d1_max,
         "d2_max": m.d2_max,
-        "grid": {"d1_s": _finite(g.d1_s), "d2_s": _finite(g.d2_s),
-                 "stable": np.asarray(g.stable, bool).tolist(), "max_real": [_finite(r) for r in g.max_real]},
         "curves": [{"d1": _finite(c.points[:, 0]), "d2": _finite(c.points[:, 1])} for c in m.curves],
+        "region": None if rc is None else {
+            "d1_s": _finite(rc.d1_s), "width_s": float(rc.width_s), "consistent": bool(rc.consistent),
+            "stable": [[float(x), float(lo), float(hi)] for x, lo, hi in rc.stable_intervals()],
+        },
         "configured": {k: float(system.delays.get(k, 0.0)) for k in m.names},
-        "notes": list(m.notes) + list(g.notes),
+        "notes": list(m.notes),
     }
+    if progress is not None:
+        progress(1, 2, out)
+    g = D.stability_grid(system.force_characteristic, np.linspace(0.0, m.d1_max, n),
+                         np.linspace(0.0, m.d2_max, n), names=m.names)
+    out["grid"] = {"d1_s": _finite(g.d1_s), "d2_s": _finite(g.d2_s),
+                   "stable": np.asarray(g.stable, bool).tolist(), "max_real": [_finite(r) for r in g.max_real]}
+    if rc is not None:  # where the spectral check and the root counts differ (next to a curve, or a defect)
+        shade = rc.stable_at(*np.meshgrid(g.d1_s, g.d2_s, indexing="ij"))
+        out["grid"]["differs"] = [[i, j] for i, j in zip(*np.nonzero(shade != np.asarray(g.stable, bool)))]
+    out["notes"] = list(m.notes) + list(g.notes)
+    return out
 
 
 def simulation(cfg, duration: float | None = None) -> dict:
@@ -241,22 +307,73 @@ def simulation(cfg, duration: float | None = None) -> dict:
                           f"({LIMITS['sim_steps']}); raise simulation.dt or shorten the run", "simulation.dt")
     run = simulate_config(cfg, duration=duration)
     r = run.result
-    idx = _thin(len(r.t), LIMITS["plot_points"])
-    sig = {k: _finite(np.asarray(v)[idx]) for k, v in r.signals.items() if np.ndim(v) == 1}
-    inp = {k: _finite(np.asarray(v)[idx]) for k, v in r.inputs.items() if np.ndim(v) == 1}
+    sig = {k: v for k, v in r.signals.items() if np.ndim(v) == 1}
+    inp = {k: v for k, v in r.inputs.items() if np.ndim(v) == 1}
+    idx = _thin(len(r.t), LIMITS["plot_points"], list(sig.values()) + list(inp.values()))
+    sig = {k: _finite(np.asarray(v)[idx]) for k, v in sig.items()}
+    inp = {k: _finite(np.asarray(v)[idx]) for k, v in inp.items()}
     from ..report.jsonout import clean
 
     return {"t": _finite(r.t[idx]), "signals": sig, "inputs": inp, "summary": clean(run.summary)}
 
 
+#: The keys of the ``analyze --json`` object that each part of :func:`cheap_parts` brings.
+PART_KEYS = {
+    "stability": ("config", "title", "variant", "overrides", "stable", "rightmost_root", "poles",
+                  "position_integrators", "hidden_modes", "characteristic_polynomial", "amplification"),
+    "small_gain": ("small_gain",),
+    "delay": ("delay",),
+    "sampled": ("sampled",),
+}
+
+
+def _check_rate(rate_hz):
+    if rate_hz is not None and not (math.isfinite(rate_hz) and 0 < rate_hz <= LIMITS["rate_hz"]):
+        raise ConfigError(f"must be > 0 and at most {LIMITS['rate_hz']:g}, got {rate_hz}", "--rate")
+
+
+def cheap_parts(cfg, rate_hz: float | None = None, with_sim: bool = True):
+    """What the page recomputes on every slider event, one part as soon as it is ready.
+
+    Yields ``(part, data)``: ``stability`` (roots and amplification, with the amplification over
+    frequency), ``small_gain`` (the verdict, with its two sides over frequency), ``delay`` (the
+    equal-delay study), ``simulation`` (one run, or ``simulation_error``), ``sampled`` (with a
+    rate), each ``data["analysis"]`` holding the keys :data:`PART_KEYS` of the ``analyze --json``
+    object; then ``final``: that whole object, cross-checked, from
+    :func:`strongarm.analysis.quick.stages`.  Left out of it (null) are the intervals of the
+    config's ``[analysis] gain`` (``exact``, ``small_gain.range``/``interval``, the amplification
+    slope): the page gets them on release (:func:`verdicts`, in the background).
+    """
+    from ..analysis.quick import stages
+    from ..report.jsonout import analysis_to_json
+
+    _check_rate(rate_hz)
+    sim_done = not with_sim or cfg.model.model == "quasipolynomial"
+    for stage, a in stages(cfg, rate_hz):
+        if stage in ("sampled", "final") and not sim_done:
+            sim_done = True
+            try:
+                yield "simulation", {"simulation": simulation(cfg)}
+            except StrongarmError as e:
+                yield "simulation", {"simulation_error": str(e)}
+        js = analysis_to_json(a)
+        if stage == "final":
+            yield "final", {"analysis": js}
+            continue
+        data = {"analysis": {k: js[k] for k in PART_KEYS[stage]}}
+        if stage == "stability" and a.amplification is not None:
+            data["amplification_curve"] = _curves(a.amplification.omega, {"ratio": a.amplification.ratio})
+        if stage == "small_gain":
+            sg = a.small_gain
+            data["bound"] = _curves(sg.omega, {"lhs": sg.lhs, "rhs": sg.rhs}) | {"form": sg.form}
+        yield stage, data
+
+
 def cheap(cfg, rate_hz: float | None = None, with_sim: bool = True) -> dict:
-    """What the page recomputes on every slider event: the verdicts and curves and one run."""
-    out = verdicts(cfg, rate_hz)
-    if with_sim and cfg.model.model != "quasipolynomial":
-        try:
-            out["simulation"] = simulation(cfg)
-        except StrongarmError as e:
-            out["simulation_error"] = str(e)
+    """The parts of :func:`cheap_parts` merged into one dict (``analysis`` the final object)."""
+    out: dict = {}
+    for part, data in cheap_parts(cfg, rate_hz, with_sim):
+        out |= data
     return out
 
 

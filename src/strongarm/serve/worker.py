@@ -64,6 +64,10 @@ def _child(conn, fn_name, source, variant, sets, kwargs):
         conn.close()
 
 
+def _noop():
+    pass
+
+
 class Background:
     """One child process per slot; :meth:`run` returns its result or raises :class:`Cancelled`."""
 
@@ -72,6 +76,13 @@ class Background:
         self._ctx.set_forkserver_preload(["strongarm.serve.panels", "strongarm.analysis.delays"])
         self._procs: dict[str, mp.Process] = {}
         self._lock = threading.Lock()
+
+    def warm(self) -> None:
+        """Start the fork server now (it imports strongarm once, seconds on a busy machine), so
+        the first heavy panel after the page opens does not wait for it."""
+        p = self._ctx.Process(target=_noop, daemon=True)
+        p.start()
+        p.join()
 
     def cancel(self, slot: str) -> bool:
         """Stop the slot's running task; True if one was running."""

@@ -1,16 +1,23 @@
 // strongarm designer page: sliders -> WebSocket requests -> panels.  Plain JS, no build step.
 // Every reply carries the id of its request; a panel draws a reply only when that id is the newest
 // request sent for its op, and is greyed ("stale") until then, so no panel ever shows an answer for
-// parameters other than those on screen.
+// parameters other than those on screen.  The cheap reply comes in parts (verdicts first), each
+// panel drawn as its part arrives; a heavy panel is recomputed on release only when a value it
+// depends on has changed (the delay map does not depend on the delays, a locus not on its own key),
+// and a heavy task still running for values no longer on screen is cancelled at the next change.
 "use strict";
 
 const S = {
   init: null, values: {}, base: {}, rate: null,
-  ids: { cheap: 0, intervals: 0, locus: 0, map: 0 }, next: 1,
+  next: 1,
   latest: {}, undo: [], redo: [], compare: null,
-  cheap: null, locus: null, map: null, intervals: null,
+  cheap: null, cur: null, locus: null, map: null, intervals: null,
   ws: null, queue: [], plots: {}, drag: null,
-  perf: { sent: {}, painted: {} },  // op -> id -> performance.now(); read by benchmarks/serve.py
+  inflight: {}, heavyFor: {},  // heavy op -> id still running; -> the inputs its answer is for
+  // op -> id -> performance.now(), read by benchmarks/serve.py: sent, painted (complete), parts
+  // (cheap: part -> id -> first drawn), coarse (map: first drawing), released (map: the release
+  // that asked for it)
+  perf: { sent: {}, painted: {}, parts: {}, coarse: {}, released: {} },
 };
 window.__sa = S;
 
@@ -39,26 +46,35 @@ function send(op, extra = {}) {
 
 function onReply(r) {
   if (r.id !== S.latest[r.op]) return;  // superseded: never drawn
+  if (r.op === "cheap" && r.ok && r.part) { onCheapPart(r); return; }
+  if (!r.progress) S.inflight[r.op] = null;
   if (r.cancelled) { if (r.op === "design") { designDone(); $("design-result").textContent = "cancelled"; } return; }
   if (r.progress && r.op === "design") {
     const b = $("design-progress"); b.hidden = false; b.max = r.progress[1] || 1; b.value = r.progress[0]; return;
   }
-  if (r.progress) {  // intervals arrive key by key
+  if (r.progress) {  // intervals arrive key by key; the map's curves and stable set before its grid
     if (r.op === "intervals") { S.intervals = Object.assign(S.intervalsFor === r.id ? S.intervals : {}, r.partial); S.intervalsFor = r.id; paintIntervals(); }
+    if (r.op === "map" && r.partial) {
+      S.map = r.partial; drawMap(); markStale("map", false);
+      S.perf.coarse.map = S.perf.coarse.map || {}; S.perf.coarse.map[r.id] = performance.now();
+      afterMap();
+    }
     return;
   }
+  if (r.op === "map") afterMap();
   markStale(r.op, false);
   clearFieldErrors();
   if (!r.ok) {
     if (r.op === "design") { designDone(); $("design-result").textContent = r.error.text; return; }
+    if (r.op === "analysis") { showError(r.error); return; }  // e.g. contradictory verdicts: none is shown
     if (r.op === "locus" || r.op === "map") {  // a heavy panel says why it has nothing to show
       S[r.op] = null; const cv = $(r.op); cv.getContext("2d").clearRect(0, 0, cv.width, cv.height);
       $(`note-${r.op}`).textContent = r.error.text; return;
     }
-    showError(r.error); if (r.op === "cheap") S.cheap = null; return;
+    showError(r.error); if (r.op === "cheap") { S.cheap = null; S.cur = null; } return;
   }
-  hideGlobalError();
-  if (r.op === "cheap") { S.cheap = r.data; drawCheap(); }
+  if (r.op !== "analysis") hideGlobalError();
+  if (r.op === "analysis") { S.full = r.data.analysis; }
   else if (r.op === "intervals") { S.intervals = r.data; S.intervalsFor = r.id; paintIntervals(); }
   else if (r.op === "locus") { S.locus = r.data; drawLocus(); }
   else if (r.op === "map") { S.map = r.data; drawMap(); }
@@ -67,10 +83,45 @@ function onReply(r) {
   S.perf.painted[r.op][r.id] = performance.now();
 }
 
+// the elements each part of the cheap reply redraws
+const PART_ELS = {
+  stability: ["badge-stable", "badge-amp", "panel-amp"], small_gain: ["badge-sg", "panel-bound"],
+  delay: ["badge-delay"], sampled: ["badge-sampled"], simulation: ["panel-sim"],
+};
 function markStale(op, on) {
-  const els = { cheap: ["badges", "panel-bound", "panel-amp", "panel-sim"], locus: ["panel-locus"], map: ["panel-map"], intervals: [], design: [] }[op] || [];
+  const els = op in PART_ELS ? PART_ELS[op] : op === "cheap" ? [].concat(...Object.values(PART_ELS))
+    : { locus: ["panel-locus"], map: ["panel-map"], intervals: [], design: [] }[op] || [];
   for (const e of els) { const el = $(e); if (el) el.classList.toggle("stale", on); }
 }
+
+function onCheapPart(r) {
+  if (!S.cur || S.cur.id !== r.id) S.cur = { id: r.id, analysis: {}, parts: new Set() };
+  const c = S.cur, d = r.data;
+  Object.assign(c.analysis, d.analysis || {});
+  for (const k of ["bound", "amplification_curve", "simulation", "simulation_error"]) if (k in d) c[k] = d[k];
+  c.parts.add(r.part);
+  if (r.part === "stability") { clearFieldErrors(); hideGlobalError(); drawStability(c); }
+  else if (r.part === "small_gain") drawSmallGain(c);
+  else if (r.part === "delay") drawDelayBadge(c.analysis);
+  else if (r.part === "simulation") drawSim(c);
+  else if (r.part === "sampled") drawSampledBadge(c.analysis);
+  else if (r.part === "final") {
+    c.analysis = d.analysis;
+    S.cheap = { analysis: d.analysis, bound: c.bound, amplification_curve: c.amplification_curve,
+                simulation: c.simulation, simulation_error: c.simulation_error };
+    // panels without a part of their own (no blocks, no delays, no rate) are drawn from the final object
+    if (!c.parts.has("small_gain")) drawSmallGain(c);
+    if (!c.parts.has("delay")) drawDelayBadge(c.analysis);
+    if (!c.parts.has("sampled")) drawSampledBadge(c.analysis);
+    if (!c.parts.has("simulation")) drawSim(c);
+    markStale("cheap", false);
+  }
+  if (r.part in PART_ELS) markStale(r.part, false);
+  const now = performance.now();
+  (S.perf.parts[r.part] = S.perf.parts[r.part] || {})[r.id] = now;
+  if (r.part === "final") { (S.perf.painted.cheap = S.perf.painted.cheap || {})[r.id] = now; }
+}
+function curAnalysis() { return (S.cur && S.cur.analysis.poles) ? S.cur.analysis : (S.cheap && S.cheap.analysis); }
 
 function showError(err) {
   const key = err && err.field;
@@ -146,8 +197,37 @@ function onChange() {
   writeUrl();
   updateCli();
   send("cheap");
+  // a heavy answer for values no longer on screen: never drawn, and stopped (it would only take a core
+  // from the cheap panels); one that does not depend on what moved stays
+  for (const op of HEAVY) if (S.heavyFor[op] !== undefined && S.heavyFor[op] !== heavyInputs(op)) {
+    if (S.inflight[op]) send("cancel", { key: op });
+    S.inflight[op] = null; S.latest[op] = -1; S.heavyFor[op] = undefined; markStale(op, true);
+  }
   drawPoints();
 }
+
+const HEAVY = ["map", "locus", "intervals", "analysis"];
+function heavyInputs(op) {  // what a heavy answer depends on
+  if (op === "map") { const v = {}; for (const t of S.init.tunables) if (!t.delay) v[t.key] = S.values[t.key]; return JSON.stringify(v); }
+  if (op === "locus") {
+    const key = $("locus-key").value, t = tun(key), v = Object.assign({}, S.values); delete v[key];
+    return JSON.stringify([key, v, t ? [t.min, t.max, t.scale] : null]);
+  }
+  if (op === "intervals") return JSON.stringify(S.values);
+  return JSON.stringify([S.values, S.rate]);
+}
+function startHeavy(t0) {  // on release: the map first (its first drawing), then the others
+  const need = HEAVY.filter(op => S.heavyFor[op] !== heavyInputs(op));
+  const rest = () => {
+    if (need.includes("locus")) requestLocus();
+    if (need.includes("intervals")) { S.heavyFor.intervals = heavyInputs("intervals"); S.inflight.intervals = send("intervals", { key: S.lastKey || null }); }
+    if (need.includes("analysis")) { S.heavyFor.analysis = heavyInputs("analysis"); S.inflight.analysis = send("analysis"); }
+  };
+  S.afterMap = null;
+  const id = need.includes("map") ? requestMap() : null;
+  if (id) { S.perf.released.map = S.perf.released.map || {}; S.perf.released.map[id] = t0; S.afterMap = rest; } else rest();
+}
+function afterMap() { const f = S.afterMap; S.afterMap = null; if (f) f(); }
 
 function snapshot() { return JSON.stringify({ values: S.values, rate: S.rate }); }
 let lastCommitted = null;
@@ -159,11 +239,13 @@ function release() {
   if (snap !== lastCommitted) S.lastCommit = { key: S.lastKey, t: now };
   lastCommitted = snap;
   updateUndo();
-  // heavy panels after the last of a burst of commits (arrow keys commit on every press): each
-  // newer request would cancel the older anyway, but starting them costs the cheap panels CPU
-  for (const op of ["intervals", "locus", "map"]) markStale(op, true);
+  // heavy panels at once on a single release; after the last of a burst of commits (arrow keys
+  // commit on every press) 250 ms later: each newer request would cancel the older anyway, but
+  // starting them costs the cheap panels CPU
+  const burst2 = S.lastRelease !== undefined && now - S.lastRelease < 250;
+  S.lastRelease = now;
   clearTimeout(S.heavyTimer);
-  S.heavyTimer = setTimeout(() => { send("intervals", { key: S.lastKey || null }); requestLocus(); requestMap(); }, 250);
+  if (burst2) S.heavyTimer = setTimeout(() => startHeavy(now), 250); else startHeavy(now);
 }
 
 function restore(snap) {
@@ -173,7 +255,7 @@ function restore(snap) {
   $("rate").value = S.rate ? String(S.rate) : "";
   for (const t of S.init.tunables) { fit(t, S.values[t.key]); syncSlider(t); }
   lastCommitted = snap;
-  onChange(); send("intervals"); requestLocus(); requestMap(); updateUndo();
+  onChange(); startHeavy(performance.now()); updateUndo();
 }
 function updateUndo() { $("undo").disabled = !S.undo.length; $("redo").disabled = !S.redo.length; }
 
@@ -231,32 +313,42 @@ function badge(id, state, val, margin) {
   b.querySelector(".val").textContent = val; b.querySelector(".margin").textContent = margin || "";
 }
 
-function drawCheap() {
-  const d = S.cheap, a = d.analysis;
-  const rr = a.rightmost_root;
+function drawCheap() {  // every cheap panel from the last complete reply (store / clear compare)
+  const c = S.cheap; if (!c) return;
+  drawStability(c); drawSmallGain(c); drawDelayBadge(c.analysis); drawSampledBadge(c.analysis); drawSim(c);
+}
+
+function drawStability(c) {
+  const a = c.analysis, rr = a.rightmost_root;
   badge("badge-stable", a.stable ? "ok" : "bad", a.stable ? "STABLE" : "UNSTABLE", rr ? `rightmost root ${fmt(rr[0])} ${rr[1] >= 0 ? "+" : "-"} ${fmt(Math.abs(rr[1]))}j /s` : "");
-  const sg = a.small_gain;
-  if (sg.holds === null || sg.holds === undefined) badge("badge-sg", "na", "n/a", "");
-  else badge("badge-sg", sg.holds ? "ok" : "bad", sg.holds ? "HOLDS" : "FAILS", `sup LHS/RHS ${fmt(sg.worst_ratio)}${sg.worst_frequency_rad_s === null ? "" : ` at ${fmt(sg.worst_frequency_rad_s)} rad/s`}`);
-  const dl = a.delay;
-  if (!dl) badge("badge-delay", "na", "no delays", "");
-  else {
-    const cd = dl.critical_delay_s;
-    badge("badge-delay", dl.stable_at_configured_delays ? "ok" : "bad", cd === null ? (dl.stable_for_all_delays ? "any delay" : "unstable at 0") : `${fmt(cd)} s`,
-      `equal delays d1 = d2; at the configured delays ${dl.stable_at_configured_delays ? "stable" : "UNSTABLE"}`);
-  }
-  const sm = a.sampled;
-  if (!sm) badge("badge-sampled", "na", S.rate ? "n/a" : "continuous", S.rate ? "" : "set a rate (Hz)");
-  else badge("badge-sampled", sm.stable ? "ok" : "bad", sm.stable ? "STABLE" : "UNSTABLE", `at ${fmt(sm.rate_hz)} Hz, spectral radius ${fmt(sm.spectral_radius, 6)}`);
   const amp = a.amplification;
   if (!amp) badge("badge-amp", "na", "n/a", "");
   else badge("badge-amp", a.stable ? "ok" : "na", amp.static === null ? "inf" : fmt(amp.static), amp.load_share !== null && amp.load_share !== undefined ? `person carries ${fmt(100 * amp.load_share)} % of the load` : (a.stable ? "" : "formal: the system is unstable"));
-  $("note-bound").textContent = d.bound ? (d.bound.form === "siso" ? "LHS |G_e H1 S_h + G_e H2 E_n| against RHS |1 + S_eh S_h + S_en E_n| (Part I ineq. 35)" : "sigma_max of LHS against sigma_min of RHS (Part I ineq. 34)") : "no small-gain condition for this config";
-  drawLine("bound", "plot-bound", d.bound, [["lhs", "LHS", "#1565c0"], ["rhs", "RHS", "#212121"]], true);
-  drawLine("amp", "plot-amp", d.amplification_curve, [["ratio", "|f_en/f_eh|", "#c62828"]], true);
+  drawLine("amp", "plot-amp", c.amplification_curve, [["ratio", "|f_en/f_eh|", "#c62828"]], true);
   $("note-amp").textContent = !amp ? "" : amp.static === 0 ? "f_en = 0 for this environment (free space): nothing to amplify; give a constrained environment" : `DC ${amp.static === null ? "inf" : fmt(amp.static)} (excitation ${amp.excitation})`;
-  drawSim();
   drawPoints();
+}
+
+function drawSmallGain(c) {
+  const sg = c.analysis.small_gain;
+  if (!sg || sg.holds === null || sg.holds === undefined) badge("badge-sg", "na", "n/a", "");
+  else badge("badge-sg", sg.holds ? "ok" : "bad", sg.holds ? "HOLDS" : "FAILS", `sup LHS/RHS ${fmt(sg.worst_ratio)}${sg.worst_frequency_rad_s === null ? "" : ` at ${fmt(sg.worst_frequency_rad_s)} rad/s`}`);
+  $("note-bound").textContent = c.bound ? (c.bound.form === "siso" ? "LHS |G_e H1 S_h + G_e H2 E_n| against RHS |1 + S_eh S_h + S_en E_n| (Part I ineq. 35)" : "sigma_max of LHS against sigma_min of RHS (Part I ineq. 34)") : "no small-gain condition for this config";
+  drawLine("bound", "plot-bound", c.bound, [["lhs", "LHS", "#1565c0"], ["rhs", "RHS", "#212121"]], true);
+}
+
+function drawDelayBadge(a) {
+  const dl = a.delay;
+  if (!dl) { badge("badge-delay", "na", "no delays", ""); return; }
+  const cd = dl.critical_delay_s;
+  badge("badge-delay", dl.stable_at_configured_delays ? "ok" : "bad", cd === null ? (dl.stable_for_all_delays ? "any delay" : "unstable at 0") : `${fmt(cd)} s`,
+    `equal delays d1 = d2; at the configured delays ${dl.stable_at_configured_delays ? "stable" : "UNSTABLE"}`);
+}
+
+function drawSampledBadge(a) {
+  const sm = a.sampled;
+  if (!sm) badge("badge-sampled", "na", S.rate ? "n/a" : "continuous", S.rate ? "" : "set a rate (Hz)");
+  else badge("badge-sampled", sm.stable ? "ok" : "bad", sm.stable ? "STABLE" : "UNSTABLE", `at ${fmt(sm.rate_hz)} Hz, spectral radius ${fmt(sm.spectral_radius, 6)}`);
 }
 
 function curveData(c, cols, ref) {
@@ -305,9 +397,9 @@ function resample(xs, ys, x) {
   return out;
 }
 
-function drawSim() {
-  const sim = S.cheap.simulation;
-  if (!sim) { $("note-sim").textContent = S.cheap.simulation_error || "no simulation for this config"; return; }
+function drawSim(c) {
+  const sim = c.simulation;
+  if (!sim) { $("note-sim").textContent = c.simulation_error || "no simulation for this config"; return; }
   const units = (S.init.units || "").split(",").map(s => s.trim());
   const fu = units[0] ? ` (${units[0]})` : "";
   const inputs = Object.keys(sim.inputs);
@@ -356,10 +448,12 @@ function requestLocus() {
   const key = $("locus-key").value;
   if (!key) return;
   const t = tun(key);
-  if (S.cheap && S.cheap.analysis && S.cheap.analysis.delay && Object.values(S.cheap.analysis.delay.configured_delays_s || {}).some(v => v > 0)) {
+  const ca = curAnalysis();
+  S.heavyFor.locus = heavyInputs("locus");
+  if (ca && ca.delay && Object.values(ca.delay.configured_delays_s || {}).some(v => v > 0)) {
     $("note-locus").textContent = "the configured delays are non-zero: infinitely many poles, no root locus (see the delay map)";
   }
-  send("locus", { key, lo: t.min, hi: t.max, points: 200, scale: t.scale });
+  S.inflight.locus = send("locus", { key, lo: t.min, hi: t.max, points: 200, scale: t.scale });
 }
 
 function view(canvas, xs, ys, pad = 36) {
@@ -393,7 +487,7 @@ function drawLocus() {
   ctx.clearRect(0, 0, cv.width, cv.height);
   const L = S.locus; if (!L) return;
   const pts = []; for (const r of L.roots) for (const z of r) pts.push(z);
-  const cur = (S.cheap && S.cheap.analysis.poles) || [];
+  const ca = curAnalysis(), cur = (ca && ca.poles) || [];
   const all = pts.concat(cur);
   // clip the view to where the poles are: the locus may run off to large |s|
   const re = all.map(z => z[0]), im = all.map(z => z[1]);
@@ -429,9 +523,10 @@ function setupLocusDrag() {
   const cv = $("locus");
   const at = (e) => { const r = cv.getBoundingClientRect(); return [(e.clientX - r.left) * cv.width / r.width, (e.clientY - r.top) * cv.height / r.height]; };
   cv.addEventListener("mousedown", (e) => {
-    if (!S.locus || !S.locusView || !S.cheap) return;
+    const ca = curAnalysis();
+    if (!S.locus || !S.locusView || !ca) return;
     const [mx, my] = at(e), v = S.locusView;
-    const near = (S.cheap.analysis.poles || []).some(z => Math.hypot(v.px(z[0]) - mx, v.py(z[1]) - my) < 12);
+    const near = (ca.poles || []).some(z => Math.hypot(v.px(z[0]) - mx, v.py(z[1]) - my) < 12);
     if (!near) return;
     S.drag = "locus"; e.preventDefault();
   });
@@ -449,58 +544,75 @@ function delayKeys() {
   return names.map(n => (S.init.tunables.find(t => t.delay && t.key.split(".").pop() === n) || {}).key);
 }
 
-function requestMap() {
-  const a = S.cheap && S.cheap.analysis;
+function requestMap() {  // the id of the request, or null when there is no map to ask for
   const hasTwo = S.init.tunables.filter(t => t.delay).length >= 2;
-  if (!hasTwo) { $("note-map").textContent = "this config has fewer than two reflex delays: no two-delay map"; return; }
+  S.heavyFor.map = heavyInputs("map");
+  if (!hasTwo) { $("note-map").textContent = "this config has fewer than two reflex delays: no two-delay map"; return null; }
   const d = S.mapBox || {};
-  send("map", { d1_max: d.d1_max || null, d2_max: d.d2_max || null, points: 40 });
+  return (S.inflight.map = send("map", { d1_max: d.d1_max || null, d2_max: d.d2_max || null, points: 40, curve_points: 200 }));
 }
 
-function drawMap() {
-  const cv = $("map"), ctx = cv.getContext("2d"), M = S.map;
-  ctx.clearRect(0, 0, cv.width, cv.height);
+function drawMap() {  // the map into an offscreen canvas (once per reply); the point on top of it
+  const cv = $("map"), M = S.map;
+  cv.getContext("2d").clearRect(0, 0, cv.width, cv.height);
   if (!M) return;
   S.mapBox = S.mapBox || { d1_max: M.d1_max, d2_max: M.d2_max };
+  const bg = document.createElement("canvas"); bg.width = cv.width; bg.height = cv.height;
+  const ctx = bg.getContext("2d");
   const v = view(cv, [0, M.d1_max], [0, M.d2_max], 36);
   v.x0 = 0; v.x1 = M.d1_max; v.y0 = 0; v.y1 = M.d2_max;
   const W = cv.width, H = cv.height;
   v.px = (x) => v.pad + (W - v.pad - 8) * x / M.d1_max; v.py = (y) => H - v.pad - (H - v.pad - 8) * y / M.d2_max;
   v.ix = (p) => (p - v.pad) * M.d1_max / (W - v.pad - 8); v.iy = (q) => (H - v.pad - q) * M.d2_max / (H - v.pad - 8);
   S.mapView = v;
-  const g = M.grid, n1 = g.d1_s.length, n2 = g.d2_s.length;
-  const cw = (W - v.pad - 8) / (n1 - 1), ch = (H - v.pad - 8) / (n2 - 1);
-  for (let i = 0; i < n1; i++) for (let j = 0; j < n2; j++) {
-    ctx.fillStyle = g.stable[i][j] ? "#c8e6c9" : "#ffcdd2";
-    ctx.fillRect(v.px(g.d1_s[i]) - cw / 2, v.py(g.d2_s[j]) - ch / 2, cw + 0.5, ch + 0.5);
-  }
+  const g = M.grid, R = M.region;
+  let shading;
+  if (R) {  // the stable set of the root counts: exact in d2, one column of width w per d1
+    ctx.fillStyle = "#ffcdd2"; ctx.fillRect(v.px(0), v.py(M.d2_max), v.px(M.d1_max) - v.px(0), v.py(0) - v.py(M.d2_max));
+    ctx.fillStyle = "#c8e6c9";
+    const w = R.width_s;
+    for (const [x, lo, hi] of R.stable) ctx.fillRect(v.px(x - w / 2), v.py(hi), v.px(x + w / 2) - v.px(x - w / 2) + 0.5, v.py(lo) - v.py(hi));
+    shading = `shading: the stable set of the root counts (exact in ${M.names[1]}, ${R.d1_s.length} columns of ${M.names[0]})${R.consistent ? "" : " — the counts are INCONSISTENT: do not trust the shading"}`;
+  } else if (g) {
+    const n1 = g.d1_s.length, n2 = g.d2_s.length, cw = (W - v.pad - 8) / (n1 - 1), ch = (H - v.pad - 8) / (n2 - 1);
+    for (let i = 0; i < n1; i++) for (let j = 0; j < n2; j++) {
+      ctx.fillStyle = g.stable[i][j] ? "#c8e6c9" : "#ffcdd2";
+      ctx.fillRect(v.px(g.d1_s[i]) - cw / 2, v.py(g.d2_s[j]) - ch / 2, cw + 0.5, ch + 0.5);
+    }
+    shading = `shading: rightmost-root verdict on a ${n1} x ${n2} grid`;
+  } else shading = "no stable set computed yet";
   ctx.strokeStyle = "#212121"; ctx.lineWidth = 1.2;
   for (const c of M.curves) {
     ctx.beginPath();
     c.d1.forEach((x, k) => { const X = v.px(x), Y = v.py(c.d2[k]); if (k) ctx.lineTo(X, Y); else ctx.moveTo(X, Y); });
     ctx.stroke();
   }
+  let check = "; spectral check of the grid: computing…";
+  if (g && R) {
+    const diff = g.differs || [];
+    ctx.strokeStyle = "#000"; ctx.lineWidth = 1;
+    for (const [i, j] of diff) { const X = v.px(g.d1_s[i]), Y = v.py(g.d2_s[j]); ctx.beginPath(); ctx.moveTo(X - 3, Y - 3); ctx.lineTo(X + 3, Y + 3); ctx.moveTo(X + 3, Y - 3); ctx.lineTo(X - 3, Y + 3); ctx.stroke(); }
+    check = `; rightmost roots on a ${g.d1_s.length} x ${g.d2_s.length} grid: ${diff.length ? `${diff.length} points differ (x)` : "all agree"}`;
+  } else if (g) check = "";
   ctx.clearRect(0, H - v.pad + 1, W, v.pad); ctx.clearRect(0, 0, v.pad - 1, H);
   axes(ctx, v, `${M.names[0]} (s)`, `${M.names[1]} (s)`);
+  S.mapBg = bg;
   drawMapPoint();
-  $("note-map").textContent = `shading: rightmost-root verdict on a ${n1} x ${n2} grid (green stable); lines: exact crossing curves. Drag the blue point to set (${M.names.join(", ")}).`;
+  $("note-map").textContent = `${shading} (green stable)${check}; lines: exact crossing curves. Drag the blue point to set (${M.names.join(", ")}).`;
 }
 
 function drawMapPoint() {
-  const M = S.map, v = S.mapView; if (!M || !v) return;
+  const M = S.map, v = S.mapView; if (!M || !v || !S.mapBg) return;
+  const cv = $("map"), ctx = cv.getContext("2d");
+  ctx.clearRect(0, 0, cv.width, cv.height); ctx.drawImage(S.mapBg, 0, 0);
   const [k1, k2] = delayKeys(); if (!k1 || !k2) return;
-  const ctx = $("map").getContext("2d");
   const x = v.px(S.values[k1]), y = v.py(S.values[k2]);
   ctx.fillStyle = "#1565c0"; ctx.beginPath(); ctx.arc(x, y, 5, 0, 2 * Math.PI); ctx.fill();
 }
 
 function drawPoints() {  // current poles and delay point follow the sliders at once
-  if (S.map && S.mapView && S.drag === "map") { drawMap(); }
-  else if (S.map && S.mapView) { drawMap(); }
-  if (S.locus && S.locusView && S.cheap) {
-    const cv = $("locus"), ctx = cv.getContext("2d");
-    drawLocus();
-  }
+  if (S.map && S.mapView) drawMapPoint();
+  if (S.locus && S.locusView && curAnalysis()) drawLocus();
 }
 
 function setupMapDrag() {

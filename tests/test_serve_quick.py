@@ -1,0 +1,69 @@
+"""The designer's fast path: :mod:`strongarm.analysis.quick` is ``analyze`` without the parameter
+intervals, and the curves thinned for drawing keep every extremum."""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from strongarm.analysis import analyze
+from strongarm.analysis.quick import STAGES, quick_analyze, stages
+from strongarm.config import load_config
+from strongarm.report.jsonout import analysis_to_json
+from strongarm.serve.panels import PART_KEYS, _thin
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "src/strongarm/examples"
+
+
+def nogain(name, folder):
+    text = (EXAMPLES / f"{name}.toml").read_text()
+    out = folder / f"{name}.toml"
+    out.write_text(re.sub(r"(?m)^gain\s*=.*$", "", text))
+    return str(out)
+
+
+@pytest.mark.parametrize("name,sets,rate", [
+    ("gadi2013", [("controller.KA", 120.0)], None),
+    ("gadi2013", [("human.d1", 0.05), ("human.d2", 0.2)], None),   # unstable at the configured delays
+    ("kazerooni_part2", [("compensator.Kh", 130.0)], None),         # unstable
+    ("kazerooni_part2", [], 500.0),
+    ("kazerooni1990", [], None),
+])
+def test_quick_equals_analyze_of_the_config_without_its_gain(tmp_path, name, sets, rate):
+    cfg = load_config(nogain(name, tmp_path), sets)
+    assert cfg.model.analysis.gain is None
+    full = analysis_to_json(analyze(cfg, include_variants=False, rate_hz=rate))
+    assert analysis_to_json(quick_analyze(cfg, rate)) == full
+
+
+def test_stages_come_in_order_and_fill_what_they_name():
+    cfg = load_config("gadi2013", [("controller.KA", 110.0)])
+    seen = []
+    for stage, a in stages(cfg):
+        seen.append(stage)
+        js = analysis_to_json(a)
+        if stage == "stability":
+            assert a.small_gain is None and a.delay is None and js["poles"]
+        if stage == "small_gain":
+            assert js["small_gain"]["holds"] is not None and a.delay is None
+    assert seen == [s for s in STAGES if s != "sampled"]
+    assert a.gain is None and a.exact_range is None and a.notes
+    # every key of the analyze --json object is brought by a part or by the final object
+    keys = set(analysis_to_json(a))
+    assert {k for ks in PART_KEYS.values() for k in ks} <= keys
+
+
+def test_thinning_keeps_ends_extrema_and_its_budget():
+    rng = np.random.default_rng(1)
+    n = 10001
+    t = np.linspace(0, 10, n)
+    ys = [np.sin(7 * t) + 0.01 * rng.standard_normal(n), np.exp(-t) * np.cos(40 * t), rng.standard_normal(n)]
+    ys[2][1234] = 50.0  # a spike between evenly spaced samples
+    ys[1][4321] = np.nan
+    for m in (300, 500):
+        idx = _thin(n, m, ys)
+        assert idx.size <= m and idx[0] == 0 and idx[-1] == n - 1 and np.all(np.diff(idx) > 0)
+        for y in ys:
+            assert np.nanmax(y[idx]) == np.nanmax(y) and np.nanmin(y[idx]) == np.nanmin(y)
+    assert list(_thin(10, 500, ys)) == list(range(10))
