@@ -1,11 +1,14 @@
 """Benchmark: the web designer, slider event to repainted panels, measured in the browser.
 
 Starts ``strongarm serve`` (its own process, 127.0.0.1, stopped by PID), opens the page in
-Debian's chromium with Playwright, and drags a slider with the mouse in N small steps.  For each
-event the page records ``performance.now()`` when the request leaves and when the reply for
-that very request has been drawn (``window.__sa.perf``); the script prints the median and p95
-of those latencies for the cheap panels (verdicts, bound, amplification, one simulation), and
-for the two-delay map after a release.
+Debian's chromium with Playwright, and drags a slider with the mouse in N small steps, always
+the same way (every value new: no answer can come from a cache).  For each event the page
+records ``performance.now()`` when the request leaves and when each part of the reply to that
+very request has been drawn (``window.__sa.perf``); the script prints the median and p95 of
+those latencies per part (the verdict badges, poles and amplification first, then the
+small-gain panel, the delay badge, the simulation) and for all cheap panels, and for the
+two-delay map from the release of a key (first drawing: curves and stable set; then the
+spectral grid).  The machine's load (``uptime``) is printed with the figures.
 
 Baseline, side by side: what a user does without the designer, one
 ``strongarm analyze CONFIG --set ... --json`` process per change (median wall time).
@@ -33,10 +36,23 @@ def pct(xs, q):
     return xs[min(len(xs) - 1, int(round(q * (len(xs) - 1))))]
 
 
-def latencies(pg, op):
-    return pg.evaluate("""(op) => { const P = window.__sa.perf, out = [];
-        for (const id in (P.painted[op] || {})) if (P.sent[op][id] !== undefined) out.push(P.painted[op][id] - P.sent[op][id]);
-        return out; }""", op)
+def latencies(pg, op, table="painted", start="sent"):
+    """``table[op][id] - start[op][id]`` (ms) for every request ``id`` in both."""
+    return pg.evaluate("""([op, table, start]) => { const P = window.__sa.perf, out = [];
+        const T = (table === "painted" ? P.painted : P[table])[op] || {}, S0 = (P[start] || {})[op] || {};
+        for (const id in T) if (S0[id] !== undefined) out.push(T[id] - S0[id]);
+        return out; }""", [op, table, start])
+
+
+def part_latencies(pg, part):
+    """Event -> the cheap reply's part ``part`` drawn (ms)."""
+    return pg.evaluate("""(part) => { const P = window.__sa.perf, out = [], T = P.parts[part] || {};
+        for (const id in T) if (P.sent.cheap[id] !== undefined) out.push(T[id] - P.sent.cheap[id]);
+        return out; }""", part)
+
+
+def load():
+    return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip().split("load average:")[-1].strip()
 
 
 def wait_painted(pg, op):
@@ -51,6 +67,7 @@ def main():
     ap.add_argument("--key", default="controller.KA")
     ap.add_argument("--maps", type=int, default=10, help="releases timed for the delay map")
     a = ap.parse_args()
+    load0 = load()
     srv = subprocess.Popen([sys.executable, "-m", "strongarm.cli", "serve", a.config, "--port", "0"],
                            stdout=subprocess.PIPE, text=True)
     url = srv.stdout.readline().strip()
@@ -63,28 +80,30 @@ def main():
             slider = pg.locator(f'.slider[data-key="{a.key}"] input[type=range]')
             box = slider.bounding_box()
             y = box["y"] + box["height"] / 2
-            x0 = box["x"] + 0.5 * box["width"]
-            # a drag: the button held down, one small move at a time (input events only, as a person
-            # dragging a slider makes them); wait for each reply before the next move, so each
-            # latency is one event's
+            x0 = box["x"] + 0.1 * box["width"]
+            # a drag: the button held down, one small move at a time, always rightwards (input
+            # events only, as a person dragging a slider makes them); wait for each reply before
+            # the next move, so each latency is one event's
             pg.mouse.move(x0, y)
             pg.mouse.down()
-            pg.evaluate("() => { window.__sa.perf.painted.cheap = {}; }")
+            wait_painted(pg, "cheap")
+            pg.evaluate("() => { const P = window.__sa.perf; P.painted.cheap = {}; P.parts = {}; }")
             for i in range(a.events):
-                step = 1 if (i // 20) % 2 == 0 else -1
-                x0 += step * box["width"] / 400
+                x0 += 0.8 * box["width"] / a.events
                 pg.mouse.move(x0, y)
                 wait_painted(pg, "cheap")
+            cheap = latencies(pg, "cheap")
+            parts = {k: part_latencies(pg, k) for k in ("stability", "small_gain", "delay", "simulation", "sampled")}
             pg.mouse.up()
             wait_painted(pg, "cheap")
-            cheap = latencies(pg, "cheap")
             slider.focus()
-            maps = []
+            maps, coarse = [], []
             for i in range(a.maps):
-                pg.evaluate("() => { window.__sa.perf.painted.map = {}; }")
+                pg.evaluate("() => { const P = window.__sa.perf; P.painted.map = {}; P.coarse.map = {}; }")
                 pg.keyboard.press("ArrowRight")
                 wait_painted(pg, "map")
-                maps += latencies(pg, "map")
+                maps += latencies(pg, "map", "painted", "released")
+                coarse += latencies(pg, "map", "coarse", "released")
             b.close()
     finally:
         srv.terminate()
@@ -96,14 +115,25 @@ def main():
         subprocess.run([sys.executable, "-m", "strongarm.cli", "analyze", a.config, "--set", f"{a.key}={v}", "--json",
                         "--no-variants"], capture_output=True, check=True)
         base.append((time.perf_counter() - t) * 1e3)
-    print(f"designer latency, {a.config}, slider {a.key} (ms; measured in the browser)")
-    print(f"{'':38s}{'median':>10s}{'p95':>10s}{'n':>6s}   baseline: one `strongarm analyze --json` per change")
-    print(f"{'cheap panels (event -> repainted)':38s}{statistics.median(cheap):10.1f}{pct(cheap, 0.95):10.1f}{len(cheap):6d}"
-          f"   {statistics.median(base):8.1f} ms median ({len(base)} runs)")
+    row = lambda name, xs: print(f"{name:44s}{statistics.median(xs):10.1f}{pct(xs, 0.95):10.1f}{len(xs):6d}")  # noqa: E731
+    print(f"designer latency, {a.config}, slider {a.key} (ms; measured in the browser); "
+          f"load average {load0} before, {load()} after")
+    print(f"{'':44s}{'median':>10s}{'p95':>10s}{'n':>6s}")
+    names = {"stability": "verdicts, poles, amplification", "small_gain": "small-gain badge and bound",
+             "delay": "delay-margin badge", "simulation": "simulation", "sampled": "sampled-loop badge"}
+    for k, xs in parts.items():
+        if xs:
+            row(f"  event -> {names[k]}", xs)
+    row("cheap panels, all (event -> repainted)", cheap)
     if maps:
-        print(f"{'delay map (release -> repainted)':38s}{statistics.median(maps):10.1f}{pct(maps, 0.95):10.1f}{len(maps):6d}")
-    print(f"targets: cheap p95 < 50 ms: {'met' if pct(cheap, 0.95) < 50 else 'NOT met'}; "
-          f"map < 300 ms: {'met' if maps and pct(maps, 0.95) < 300 else 'NOT met'}")
+        row("delay map: release -> curves + stable set", coarse)
+        row("delay map: release -> + spectral grid", maps)
+    print(f"baseline: one `strongarm analyze --json` process per change: {statistics.median(base):.1f} ms median "
+          f"({len(base)} runs)")
+    print(f"targets: cheap p95 < 50 ms: first paint {'met' if pct(parts['stability'], 0.95) < 50 else 'NOT met'}, "
+          f"all cheap panels {'met' if pct(cheap, 0.95) < 50 else 'NOT met'}; delay map p95 < 300 ms: "
+          f"{'met' if coarse and pct(coarse, 0.95) < 300 else 'NOT met'} (first drawing), "
+          f"{'met' if maps and pct(maps, 0.95) < 300 else 'NOT met'} (with the grid)")
 
 
 if __name__ == "__main__":

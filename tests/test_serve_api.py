@@ -137,7 +137,8 @@ def test_cheap_verdicts_equal_the_cli_json(part2_client, params, rate, tmp_path)
         r = ask(ws, {"id": 1, "op": "cheap", "params": params, "rate_hz": rate})
         full = ask(ws, {"id": 2, "op": "analysis", "params": params, "rate_hz": rate})
     assert r["ok"] and full["ok"], (r, full)
-    assert r["parts"][0] == "stability" and r["parts"][-1] == "final"
+    assert r["parts"][-1] == "final" and sorted(r["parts"]) == sorted(["stability", "small_gain", "simulation", "final"]
+                                                                       + (["sampled"] if rate else []))
     rate_arg = ["--rate", str(rate)] if rate else []
     # the cheap path: analyze without the [analysis] gain intervals; on release, analyze in full
     nogain = cli_json("analyze", without_gain("kazerooni_part2", tmp_path), *sets(params), "--json", "--no-variants",
@@ -156,7 +157,8 @@ def test_cheap_on_the_fad_with_delays_and_a_rate_equals_the_cli(gadi_client, tmp
     with gadi_client.websocket_connect("/ws", headers=ORIGIN) as ws:
         r = ask(ws, {"id": 7, "op": "cheap", "params": params, "rate_hz": 1000.0})
     assert r["ok"], r
-    assert r["parts"] == ["stability", "small_gain", "delay", "simulation", "sampled", "final"]
+    assert r["parts"][-1] == "final"  # the others as each is computed (here or in the side process)
+    assert sorted(r["parts"]) == sorted(["stability", "small_gain", "delay", "simulation", "sampled", "final"])
     cli = cli_json("analyze", without_gain("gadi2013", tmp_path), *sets(params), "--json", "--no-variants",
                    "--rate", "1000")
     assert same_but_source(r["data"]["analysis"], cli)
@@ -429,7 +431,9 @@ def test_cheap_parts_come_verdicts_first_and_each_is_the_final_objects(gadi_clie
         while not msgs or msgs[-1].get("part") != "final":
             msgs.append(ws.receive_json())
     assert all(m["ok"] and m["id"] == 1 for m in msgs)
-    assert [m["part"] for m in msgs] == ["stability", "small_gain", "delay", "simulation", "final"]
+    parts = [m["part"] for m in msgs]
+    assert sorted(parts) == sorted(["stability", "small_gain", "delay", "simulation", "final"])
+    assert parts.index("stability") < parts.index("small_gain")  # computed one after the other here
     final = msgs[-1]["data"]["analysis"]
     from strongarm.serve.panels import PART_KEYS
 
@@ -443,7 +447,7 @@ def test_cheap_parts_come_verdicts_first_and_each_is_the_final_objects(gadi_clie
     from strongarm.config import build_system, load_config
 
     sg = small_gain(build_system(load_config("gadi2013", list(params.items()))))
-    bound = msgs[1]["data"]["bound"]
+    bound = msgs[parts.index("small_gain")]["data"]["bound"]
     assert len(bound["x"]) <= 500 < len(sg.omega)
     assert max(v for v in bound["lhs"] if v is not None) == float(np.nanmax(sg.lhs))
     assert min(v for v in bound["rhs"] if v is not None) == float(np.nanmin(sg.rhs))

@@ -218,6 +218,7 @@ def test_dragging_a_pole_along_the_locus_sets_the_gain(page_of, part2_server, tm
 def test_dragging_the_delay_point_sets_both_delays(page_of, gadi_server, tmp_path):
     pg = page_of(gadi_server)
     wait_painted(pg, "map")
+    map_id = pg.evaluate("() => window.__sa.latest.map")
     start, target = pg.evaluate("""() => {
         const S = window.__sa, v = S.mapView, cv = document.getElementById('map'), r = cv.getBoundingClientRect();
         const sx = r.width / cv.width, sy = r.height / cv.height;
@@ -234,7 +235,10 @@ def test_dragging_the_delay_point_sets_both_delays(page_of, gadi_server, tmp_pat
     assert d1 == pytest.approx(0.3 * m[0], rel=0.05) and d2 == pytest.approx(0.5 * m[1], rel=0.05)
     cli = check_against_cli(pg, "gadi2013", ["human.d1", "human.d2"])
     assert ("UNSTABLE" in badge(pg, "delay").upper()) == (not cli["delay"]["stable_at_configured_delays"])
-    wait_painted(pg, "map")
+    # the map does not depend on the delays: the one shown is kept, not computed again
+    wait_painted(pg, "intervals")
+    assert pg.evaluate("() => window.__sa.latest.map") == map_id
+    assert "stable set of the root counts" in pg.locator("#note-map").inner_text()
     pg.locator("#panel-map").screenshot(path=str(tmp_path / "map.png"))
 
 

@@ -25,15 +25,28 @@ from dataclasses import replace
 from ..errors import StrongarmError
 from . import Analysis
 
-__all__ = ["STAGES", "stages", "quick_analyze"]
+__all__ = ["STAGES", "stages", "quick_analyze", "delay_part"]
 
 #: The stages :func:`stages` yields, in order (``sampled`` only when a rate is given or configured
 #: and the system has blocks; ``delay`` only when the system has delays).
 STAGES = ("stability", "small_gain", "delay", "sampled", "final")
 
 
-def stages(cfg, rate_hz: float | None = None):
+def delay_part(system) -> dict | None:
+    """The delay study of ``system`` as ``analyze`` reports it (``DelayStudy.to_json()``), or None
+    without delays."""
+    from .delay_study import delay_study
+
+    if not system.force_characteristic.delay_names_used():
+        return None
+    return delay_study(system).to_json()
+
+
+def stages(cfg, rate_hz: float | None = None, delay=None):
     """Yield ``(stage, Analysis)`` after each analysis (see :data:`STAGES`).
+
+    ``delay``: a callable returning :func:`delay_part` of this config's system computed elsewhere
+    (another process may run it meanwhile); by default it is computed here.
 
     The ``Analysis`` of a stage holds the results done so far (the others ``None``) and no notes;
     the one of ``"final"`` has them all, with the notes in ``analyze``'s order, and its verdicts
@@ -45,7 +58,6 @@ def stages(cfg, rate_hz: float | None = None):
     from ..system import QuasiPolynomialSystem
     from .amplification import amplification
     from .consistency import check_verdicts
-    from .delay_study import delay_study
     from .exact import stability
     from .small_gain import small_gain
 
@@ -67,8 +79,9 @@ def stages(cfg, rate_hz: float | None = None):
         sg = small_gain(system)
         a = replace(a, small_gain=sg)
         yield "small_gain", a
-    if system.force_characteristic.delay_names_used():
-        a = replace(a, delay=delay_study(system).to_json())
+    d = delay_part(system) if delay is None else delay()
+    if d is not None:
+        a = replace(a, delay=d)
         yield "delay", a
     sampled = sampled_error = None
     Ts = (1.0 / rate_hz) if rate_hz else cfg.model.simulation.Ts

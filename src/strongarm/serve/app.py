@@ -10,7 +10,10 @@ where ``params`` maps config keys to numbers (applied to the given config as
                The reply comes in parts, each sent as soon as it is computed
                (``{"part": "stability" | "small_gain" | "delay" | "simulation" |
                "sampled" | "final", "data": ...}``, see
-               :func:`strongarm.serve.panels.cheap_parts`): verdicts first;
+               :func:`strongarm.serve.panels.cheap_parts`): the verdicts and the small-gain
+               condition here, meanwhile the delay study and the run in a second process
+               (:class:`~strongarm.serve.worker.Side`); ``final`` (the whole ``analyze``
+               object, cross-checked) always last;
 ``analysis``   the whole ``analyze --json`` object with the intervals of the config's
                ``[analysis] gain`` (on release, in the background);
 ``intervals``  the exact and small-gain interval of every slider key (on release);
@@ -43,6 +46,7 @@ import asyncio
 import contextlib
 import json
 import math
+import queue
 import warnings
 from importlib import resources
 from pathlib import Path
@@ -232,10 +236,11 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
         hosts = {server[0], "127.0.0.1", "localhost", "[::1]"}
         return origin in {f"http://{h}:{port}" for h in hosts}
 
-    def _parts(req: Request):
-        """The cheap parts of ``req`` (a generator: one ``next`` per part, run in a thread)."""
+    def _parts(req: Request, delay):
+        """The cheap parts of ``req`` computed here (a generator: one ``next`` per part, run in a
+        thread); the delay study and the simulation come from the side process (``delay()``)."""
         cfg = design.config(req.params)
-        gen = panels.cheap_parts(cfg, req.rate_hz)
+        gen = panels.cheap_parts(cfg, req.rate_hz, with_sim=False, delay=delay)
 
         def step():
             with warnings.catch_warnings(), np.errstate(all="ignore"):
@@ -292,13 +297,56 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 pending["cheap"] = None
                 if req is None:
                     continue
-                try:  # each part goes to the page as soon as it is computed
-                    step = await asyncio.to_thread(_parts, req)
+                side_task = None
+                try:  # each part goes to the page as soon as it is computed, here or in the side process
+                    box: queue.Queue = queue.Queue()
+
+                    def delay():
+                        got = box.get()
+                        if isinstance(got, Exception):
+                            raise got
+                        return got
+
+                    step = await asyncio.to_thread(_parts, req, delay)  # the values validated first
+                    side_task = asyncio.create_task(side(req, box))
                     while (got := await asyncio.to_thread(step)) is not None:
                         part, data = got
+                        if part == "delay":
+                            continue  # the side process has sent it
+                        if part == "final":
+                            await side_task  # the reply is complete when the last part is
                         await send({"id": req.id, "op": "cheap", "ok": True, "part": part, "data": data})
                 except Exception as e:  # noqa: BLE001 - every error goes to the page
                     await send({"id": req.id, "op": "cheap", "ok": False, "error": _error(e)})
+                finally:
+                    if side_task is not None:
+                        with contextlib.suppress(Exception):
+                            await side_task
+
+        async def side(req: Request, box: queue.Queue):
+            """The side process's parts to the page; the delay study also to ``box``."""
+            handed = False
+
+            async def on_part(part, data):
+                nonlocal handed
+                if part == "delay":
+                    box.put(data["analysis"]["delay"])
+                    handed = True
+                    if data["analysis"]["delay"] is None:
+                        return
+                await send({"id": req.id, "op": "cheap", "ok": True, "part": part, "data": data})
+
+            try:
+                await background.side.run("side_parts", design.source, design.variant, design.sets(req.params), {},
+                                          on_part)
+            except Exception as e:  # noqa: BLE001 - to the main part, which reports it
+                if not handed:
+                    box.put(e)
+                    handed = True
+                raise
+            finally:
+                if not handed:
+                    box.put(TaskError(None, "internal error: the side process gave no delay study"))
 
         async def heavy(req: Request):
             async def progress(done, total, partial):

@@ -26,7 +26,7 @@ import numpy as np
 from ..errors import ConfigError, StrongarmError
 
 __all__ = ["LIMITS", "PART_KEYS", "tunables", "verdicts", "intervals", "locus", "delay_map", "simulation", "cheap",
-           "cheap_parts", "analysis", "cli_line", "design", "DESIGN_OPTIONS"]
+           "cheap_parts", "side_parts", "analysis", "cli_line", "design", "DESIGN_OPTIONS"]
 
 #: Upper bounds on the work one request may ask for.
 LIMITS = {
@@ -332,7 +332,7 @@ def _check_rate(rate_hz):
         raise ConfigError(f"must be > 0 and at most {LIMITS['rate_hz']:g}, got {rate_hz}", "--rate")
 
 
-def cheap_parts(cfg, rate_hz: float | None = None, with_sim: bool = True):
+def cheap_parts(cfg, rate_hz: float | None = None, with_sim: bool = True, delay=None):
     """What the page recomputes on every slider event, one part as soon as it is ready.
 
     Yields ``(part, data)``: ``stability`` (roots and amplification, with the amplification over
@@ -342,14 +342,16 @@ def cheap_parts(cfg, rate_hz: float | None = None, with_sim: bool = True):
     object; then ``final``: that whole object, cross-checked, from
     :func:`strongarm.analysis.quick.stages`.  Left out of it (null) are the intervals of the
     config's ``[analysis] gain`` (``exact``, ``small_gain.range``/``interval``, the amplification
-    slope): the page gets them on release (:func:`verdicts`, in the background).
+    slope): the page gets them on release (:func:`analysis`, in the background).
+    ``delay``: see :func:`strongarm.analysis.quick.stages` (the server runs :func:`side_parts`
+    in a second process meanwhile).
     """
     from ..analysis.quick import stages
     from ..report.jsonout import analysis_to_json
 
     _check_rate(rate_hz)
     sim_done = not with_sim or cfg.model.model == "quasipolynomial"
-    for stage, a in stages(cfg, rate_hz):
+    for stage, a in stages(cfg, rate_hz, delay):
         if stage in ("sampled", "final") and not sim_done:
             sim_done = True
             try:
@@ -367,6 +369,20 @@ def cheap_parts(cfg, rate_hz: float | None = None, with_sim: bool = True):
             sg = a.small_gain
             data["bound"] = _curves(sg.omega, {"lhs": sg.lhs, "rhs": sg.rhs}) | {"form": sg.form}
         yield stage, data
+
+
+def side_parts(cfg):
+    """The parts of :func:`cheap_parts` that do not need its other results, for a second process:
+    ``delay`` (``data["analysis"]["delay"]`` None without delays) and ``simulation``."""
+    from ..analysis.quick import delay_part
+    from ..config import build_system
+
+    yield "delay", {"analysis": {"delay": delay_part(build_system(cfg))}}
+    if cfg.model.model != "quasipolynomial":
+        try:
+            yield "simulation", {"simulation": simulation(cfg)}
+        except StrongarmError as e:
+            yield "simulation", {"simulation_error": str(e)}
 
 
 def cheap(cfg, rate_hz: float | None = None, with_sim: bool = True) -> dict:

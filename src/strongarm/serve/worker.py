@@ -15,11 +15,12 @@ validation as the CLI, so nothing but plain data crosses the pipe.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import multiprocessing as mp
 import threading
 from dataclasses import dataclass
 
-__all__ = ["Cancelled", "TaskError", "Background"]
+__all__ = ["Cancelled", "TaskError", "Background", "Side"]
 
 
 class Cancelled(Exception):
@@ -68,6 +69,116 @@ def _noop():
     pass
 
 
+def _side_loop(conn):
+    """A persistent child: runs generator functions of :mod:`strongarm.serve.panels`, one task at a
+    time, sending each ``(part, data)`` as it is yielded."""
+    import warnings
+
+    import numpy as np
+
+    from ..config import load_config
+    from ..errors import StrongarmError
+    from . import panels
+
+    warnings.simplefilter("ignore", RuntimeWarning)
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, OSError):
+            return
+        if task is None:
+            return
+        tid, fn_name, source, variant, sets, kwargs = task
+        try:
+            with np.errstate(all="ignore"):
+                cfg = load_config(source, sets, variant)
+                for part, data in getattr(panels, fn_name)(cfg, **kwargs):
+                    conn.send(("part", tid, part, data))
+            conn.send(("done", tid))
+        except StrongarmError as e:
+            conn.send(("error", tid, e.field, e.message))
+        except (np.linalg.LinAlgError, OverflowError, FloatingPointError) as e:
+            conn.send(("error", tid, None, f"numerical failure ({type(e).__name__}: {e}); are the parameters in a "
+                                           "physical range?"))
+        except Exception as e:  # a bug: reported, never hidden
+            conn.send(("error", tid, None, f"internal error: {type(e).__name__}: {e}"))
+
+
+class Side:
+    """One persistent child process that computes some parts of a cheap request while the server
+    computes the others (two cores: the reply is ready in about half the time).  A persistent
+    process, not one per request: starting one would cost more than the parts.  Tasks run one at
+    a time, in order; a task's messages carry its number, so nothing of an abandoned one is taken
+    for a later one's."""
+
+    def __init__(self, ctx):
+        self._ctx = ctx
+        self._proc = None
+        self._conn = None
+        self._n = 0
+        self._lock = None  # an asyncio.Lock, made in the loop that uses it
+        self._start = threading.Lock()
+
+    def _ensure(self):
+        with self._start:
+            if self._proc is None or not self._proc.is_alive():
+                mine, theirs = self._ctx.Pipe(duplex=True)
+                self._proc = self._ctx.Process(target=_side_loop, args=(theirs,), daemon=True)
+                self._proc.start()
+                theirs.close()
+                self._conn = mine
+
+    def _kill(self):
+        with self._start:
+            p, c = self._proc, self._conn
+            self._proc = self._conn = None
+        if p is not None:
+            p.terminate()
+            p.join(1.0)
+        if c is not None:
+            c.close()
+
+    def warm(self) -> None:
+        self._ensure()
+
+    async def run(self, fn_name: str, source: str, variant, sets, kwargs: dict, on_part):
+        """Run ``panels.<fn_name>(cfg, **kwargs)`` there; ``await on_part(part, data)`` for each part."""
+        if self._lock is None:
+            self._lock = asyncio.Lock()
+        loop = asyncio.get_running_loop()
+        async with self._lock:
+            self._ensure()
+            self._n += 1
+            tid = self._n
+            conn = self._conn
+            conn.send((tid, fn_name, source, variant, list(sets), dict(kwargs)))
+            while True:
+                try:
+                    msg = await loop.run_in_executor(None, conn.recv)
+                except (EOFError, OSError):
+                    self._kill()
+                    raise TaskError(None, "internal error: the side process stopped") from None
+                except asyncio.CancelledError:
+                    # a thread still waits on the pipe: no later task may share it
+                    self._kill()
+                    raise
+                if msg[1] != tid:
+                    continue  # the rest of an abandoned task
+                if msg[0] == "part":
+                    await on_part(msg[2], msg[3])
+                elif msg[0] == "done":
+                    return
+                else:
+                    raise TaskError(msg[2], msg[3])
+
+    def close(self):
+        if self._proc is not None and self._proc.is_alive():
+            with contextlib.suppress(OSError, ValueError):
+                self._conn.send(None)
+            self._proc.join(1.0)
+        self._kill()
+
+
 class Background:
     """One child process per slot; :meth:`run` returns its result or raises :class:`Cancelled`."""
 
@@ -76,6 +187,7 @@ class Background:
         self._ctx.set_forkserver_preload(["strongarm.serve.panels", "strongarm.analysis.delays"])
         self._procs: dict[str, mp.Process] = {}
         self._lock = threading.Lock()
+        self.side = Side(self._ctx)
 
     def warm(self) -> None:
         """Start the fork server now (it imports strongarm once, seconds on a busy machine), so
@@ -83,6 +195,7 @@ class Background:
         p = self._ctx.Process(target=_noop, daemon=True)
         p.start()
         p.join()
+        self.side.warm()
 
     def cancel(self, slot: str) -> bool:
         """Stop the slot's running task; True if one was running."""
@@ -97,6 +210,7 @@ class Background:
     def close(self):
         for slot in list(self._procs):
             self.cancel(slot)
+        self.side.close()
 
     async def run(self, slot: str, fn_name: str, source: str, variant, sets, kwargs: dict, on_progress=None):
         self.cancel(slot)
