@@ -39,14 +39,14 @@ def pct(xs, q):
 def latencies(pg, op, table="painted", start="sent"):
     """``table[op][id] - start[op][id]`` (ms) for every request ``id`` in both."""
     return pg.evaluate("""([op, table, start]) => { const P = window.__sa.perf, out = [];
-        const T = (table === "painted" ? P.painted : P[table])[op] || {}, S0 = (P[start] || {})[op] || {};
+        const T = ((table === "painted" ? P.painted : P[table]) || {})[op] || {}, S0 = (P[start] || {})[op] || {};
         for (const id in T) if (S0[id] !== undefined) out.push(T[id] - S0[id]);
         return out; }""", [op, table, start])
 
 
 def part_latencies(pg, part):
     """Event -> the cheap reply's part ``part`` drawn (ms)."""
-    return pg.evaluate("""(part) => { const P = window.__sa.perf, out = [], T = P.parts[part] || {};
+    return pg.evaluate("""(part) => { const P = window.__sa.perf, out = [], T = (P.parts || {})[part] || {};
         for (const id in T) if (P.sent.cheap[id] !== undefined) out.push(T[id] - P.sent.cheap[id]);
         return out; }""", part)
 
@@ -97,13 +97,15 @@ def main():
             pg.mouse.up()
             wait_painted(pg, "cheap")
             slider.focus()
-            maps, coarse = [], []
+            maps, coarse, maps_from_request = [], [], []
             for i in range(a.maps):
-                pg.evaluate("() => { const P = window.__sa.perf; P.painted.map = {}; P.coarse.map = {}; }")
+                pg.evaluate("() => { const P = window.__sa.perf; P.painted.map = {}; if (P.coarse) P.coarse.map = {}; }")
                 pg.keyboard.press("ArrowRight")
                 wait_painted(pg, "map")
                 maps += latencies(pg, "map", "painted", "released")
                 coarse += latencies(pg, "map", "coarse", "released")
+                if not maps:  # a page without these stamps (an older designer): from the request
+                    maps_from_request += latencies(pg, "map")
             b.close()
     finally:
         srv.terminate()
@@ -115,7 +117,9 @@ def main():
         subprocess.run([sys.executable, "-m", "strongarm.cli", "analyze", a.config, "--set", f"{a.key}={v}", "--json",
                         "--no-variants"], capture_output=True, check=True)
         base.append((time.perf_counter() - t) * 1e3)
-    row = lambda name, xs: print(f"{name:44s}{statistics.median(xs):10.1f}{pct(xs, 0.95):10.1f}{len(xs):6d}")  # noqa: E731
+    def row(name, xs):
+        if xs:
+            print(f"{name:44s}{statistics.median(xs):10.1f}{pct(xs, 0.95):10.1f}{len(xs):6d}")
     print(f"designer latency, {a.config}, slider {a.key} (ms; measured in the browser); "
           f"load average {load0} before, {load()} after")
     print(f"{'':44s}{'median':>10s}{'p95':>10s}{'n':>6s}")
@@ -125,12 +129,13 @@ def main():
         if xs:
             row(f"  event -> {names[k]}", xs)
     row("cheap panels, all (event -> repainted)", cheap)
-    if maps:
-        row("delay map: release -> curves + stable set", coarse)
-        row("delay map: release -> + spectral grid", maps)
+    row("delay map: release -> curves + stable set", coarse)
+    row("delay map: release -> + spectral grid", maps)
+    row("delay map: request -> repainted", maps_from_request)
     print(f"baseline: one `strongarm analyze --json` process per change: {statistics.median(base):.1f} ms median "
           f"({len(base)} runs)")
-    print(f"targets: cheap p95 < 50 ms: first paint {'met' if pct(parts['stability'], 0.95) < 50 else 'NOT met'}, "
+    first = parts["stability"] or cheap
+    print(f"targets: cheap p95 < 50 ms: first paint {'met' if pct(first, 0.95) < 50 else 'NOT met'}, "
           f"all cheap panels {'met' if pct(cheap, 0.95) < 50 else 'NOT met'}; delay map p95 < 300 ms: "
           f"{'met' if coarse and pct(coarse, 0.95) < 300 else 'NOT met'} (first drawing), "
           f"{'met' if maps and pct(maps, 0.95) < 300 else 'NOT met'} (with the grid)")

@@ -251,6 +251,7 @@ def test_a_bad_value_gets_the_cli_message_on_its_field(part2_client):
     ({"id": 1, "op": "cheap", "params": {}, "extra": 1}, "extra"),
     ({"id": 1, "op": "locus", "params": {}, "key": "compensator.Kh", "lo": 1.0, "hi": 2.0, "points": 100000}, "locus.points"),
     ({"id": 1, "op": "map", "params": {}, "points": 100000}, "map.points"),
+    ({"id": 1, "op": "map", "params": {}, "curve_points": 100000}, "map.curve_points"),
     ({"id": 1, "op": "cheap", "params": {}, "rate_hz": -3.0}, "--rate"),
     ({"id": 1, "op": "intervals", "params": {}, "keys": ["runtime.u_max"]}, "runtime.u_max"),
 ])
