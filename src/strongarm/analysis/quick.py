@@ -1,9 +1,10 @@
 """The verdicts of :func:`strongarm.analysis.analyze`, one analysis at a time (the designer's fast path).
 
 :func:`stages` runs the analyses ``analyze(cfg, include_variants=False, rate_hz=...)`` runs
-(:func:`~strongarm.analysis.exact.stability`, Part I eqs 16-18; the small-gain condition of
-Part I eqs 32-36, :func:`~strongarm.analysis.small_gain.small_gain`; the amplification of Part II
-eq. 14, :func:`~strongarm.analysis.amplification.amplification`; the delay study of Gadi et al.,
+(the roots of the characteristic function, :func:`~strongarm.analysis.exact.stability`; the
+small-gain condition of Part I eqs 32-36, :func:`~strongarm.analysis.small_gain.small_gain`; the
+amplification of Part II eqs 14-15, :func:`~strongarm.analysis.amplification.amplification`; the
+delay study of Gadi et al.,
 :func:`~strongarm.analysis.delay_study.delay_study`; the sampled loop,
 :func:`~strongarm.analysis.sampled.sampled_stability`) with the same arguments, and yields the
 :class:`~strongarm.analysis.Analysis` known so far after each, so a caller can show each verdict as
