@@ -475,3 +475,17 @@ def test_delay_map_sends_curves_and_stable_set_before_the_grid(gadi_client):
         for j in range(8):
             shade = bool(m.region.stable_at(g["d1_s"][i], g["d2_s"][j]))
             assert (shade == g["stable"][i][j]) != ((i, j) in differs)
+
+
+def test_the_same_values_get_the_same_reply_and_a_new_rate_a_new_one(part2_client):
+    params = {"compensator.Kh": 27.5}
+    with part2_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        a = ask(ws, {"id": 1, "op": "cheap", "params": params})
+        b = ask(ws, {"id": 2, "op": "cheap", "params": dict(params)})
+        c = ask(ws, {"id": 3, "op": "cheap", "params": params, "rate_hz": 400.0})
+        d = ask(ws, {"id": 4, "op": "cheap", "params": {"compensator.Kh": 27.5000001}})
+    assert (a["id"], b["id"], c["id"], d["id"]) == (1, 2, 3, 4)
+    assert b["data"] == a["data"] and sorted(b["parts"]) == sorted(a["parts"])
+    assert "sampled" in c["parts"] and c["data"]["analysis"]["sampled"]["rate_hz"] == 400.0
+    assert a["data"]["analysis"]["sampled"] is None
+    assert d["data"]["analysis"]["poles"] != a["data"]["analysis"]["poles"]

@@ -13,7 +13,9 @@ where ``params`` maps config keys to numbers (applied to the given config as
                :func:`strongarm.serve.panels.cheap_parts`): the verdicts and the small-gain
                condition here, meanwhile the delay study and the run in a second process
                (:class:`~strongarm.serve.worker.Side`); ``final`` (the whole ``analyze``
-               object, cross-checked) always last;
+               object, cross-checked) always last.  The last :data:`CACHED_REPLIES`
+               complete replies are kept by the values (and rate) they are for, and sent
+               again for the same values (back along a drag, undo);
 ``analysis``   the whole ``analyze --json`` object with the intervals of the config's
                ``[analysis] gain`` (on release, in the background);
 ``intervals``  the exact and small-gain interval of every slider key (on release);
@@ -43,6 +45,7 @@ page confirms).
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
 import json
 import math
@@ -64,7 +67,10 @@ from ..report.jsonout import clean
 from . import panels
 from .worker import Background, Cancelled, TaskError
 
-__all__ = ["create_app", "Request", "SaveRequest"]
+__all__ = ["create_app", "Request", "SaveRequest", "CACHED_REPLIES"]
+
+#: How many complete cheap replies the server keeps, by the values they are for.
+CACHED_REPLIES = 64
 
 class _Msg(BaseModel):
     model_config = ConfigDict(extra="forbid")
@@ -155,6 +161,9 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
     """The designer's FastAPI application for one config (a TOML file or a built-in example)."""
     design = _Design(source, variant, Path(root))
     background = Background()
+    # the last complete cheap replies, by the values they are for: the computations are
+    # deterministic, so the same values get the same reply (newest last)
+    replies: collections.OrderedDict = collections.OrderedDict()
     static = resources.files("strongarm.serve") / "static"
     @contextlib.asynccontextmanager
     async def lifespan(app):
@@ -274,6 +283,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
             return
         await ws.accept()
         pending: dict = {"cheap": None}
+        sent: dict[int, list] = {}  # request id -> the parts sent so far
         wake = asyncio.Event()
         send_lock = asyncio.Lock()
         tasks: dict[str, asyncio.Task] = {}
@@ -299,6 +309,13 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                     continue
                 side_task = None
                 try:  # each part goes to the page as soon as it is computed, here or in the side process
+                    key = (tuple(sorted(design.sets(req.params))), req.rate_hz)
+                    if key in replies:  # the same values again (back along a drag, undo): the same reply
+                        replies.move_to_end(key)
+                        for part, data in replies[key]:
+                            await send({"id": req.id, "op": "cheap", "ok": True, "part": part, "data": data})
+                        continue
+                    sent[req.id] = []
                     box: queue.Queue = queue.Queue()
 
                     def delay():
@@ -315,13 +332,23 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                             continue  # the side process has sent it
                         if part == "final":
                             await side_task  # the reply is complete when the last part is
-                        await send({"id": req.id, "op": "cheap", "ok": True, "part": part, "data": data})
+                        await emit(req, part, data)
+                        if part == "final":
+                            replies[key] = sent.pop(req.id)
+                            while len(replies) > CACHED_REPLIES:
+                                replies.popitem(last=False)
                 except Exception as e:  # noqa: BLE001 - every error goes to the page
                     await send({"id": req.id, "op": "cheap", "ok": False, "error": _error(e)})
                 finally:
+                    sent.pop(req.id, None)
                     if side_task is not None:
                         with contextlib.suppress(Exception):
                             await side_task
+
+        async def emit(req: Request, part: str, data: dict):
+            if req.id in sent:
+                sent[req.id].append((part, data))
+            await send({"id": req.id, "op": "cheap", "ok": True, "part": part, "data": data})
 
         async def side(req: Request, box: queue.Queue):
             """The side process's parts to the page; the delay study also to ``box``."""
@@ -334,7 +361,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                     handed = True
                     if data["analysis"]["delay"] is None:
                         return
-                await send({"id": req.id, "op": "cheap", "ok": True, "part": part, "data": data})
+                await emit(req, part, data)
 
             try:
                 await background.side.run("side_parts", design.source, design.variant, design.sets(req.params), {},
