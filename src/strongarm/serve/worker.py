@@ -65,6 +65,14 @@ def _child(conn, fn_name, source, variant, sets, kwargs):
         conn.close()
 
 
+#: Imported once by the fork server, so that no task pays for them (half a second on a busy machine):
+#: what the panels' functions import when they run.
+PRELOAD = ("strongarm.serve.panels", "strongarm.config", "strongarm.analysis", "strongarm.analysis.delays",
+           "strongarm.analysis.delay_study", "strongarm.analysis.exact", "strongarm.analysis.small_gain",
+           "strongarm.analysis.intervals", "strongarm.analysis.quick", "strongarm.analysis.sampled",
+           "strongarm.report.jsonout", "strongarm.sim.run")
+
+
 def _noop():
     pass
 
@@ -184,7 +192,7 @@ class Background:
 
     def __init__(self):
         self._ctx = mp.get_context("forkserver")
-        self._ctx.set_forkserver_preload(["strongarm.serve.panels", "strongarm.analysis.delays"])
+        self._ctx.set_forkserver_preload(list(PRELOAD))
         self._procs: dict[str, mp.Process] = {}
         self._lock = threading.Lock()
         self.side = Side(self._ctx)
