@@ -6,10 +6,22 @@ where ``params`` maps config keys to numbers (applied to the given config as
 
 ``cheap``      verdicts, poles, small-gain sides, amplification, one simulated run
                (recomputed on every slider event; a newer ``cheap`` request
-               supersedes one still queued, so the page only ever waits for the newest);
+               supersedes one still queued, so the page only ever waits for the newest).
+               The reply comes in parts, each sent as soon as it is computed
+               (``{"part": "stability" | "small_gain" | "delay" | "simulation" |
+               "sampled" | "final", "data": ...}``, see
+               :func:`strongarm.serve.panels.cheap_parts`): the verdicts and the small-gain
+               condition here, meanwhile the delay study and the run in a second process
+               (:class:`~strongarm.serve.worker.Side`); ``final`` (the whole ``analyze``
+               object, cross-checked) always last.  The last :data:`CACHED_REPLIES`
+               complete replies are kept by the values (and rate) they are for, and sent
+               again for the same values (back along a drag, undo);
+``analysis``   the whole ``analyze --json`` object with the intervals of the config's
+               ``[analysis] gain`` (on release, in the background);
 ``intervals``  the exact and small-gain interval of every slider key (on release);
 ``locus``      the root locus over one key (on release);
-``map``        the two-delay map (on release);
+``map``        the two-delay map (on release): the crossing curves and the stable set
+               first (a ``progress`` message with ``partial``), then the spectral grid;
 ``design``     ``strongarm design`` with the page's options, the values on screen as ``--set``
                (progress messages while it runs; ``cancel`` with slot ``design`` stops it);
 ``cancel``     stop a running heavy task (``slot``).
@@ -33,8 +45,11 @@ page confirms).
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
+import json
 import math
+import queue
 import warnings
 from importlib import resources
 from pathlib import Path
@@ -52,7 +67,10 @@ from ..report.jsonout import clean
 from . import panels
 from .worker import Background, Cancelled, TaskError
 
-__all__ = ["create_app", "Request", "SaveRequest"]
+__all__ = ["create_app", "Request", "SaveRequest", "CACHED_REPLIES"]
+
+#: How many complete cheap replies the server keeps, by the values they are for.
+CACHED_REPLIES = 64
 
 class _Msg(BaseModel):
     model_config = ConfigDict(extra="forbid")
@@ -62,7 +80,7 @@ class Request(_Msg):
     """One message from the page."""
 
     id: int = Field(ge=0)
-    op: Literal["cheap", "intervals", "locus", "map", "design", "cancel"]
+    op: Literal["cheap", "analysis", "intervals", "locus", "map", "design", "cancel"]
     params: dict[str, float] = Field(default_factory=dict)
     rate_hz: float | None = None
     key: str | None = None  # locus: the parameter; intervals: the key to do first; cancel: the slot
@@ -70,6 +88,7 @@ class Request(_Msg):
     lo: float | None = None
     hi: float | None = None
     points: int | None = None
+    curve_points: int | None = None  # map: points per crossing curve
     scale: Literal["log", "linear"] = "log"
     d1_max: float | None = None
     d2_max: float | None = None
@@ -142,10 +161,15 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
     """The designer's FastAPI application for one config (a TOML file or a built-in example)."""
     design = _Design(source, variant, Path(root))
     background = Background()
+    # the last complete cheap replies, by the values they are for: the computations are
+    # deterministic, so the same values get the same reply (newest last)
+    replies: collections.OrderedDict = collections.OrderedDict()
     static = resources.files("strongarm.serve") / "static"
     @contextlib.asynccontextmanager
     async def lifespan(app):
+        warm = asyncio.create_task(asyncio.to_thread(background.warm))  # while the page loads
         yield
+        warm.cancel()
         background.close()  # no child outlives the server
 
     app = FastAPI(title="strongarm designer", docs_url=None, redoc_url=None, openapi_url=None, lifespan=lifespan)
@@ -203,8 +227,6 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
 
     @app.get("/api/cli")
     def cli(params: str = "", rate_hz: float | None = None):
-        import json
-
         try:
             p = json.loads(params) if params else {}
             if not isinstance(p, dict):
@@ -223,11 +245,17 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
         hosts = {server[0], "127.0.0.1", "localhost", "[::1]"}
         return origin in {f"http://{h}:{port}" for h in hosts}
 
-    def _compute(req: Request):
+    def _parts(req: Request, delay):
+        """The cheap parts of ``req`` computed here (a generator: one ``next`` per part, run in a
+        thread); the delay study and the simulation come from the side process (``delay()``)."""
         cfg = design.config(req.params)
-        with warnings.catch_warnings(), np.errstate(all="ignore"):
-            warnings.simplefilter("ignore", RuntimeWarning)
-            return panels.cheap(cfg, req.rate_hz)
+        gen = panels.cheap_parts(cfg, req.rate_hz, with_sim=False, delay=delay)
+
+        def step():
+            with warnings.catch_warnings(), np.errstate(all="ignore"):
+                warnings.simplefilter("ignore", RuntimeWarning)
+                return next(gen, None)
+        return step
 
     def _heavy_args(req: Request) -> tuple[str, dict]:
         if req.op == "intervals":  # the moved key first, then the others
@@ -243,7 +271,10 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
             return "locus", {"key": req.key, "lo": req.lo, "hi": req.hi, "n": req.points or 200, "scale": req.scale}
         if req.op == "design":
             return "design", {"options": list(req.options)}
-        return "delay_map", {"d1_max": req.d1_max, "d2_max": req.d2_max, "n": req.points or 40}
+        if req.op == "analysis":
+            return "analysis", {"rate_hz": req.rate_hz}
+        return "delay_map", {"d1_max": req.d1_max, "d2_max": req.d2_max, "n": req.points or 40,
+                             "curve_points": req.curve_points or 200}
 
     @app.websocket("/ws")
     async def ws_endpoint(ws: WebSocket):
@@ -252,14 +283,19 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
             return
         await ws.accept()
         pending: dict = {"cheap": None}
+        sent: dict[int, list] = {}  # request id -> the parts sent so far
         wake = asyncio.Event()
         send_lock = asyncio.Lock()
         tasks: dict[str, asyncio.Task] = {}
 
         async def send(msg):
+            try:  # the panels' data is plain JSON already; clean() only what is not
+                text = json.dumps(msg, allow_nan=False, separators=(",", ":"))
+            except (TypeError, ValueError):
+                text = json.dumps(clean(msg), separators=(",", ":"))
             async with send_lock:
                 try:
-                    await ws.send_json(clean(msg))
+                    await ws.send_text(text)
                 except (WebSocketDisconnect, RuntimeError):  # the page has gone: nobody to tell
                     pass
 
@@ -271,11 +307,73 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 pending["cheap"] = None
                 if req is None:
                     continue
-                try:
-                    data = await asyncio.to_thread(_compute, req)
-                    await send({"id": req.id, "op": "cheap", "ok": True, "data": data})
+                side_task = None
+                try:  # each part goes to the page as soon as it is computed, here or in the side process
+                    key = (tuple(sorted(design.sets(req.params))), req.rate_hz)
+                    if key in replies:  # the same values again (back along a drag, undo): the same reply
+                        replies.move_to_end(key)
+                        for part, data in replies[key]:
+                            await send({"id": req.id, "op": "cheap", "ok": True, "part": part, "data": data})
+                        continue
+                    sent[req.id] = []
+                    box: queue.Queue = queue.Queue()
+
+                    def delay():
+                        got = box.get()
+                        if isinstance(got, Exception):
+                            raise got
+                        return got
+
+                    step = await asyncio.to_thread(_parts, req, delay)  # the values validated first
+                    side_task = asyncio.create_task(side(req, box))
+                    while (got := await asyncio.to_thread(step)) is not None:
+                        part, data = got
+                        if part == "delay":
+                            continue  # the side process has sent it
+                        if part == "final":
+                            await side_task  # the reply is complete when the last part is
+                        await emit(req, part, data)
+                        if part == "final":
+                            replies[key] = sent.pop(req.id)
+                            while len(replies) > CACHED_REPLIES:
+                                replies.popitem(last=False)
                 except Exception as e:  # noqa: BLE001 - every error goes to the page
                     await send({"id": req.id, "op": "cheap", "ok": False, "error": _error(e)})
+                finally:
+                    sent.pop(req.id, None)
+                    if side_task is not None:
+                        with contextlib.suppress(Exception):
+                            await side_task
+
+        async def emit(req: Request, part: str, data: dict):
+            if req.id in sent:
+                sent[req.id].append((part, data))
+            await send({"id": req.id, "op": "cheap", "ok": True, "part": part, "data": data})
+
+        async def side(req: Request, box: queue.Queue):
+            """The side process's parts to the page; the delay study also to ``box``."""
+            handed = False
+
+            async def on_part(part, data):
+                nonlocal handed
+                if part == "delay":
+                    box.put(data["analysis"]["delay"])
+                    handed = True
+                    if data["analysis"]["delay"] is None:
+                        return
+                await emit(req, part, data)
+
+            try:
+                await background.side.run("side_parts", design.source, design.variant, design.sets(req.params), {},
+                                          on_part)
+            except Exception as e:  # noqa: BLE001 - to the main part, which reports it
+                if not handed:
+                    box.put(e)
+                    handed = True
+                raise
+            finally:
+                if not handed:
+                    box.put(TaskError(None, "internal error: the side process gave no delay study"))
 
         async def heavy(req: Request):
             async def progress(done, total, partial):
@@ -285,7 +383,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 fn, kwargs = _heavy_args(req)
                 sets = design.sets(req.params)
                 data = await background.run(req.op, fn, design.source, design.variant, sets, kwargs,
-                                            on_progress=progress if req.op in ("intervals", "design") else None)
+                                            on_progress=progress if req.op in ("intervals", "design", "map") else None)
                 await send({"id": req.id, "op": req.op, "ok": True, "data": data})
             except Cancelled:
                 await send({"id": req.id, "op": req.op, "ok": False, "cancelled": True})
