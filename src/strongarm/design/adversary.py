@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-__all__ = ["WorstCase", "worst_person"]
+__all__ = ["WorstCase", "worst_person", "worst_people", "POINTS_PER_TASK"]
 
 
 @dataclass(frozen=True)
@@ -56,7 +56,7 @@ class WorstCase:
 
 def worst_person(f, uset, seed: int = 0, best_vertices: int = 2, random_starts: int = 2, local_searches: int = 2,
                  maxfev_per_dim: int = 15, xatol: float = 1e-4) -> WorstCase:
-    """Minimise ``f(person)`` over ``uset`` (see the module docstring).
+    """Minimise ``f(person)`` over ``uset`` (see the module docstring), in this process.
 
     Parameters
     ----------
@@ -74,62 +74,137 @@ def worst_person(f, uset, seed: int = 0, best_vertices: int = 2, random_starts: 
     xatol : float
         Nelder-Mead's tolerance in unit box coordinates.
     """
-    rng = np.random.default_rng(seed)
+    return worst_people([f], uset, seed, best_vertices=best_vertices, random_starts=random_starts,
+                        local_searches=local_searches, maxfev_per_dim=maxfev_per_dim, xatol=xatol)[0]
+
+
+#: Points of one figure evaluated per task of the first phase (a box's 2^3 vertices, centre and
+#: random points are one task).
+POINTS_PER_TASK = 16
+
+
+def _points_task(figures, uset, i: int, pts: list) -> list:
+    """Phase 1 task: ``figures[i]`` at each ``(row, u)`` of ``pts``."""
+    f = figures[i]
+    return [float(f(uset.point(row, u))) for row, u in pts]
+
+
+def _local_task(figures, uset, i: int, row: dict, u0, maxfev: int, xatol: float):
+    """Phase 2 task: one bounded Nelder-Mead minimisation of ``figures[i]`` from ``u0``:
+    ``(fun, x, evaluations)``."""
+    f = figures[i]
+    seen = [0]
+
+    def g(u):
+        seen[0] += 1
+        return f(uset.point(row, u))
+
+    res = minimize(g, u0, method="Nelder-Mead", bounds=[(0.0, 1.0)] * len(u0),
+                   options={"maxfev": maxfev, "xatol": xatol, "fatol": 0.0, "initial_simplex": _simplex(u0, 0.25)})
+    return float(res.fun), np.asarray(res.x, float), seen[0]
+
+
+def _in_process(fn, tasks):
+    return [fn(*t) for t in tasks]
+
+
+def worst_people(figures, uset, seed: int = 0, mapper=None, best_vertices: int = 2, random_starts: int = 2,
+                 local_searches: int = 2, maxfev_per_dim: int = 15, xatol: float = 1e-4) -> list[WorstCase]:
+    """:func:`worst_person` of each of ``figures`` (callables ``person -> float``), as tasks.
+
+    ``mapper(fn, tasks)`` returns ``[fn(figures, uset, *task) for task in tasks]``, wherever it runs
+    them (:class:`strongarm.design.parallel.Evaluations`; default in this process, when the figures
+    need not be picklable).  Two phases of independent tasks: (1) every figure at the vertices,
+    centre and random points of every row, up to :data:`POINTS_PER_TASK` points a task; (2) the
+    local searches, one per task.  The points, the starts and the order in which the values are
+    compared are those of one figure evaluated alone, so the answer does not depend on the mapper.
+    """
+    if mapper is None:
+        def mapper(fn, tasks):
+            return _in_process(fn, [(figures, uset, *t) for t in tasks])
     free = uset.free
     n = len(free)
-    best = (np.inf, {}, "table")
-    count = 0
-    for row in uset.rows():
-        if n == 0:
-            v = f(uset.point(row, []))
-            count += 1
-            if v < best[0]:
-                best = (v, uset.point(row, []), "table" if row else "nominal")
-            continue
-        V = uset.vertex_units(rng)
-        vals = []
-        for u in V:
-            vals.append(f(uset.point(row, u)))
-        count += len(V)
-        order = np.argsort(vals, kind="stable")
-        i0 = int(order[0])
-        if vals[i0] < best[0]:
-            best = (vals[i0], uset.point(row, V[i0]), "vertex")
-        c = np.full(n, 0.5)
-        vc = f(uset.point(row, c))
-        count += 1
-        if vc < best[0]:
-            best = (vc, uset.point(row, c), "centre")
-        R = [rng.uniform(0, 1, n) for _ in range(random_starts)]
-        vr = [f(uset.point(row, u)) for u in R]
-        count += len(R)
-        for v_, u_ in zip(vr, R):
-            if v_ < best[0]:
-                best = (v_, uset.point(row, u_), "interior")
-        # local searches from the lowest of: the best vertices, the centre, the random points
-        cands = [(vals[int(j)], V[int(j)]) for j in order[:best_vertices]] + [(vc, c)] + list(zip(vr, R))
-        cands.sort(key=lambda t: t[0])
-        starts = [u for _, u in cands[:local_searches]]
-        for u0 in starts:
-            # a start at a vertex: pull it 5 % inside so the simplex is not degenerate on the faces
-            u0 = 0.05 + 0.9 * np.asarray(u0, float)
-            seen = {"n": 0}
+    rows = uset.rows()
+    # the points of every (figure, row), drawn in the order of one figure evaluated alone
+    plan = []  # plan[i][k] = (row, V, c, R) of figure i, row k
+    for _ in figures:
+        rng = np.random.default_rng(seed)
+        per = []
+        for row in rows:
+            if n == 0:
+                per.append((row, None, None, None))
+                continue
+            V = uset.vertex_units(rng)
+            c = np.full(n, 0.5)
+            R = [rng.uniform(0, 1, n) for _ in range(random_starts)]
+            per.append((row, V, c, R))
+        plan.append(per)
+    # phase 1: every point of every figure
+    tasks, where = [], []
+    for i, per in enumerate(plan):
+        flat = []
+        for k, (row, V, c, R) in enumerate(per):
+            us = [[]] if V is None else list(V) + [c] + list(R)
+            flat += [(k, j, row, u) for j, u in enumerate(us)]
+        for a in range(0, len(flat), POINTS_PER_TASK):
+            chunk = flat[a:a + POINTS_PER_TASK]
+            tasks.append((_points_task, i, [(row, u) for _, _, row, u in chunk]))
+            where.append([(i, k, j) for k, j, _, _ in chunk])
+    vals = {}
+    for w, res in zip(where, _run_points(mapper, tasks)):
+        for key, v in zip(w, res):
+            vals[key] = v
+    # phase 2: the local searches from the lowest candidates of every (figure, row)
+    best = [(np.inf, {}, "table") for _ in figures]
+    count = [0 for _ in figures]
+    local, owner = [], []
+    for i, per in enumerate(plan):
+        for k, (row, V, c, R) in enumerate(per):
+            if V is None:
+                v = vals[(i, k, 0)]
+                count[i] += 1
+                if v < best[i][0]:
+                    best[i] = (v, uset.point(row, []), "table" if row else "nominal")
+                continue
+            nv = len(V)
+            vv = [vals[(i, k, j)] for j in range(nv)]
+            count[i] += nv
+            order = np.argsort(vv, kind="stable")
+            i0 = int(order[0])
+            if vv[i0] < best[i][0]:
+                best[i] = (vv[i0], uset.point(row, V[i0]), "vertex")
+            vc = vals[(i, k, nv)]
+            count[i] += 1
+            if vc < best[i][0]:
+                best[i] = (vc, uset.point(row, c), "centre")
+            vr = [vals[(i, k, nv + 1 + j)] for j in range(len(R))]
+            count[i] += len(R)
+            for v_, u_ in zip(vr, R):
+                if v_ < best[i][0]:
+                    best[i] = (v_, uset.point(row, u_), "interior")
+            cands = [(vv[int(j)], V[int(j)]) for j in order[:best_vertices]] + [(vc, c)] + list(zip(vr, R))
+            cands.sort(key=lambda t: t[0])
+            for _, u0 in cands[:local_searches]:
+                # a start at a vertex: pulled 5 % inside so the simplex is not degenerate on the faces
+                local.append((_local_task, i, row, 0.05 + 0.9 * np.asarray(u0, float), maxfev_per_dim * n, xatol))
+                owner.append((i, row))
+    for (i, row), (fun, x, nfev) in zip(owner, _run_points(mapper, local)):
+        count[i] += nfev
+        if fun < best[i][0]:
+            u = np.clip(x, 0.0, 1.0)
+            on_vertex = bool(np.all((u <= 1e-9) | (u >= 1 - 1e-9)))
+            best[i] = (fun, uset.point(row, u), "vertex" if on_vertex else "interior")
+    return [WorstCase(person=p, value=float(v), evaluations=count[i], at_vertex=w in ("vertex", "table", "nominal"),
+                      where=w) for i, (v, p, w) in enumerate(best)]
 
-            def g(u):
-                seen["n"] += 1
-                return f(uset.point(row, u))
 
-            res = minimize(g, u0, method="Nelder-Mead", bounds=[(0.0, 1.0)] * n,
-                           options={"maxfev": maxfev_per_dim * n, "xatol": xatol, "fatol": 0.0,
-                                    "initial_simplex": _simplex(u0, 0.25)})
-            count += seen["n"]
-            if res.fun < best[0]:
-                u = np.clip(res.x, 0.0, 1.0)
-                on_vertex = bool(np.all((u <= 1e-9) | (u >= 1 - 1e-9)))
-                best = (float(res.fun), uset.point(row, u), "vertex" if on_vertex else "interior")
-    v, person, where = best
-    return WorstCase(person=person, value=float(v), evaluations=count, at_vertex=where in ("vertex", "table", "nominal"),
-                     where=where)
+def _run_points(mapper, tasks):
+    """``tasks`` of ``(fn, *args)``: one call of ``mapper`` per task function, results in task order."""
+    if not tasks:
+        return []
+    fn = tasks[0][0]
+    assert all(t[0] is fn for t in tasks)
+    return mapper(fn, [t[1:] for t in tasks])
 
 
 def _simplex(u0: np.ndarray, h: float) -> np.ndarray:

@@ -53,6 +53,10 @@ def add_parser(sub) -> None:
                    help="the front against the human spread: the --human box shrunk about the configured person "
                         "by 1, (N-1)/N, ..., 1/N")
     p.add_argument("--seed", type=int, default=0, help="seed of the search and the adversary (default 0)")
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="where the candidate designs and the adversary's people are evaluated: tcp://HOST:PORT "
+                        "(a Dask scheduler), cluster (an embedded Dask LocalCluster), local (process pool, the "
+                        "default) or serial; default $STRONGARM_SCHEDULER. The design is the same on every one")
     p.add_argument("--samples", type=int, default=64, metavar="N", help="people simulated in the re-verification")
     p.add_argument("-o", "--output", default=None, metavar="FILE.toml", help="write the designed config")
     p.add_argument("--png", default=None, metavar="FILE", help="figure: the Pareto front, or the margins")
@@ -150,26 +154,34 @@ def design_from_args(args, progress=None):
     objective.check(start, nominal)
     for r in reqs:
         r.check(start, nominal)
-    prob = Problem(b, variables, uset, objective, reqs, seed=int(args.seed), progress=progress)
-    pareto = None
-    notes = []
-    delay_keys = [k for k in uset.keys if k.split(".")[-1] in ("d1", "d2")]
-    if delay_keys and any(isinstance(r, (DelayMargin, DelayBox)) for r in reqs):
-        notes.append(f"the delay requirements vary the reflex delays themselves; the uncertain {', '.join(delay_keys)} "
-                     "count only in the stability requirement")
-    if args.pareto:
-        from .pareto import pareto_front
+    from ..executors import make_executor
 
-        pareto, notes = pareto_front(prob, start, float(args.delay_margin), int(args.pareto),
-                                     verify_samples=min(args.samples, 32))
-    if args.pareto_spread:
-        from .pareto import spread_front
+    # one task per candidate design (20-100 ms of analyses each): starting a Dask cluster (1-10 s)
+    # is worth it only when asked for, so the default is the process pool
+    with make_executor(getattr(args, "scheduler", None), default="local") as ex:
+        prob = Problem(b, variables, uset, objective, reqs, seed=int(args.seed), progress=progress, executor=ex)
+        pareto = None
+        notes = list(ex.notes) or [f"the candidate designs and the adversary's people were evaluated on {ex.name} "
+                                   f"({ex.workers} worker(s)); the design is the same on every executor"]
+        delay_keys = [k for k in uset.keys if k.split(".")[-1] in ("d1", "d2")]
+        if delay_keys and any(isinstance(r, (DelayMargin, DelayBox)) for r in reqs):
+            notes.append(f"the delay requirements vary the reflex delays themselves; the uncertain "
+                         f"{', '.join(delay_keys)} count only in the stability requirement")
+        if args.pareto:
+            from .pareto import pareto_front
 
-        spread, snotes = spread_front(prob, start, int(args.pareto_spread), verify_samples=min(args.samples, 32))
-        notes += snotes
-        prob.spread_front = spread
-    res = robust_search(prob, start)
-    cert = certify(prob, res.design, verify_samples=args.samples, notes=res.notes)
+            pareto, pnotes = pareto_front(prob, start, float(args.delay_margin), int(args.pareto),
+                                          verify_samples=min(args.samples, 32))
+            notes += pnotes
+        if args.pareto_spread:
+            from .pareto import spread_front
+
+            spread, snotes = spread_front(prob, start, int(args.pareto_spread), verify_samples=min(args.samples, 32))
+            notes += snotes
+            prob.spread_front = spread
+        res = robust_search(prob, start)
+        cert = certify(prob, res.design, verify_samples=args.samples, notes=res.notes)
+    prob.executor = None
     return prob, res, cert, pareto, notes
 
 

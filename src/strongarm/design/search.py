@@ -39,7 +39,8 @@ import numpy as np
 from scipy.optimize import brentq, differential_evolution, minimize
 
 from ..errors import AnalysisError
-from .adversary import worst_person
+from .adversary import worst_people
+from .parallel import Evaluations
 from .variables import decode, encode
 
 __all__ = ["Problem", "SearchResult", "InfeasibleError", "robust_search", "nominal_person"]
@@ -72,6 +73,11 @@ class Problem:
         Adversary rounds.
     xtol : float
         Boundary location tolerance (unit coordinates).
+    progress : callable or None
+        ``progress(done, total)`` per generation.
+    executor : Executor or None
+        Where the candidates and the adversary's points run (:mod:`strongarm.executors`;
+        None: in this process).  The design is the same on every executor.
     """
 
     builder: object
@@ -86,6 +92,7 @@ class Problem:
     xtol: float = 1e-12
     progress: object = None
     spread_front: object = None
+    executor: object = None
 
 
 @dataclass(frozen=True)
@@ -118,6 +125,28 @@ class SearchResult:
     notes: list = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class Margin:
+    """``person -> margin`` of requirement ``req`` for ``design`` (a picklable adversary figure)."""
+
+    req: object
+    design: dict
+
+    def __call__(self, person: dict) -> float:
+        return self.req.evaluate(self.design, person)
+
+
+@dataclass(frozen=True)
+class ObjectiveValue:
+    """``person -> objective`` for ``design`` (a picklable adversary figure)."""
+
+    objective: object
+    design: dict
+
+    def __call__(self, person: dict) -> float:
+        return self.objective.value(self.design, person)
+
+
 def nominal_person(uset, cfg, row: dict | None = None) -> dict:
     """The configured values of the box parameters (clipped into the box), with ``row``."""
     out = {}
@@ -126,6 +155,40 @@ def nominal_person(uset, cfg, row: dict | None = None) -> dict:
         out[i.key] = min(i.hi, max(i.lo, v))
     out.update(row or {})
     return out
+
+
+def _raw_margins(prob: Problem, active: list, design: dict, stop_at_first: bool = True) -> list:
+    """Smallest margin of each requirement over ``active`` (``None`` after the first failing
+    requirement when ``stop_at_first``; then the first failing person ends a requirement's loop)."""
+    out = []
+    failed = False
+    for r in prob.requirements:
+        if failed and stop_at_first:
+            out.append(None)
+            continue
+        m = math.inf
+        for p in active:  # the first person failing is enough to rank an infeasible point
+            m = min(m, r.evaluate(design, p))
+            if m < 0 and stop_at_first:
+                break
+        out.append(m)
+        failed = failed or m < 0
+    return out
+
+
+def _score_of(prob: Problem, active: list, obj_ref: float, design: dict, raw: list) -> float:
+    """The feasibility-rule score (lower is better) of ``design`` with margins ``raw``."""
+    viol = sum(1.0 if m is None else min(max(-m / r.scale, 0.0), 1e6) for m, r in zip(raw, prob.requirements))
+    if viol > 0:
+        return _INFEASIBLE + viol
+    return -min(prob.objective.value(design, p) for p in active) / obj_ref
+
+
+def _candidate_task(prob: Problem, active: list, obj_ref: float, u) -> tuple:
+    """One candidate of the population, in a worker: ``(score, raw margins)``."""
+    d = decode(prob.variables, np.asarray(u, float))
+    raw = _raw_margins(prob, active, d)
+    return _score_of(prob, active, obj_ref, d, raw), raw
 
 
 class _Scorer:
@@ -137,25 +200,21 @@ class _Scorer:
         self.calls = 0
         self.best_margin = {r.name: (-math.inf, None) for r in prob.requirements}
 
-    def margins(self, design: dict, stop_at_first: bool = True) -> list[float]:
-        """Smallest normalised margin of each requirement over the active set (``None``
-        after the first failing requirement when ``stop_at_first``)."""
+    def _note(self, design: dict, raw: list) -> list:
         out = []
-        failed = False
-        for r in self.prob.requirements:
-            if failed and stop_at_first:
+        for r, m in zip(self.prob.requirements, raw):
+            if m is None:
                 out.append(None)
                 continue
-            m = math.inf
-            for p in self.active:  # the first person failing is enough to rank an infeasible point
-                m = min(m, r.evaluate(design, p))
-                if m < 0 and stop_at_first:
-                    break
             if m > self.best_margin[r.name][0]:
                 self.best_margin[r.name] = (m, dict(design))
             out.append(m / r.scale)
-            failed = failed or m < 0
         return out
+
+    def margins(self, design: dict, stop_at_first: bool = True) -> list:
+        """Smallest normalised margin of each requirement over the active set (``None``
+        after the first failing requirement when ``stop_at_first``)."""
+        return self._note(design, _raw_margins(self.prob, self.active, design, stop_at_first))
 
     def objective(self, design: dict) -> float:
         return min(self.prob.objective.value(design, p) for p in self.active)
@@ -163,16 +222,35 @@ class _Scorer:
     def score(self, u) -> float:
         self.calls += 1
         d = decode(self.prob.variables, u)
-        ms = self.margins(d)
-        viol = sum(1.0 if m is None else min(max(-m, 0.0), 1e6) for m in ms)
-        if viol > 0:
-            return _INFEASIBLE + viol
-        return -self.objective(d) / self.obj_ref
+        raw = _raw_margins(self.prob, self.active, d)
+        self._note(d, raw)
+        return _score_of(self.prob, self.active, self.obj_ref, d, raw)
 
     def feasibility(self, u) -> float:
         """Smallest normalised margin of all requirements (>= 0: feasible)."""
         ms = self.margins(decode(self.prob.variables, u), stop_at_first=False)
         return min(ms) if ms else 1.0
+
+
+class _Population:
+    """The map-like ``workers`` of :func:`~scipy.optimize.differential_evolution`: a generation's
+    candidates scored as tasks (one candidate a task), the results and the best-margin bookkeeping
+    taken in population order, so the search is the same on every executor."""
+
+    def __init__(self, sc: _Scorer, ev):
+        self.sc, self.ev = sc, ev
+
+    def __call__(self, func, population):
+        # ``func`` is differential_evolution's wrapper of ``sc.score``; the tasks compute the same
+        # score (``_candidate_task``) on the executor
+        xs = [np.array(x, float) for x in population]
+        res = self.ev.map(_candidate_task, (self.ev.lean, self.sc.active, self.sc.obj_ref), [(x,) for x in xs])
+        out = []
+        for x, (score, raw) in zip(xs, res):
+            self.sc.calls += 1
+            self.sc._note(decode(self.sc.prob.variables, x), raw)
+            out.append(score)
+        return out
 
 
 def _gradient(fun, u: np.ndarray, h: float = 1e-6) -> np.ndarray:
@@ -233,7 +311,7 @@ def _to_boundary(sc: _Scorer, u: np.ndarray, xtol: float) -> np.ndarray:
     return np.clip(u + t * d, 0.0, 1.0)
 
 
-def _outer(prob: Problem, active: list, obj_ref: float, warm: np.ndarray | None, round_: int):
+def _outer(prob: Problem, active: list, obj_ref: float, warm: np.ndarray | None, round_: int, ev):
     sc = _Scorer(prob, active, obj_ref)
     n = len(prob.variables)
     gens = {"k": 0}
@@ -247,7 +325,7 @@ def _outer(prob: Problem, active: list, obj_ref: float, warm: np.ndarray | None,
     gens_max = prob.maxiter if round_ == 0 else max(5, prob.maxiter // 3)
     res = differential_evolution(
         sc.score, [(0.0, 1.0)] * n, seed=prob.seed + 7919 * round_, popsize=prob.popsize, maxiter=gens_max,
-        tol=1e-10, atol=0.0, polish=False, init="latinhypercube", x0=warm, updating="immediate", workers=1,
+        tol=1e-10, atol=0.0, polish=False, init="latinhypercube", x0=warm, updating="deferred", workers=_Population(sc, ev),
         callback=cb,
     )
     u = np.clip(np.asarray(res.x, float), 0.0, 1.0)
@@ -286,19 +364,22 @@ def robust_search(prob: Problem, start: dict) -> SearchResult:
     converged = False
     design = dict(start)
     rounds = 0
+    ev = Evaluations(prob, prob.executor)
     for rounds in range(1, prob.max_rounds + 1):
-        sc, u, ok = _outer(prob, active, obj_ref, warm, rounds - 1)
+        sc, u, ok = _outer(prob, active, obj_ref, warm, rounds - 1, ev)
         evaluations += sc.calls
         if not ok:
             _raise_infeasible(prob, sc, active)
         design = decode(prob.variables, u)
         warm = u
         added = []
-        for r in prob.requirements:
-            wc = worst_person(lambda p, r=r: r.evaluate(design, p), prob.uset, seed=prob.seed)
+        # the worst person of every requirement and of the objective: one adversary, as tasks
+        figures = [Margin(r, design) for r in ev.lean.requirements] + [ObjectiveValue(ev.lean.objective, design)]
+        wcs = worst_people(figures, prob.uset, seed=prob.seed, mapper=ev.mapper((figures, prob.uset)))
+        for wc in wcs[:-1]:
             if wc.value < 0 and not any(_same(wc.person, a) for a in active):
                 added.append(wc.person)
-        wo = worst_person(lambda p: prob.objective.value(design, p), prob.uset, seed=prob.seed)
+        wo = wcs[-1]
         cur = sc.objective(design)
         if wo.value < cur * (1 - 1e-9) and not any(_same(wo.person, a) for a in active + added):
             added.append(wo.person)
