@@ -1,6 +1,7 @@
-"""Benchmark of ``strongarm design`` against a grid search (not a test).
+"""Benchmark of ``strongarm design`` against a grid search at equal accuracy (not a test).
 
-    PYTHONPATH=src python benchmarks/design.py [--grid N] [--seed S]
+    PYTHONPATH=src python benchmarks/design.py [--grids 10,14,20] [--cap 900] [--accuracy 0.01] [--seed S]
+                                               [--no-dask]
 
 Problem (the example config ``gadi2013``): three design variables
 ``controller.KA = 1:300``, ``controller.Kd = 10:200``, ``controller.Kp = 10:200``;
@@ -9,17 +10,23 @@ exact stability, equal-delay margin ``D = 0.13`` s, and the sampled loop at 1 kH
 (ZOH); objective the worst-case static ``|f_en/f_eh|``.
 
 strongarm: :func:`strongarm.design.search.robust_search` (differential evolution,
-polish, boundary by Brent, adversary rounds) -- the design is then checked at the
-box's vertices like the baseline's.
-baseline: an ``N x N x N`` grid of designs (the same unit coordinates, log scale
-for the same variables), each checked at the 8 vertices of the box, the best
-design whose every check holds.
+polish, boundary by Brent, adversary rounds), serially in this process; its design is
+then checked at the box's 8 vertices like the baseline's.  The same search on 2
+workers (the process pool, and an embedded Dask ``LocalCluster`` unless ``--no-dask``)
+gives the identical design; its wall time is printed beside the serial one.
+baseline: ``N x N x N`` grids of designs (the same unit coordinates, log scale for the
+same variables), each design checked at the 8 vertices of the box (stopping at its
+first failing check), the best design whose every check holds; serially, in this
+process, from fresh caches.  The grids of ``--grids`` are run in turn, each only if its
+wall time projected from the last grid's (``~ N^3``) fits in what is left of ``--cap``
+seconds, until one comes within ``--accuracy`` (relative) of strongarm's objective.
 
-Prints wall and CPU times of both (one process; on a shared machine the CPU time
-is the figure to compare), both objectives, and the CPU ratio; and, since a grid's
-shortfall shrinks like its step ``1/(N-1)``, the grid sizes that would come within
-1 % and within 1e-6 of strongarm's objective and their extrapolated CPU times.  Targets (issue 8): strongarm under 60 s on 2 cores, at least 10x faster
-than the grid at equal accuracy.
+Prints, side by side, measured wall and CPU times (CPU is the figure to compare on a
+shared machine) and objectives.  If a grid reached equal accuracy, the measured CPU
+ratio; if none did within the cap, the largest grid's measured time is a *lower bound*
+of the grid's time at equal accuracy, and the ratio a lower bound, said as such.
+Targets (issue 8): strongarm under 60 s on 2 cores, at least 10x faster than the grid
+at equal accuracy.
 """
 
 from __future__ import annotations
@@ -46,38 +53,40 @@ TUNES = ["controller.KA=1:300", "controller.Kd=10:200", "controller.Kp=10:200"]
 HUMANS = ["human.K=-20%:+20%", "human.B=-20%:+20%", "human.E=-20%:+20%"]
 
 
-def problem(seed: int) -> Problem:
+def problem(seed: int, executor=None) -> Problem:
     cfg = load_example("gadi2013")
     b = Builder(cfg)
     return Problem(b, [parse_tune(t, cfg) for t in TUNES], UncertaintySet(tuple(parse_human(h, cfg) for h in HUMANS)),
-                   Static(b), [Stability(b), DelayMargin(b, D=0.13), Sampled(b, rate_hz=1000.0)], seed=seed)
+                   Static(b), [Stability(b), DelayMargin(b, D=0.13), Sampled(b, rate_hz=1000.0)], seed=seed, executor=executor)
 
 
 def at_vertices(prob: Problem, design: dict) -> tuple[bool, float]:
+    """Every requirement at the box's vertices (stopping at the first failing check) and, if all
+    hold, the worst vertex objective."""
     people = [prob.uset.point({}, u) for u in prob.uset.vertex_units()]
     for r in prob.requirements:
-        if min(r.evaluate(design, p) for p in people) < 0:
-            return False, 0.0
+        for p in people:
+            if r.evaluate(design, p) < 0:
+                return False, 0.0
     return True, min(prob.objective.value(design, p) for p in people)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--grid", type=int, default=6, help="grid points per variable (default 6)")
-    ap.add_argument("--seed", type=int, default=0)
-    a = ap.parse_args(argv)
+START = {"controller.KA": 125.0, "controller.Kd": 65.0, "controller.Kp": 45.0}
 
-    prob = problem(a.seed)
+
+def _fmt(d):
+    return ", ".join(f"{k} = {v:.6g}" for k, v in d.items()) if d else "none feasible"
+
+
+def design_on(seed, executor):
+    prob = problem(seed, executor)
     t0, c0 = time.perf_counter(), time.process_time()
-    res = robust_search(prob, {"controller.KA": 125.0, "controller.Kd": 65.0, "controller.Kp": 45.0})
-    t_sa, c_sa = time.perf_counter() - t0, time.process_time() - c0
-    ok, obj_sa = at_vertices(prob, res.design)
-    print(f"strongarm design: {t_sa:8.2f} s wall, {c_sa:8.2f} s CPU  objective {obj_sa:.8g} (vertex-feasible: {ok})  "
-          f"{res.evaluations} search evaluations, {res.rounds} round(s); design "
-          + ", ".join(f"{k} = {v:.6g}" for k, v in res.design.items()))
+    res = robust_search(prob, START)
+    return res, time.perf_counter() - t0, time.process_time() - c0
 
-    gp = problem(a.seed)  # fresh caches: the grid pays for its own analyses
-    N = a.grid
+
+def grid(seed: int, N: int):
+    gp = problem(seed)  # fresh caches: each grid pays for its own analyses
     t0, c0 = time.perf_counter(), time.process_time()
     best = (0.0, None)
     for u in itertools.product(np.linspace(0, 1, N), repeat=len(gp.variables)):
@@ -85,19 +94,69 @@ def main(argv=None) -> int:
         ok, v = at_vertices(gp, d)
         if ok and v > best[0]:
             best = (v, d)
-    t_grid, c_grid = time.perf_counter() - t0, time.process_time() - c0
-    print(f"grid {N}^3 at 8 vertices: {t_grid:8.2f} s wall, {c_grid:8.2f} s CPU  objective {best[0]:.8g}; design "
-          + (", ".join(f"{k} = {v:.6g}" for k, v in best[1].items()) if best[1] else "none feasible"))
-    print(f"ratio grid / strongarm (this grid, CPU): {c_grid / c_sa:.3g}x")
-    gap = (obj_sa - best[0]) / obj_sa if obj_sa else float("nan")
-    print(f"grid's objective below strongarm's by {100 * gap:.3g} % at step {1 / (N - 1):.3g}")
-    if gap > 0:
-        # the grid's shortfall ~ its step: the grid that would come within 1 % and within 1e-6 of strongarm
-        for acc in (1e-2, 1e-6):
-            n_eq = (N - 1) * gap / acc + 1
-            c_eq = c_grid * (n_eq / N) ** 3
-            print(f"grid within {acc:g} of strongarm's objective: ~{n_eq:.3g} points per variable, ~{c_eq:.3g} s CPU "
-                  f"(extrapolated), ratio ~{c_eq / c_sa:.3g}x")
+    return best, time.perf_counter() - t0, time.process_time() - c0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--grids", default="10,14,20", help="grid points per variable, in turn (default 10,14,20)")
+    ap.add_argument("--cap", type=float, default=900.0, help="seconds (wall) of grid time in all (default 900)")
+    ap.add_argument("--accuracy", type=float, default=0.01, help="equal accuracy: within this share of "
+                    "strongarm's objective (default 0.01)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-dask", action="store_true", help="skip the embedded Dask cluster")
+    a = ap.parse_args(argv)
+    sizes = [int(x) for x in a.grids.split(",")]
+
+    from strongarm.executors import PoolExecutor, SerialExecutor, dask_available
+
+    print(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} (1/5/15 min), "
+          f"{os.cpu_count()} cores")
+    res, t_sa, c_sa = design_on(a.seed, SerialExecutor())
+    ok, obj_sa = at_vertices(problem(a.seed), res.design)
+    print(f"strongarm design, serial:      {t_sa:8.2f} s wall, {c_sa:8.2f} s CPU  objective {obj_sa:.8g} "
+          f"(vertex-feasible: {ok}); {res.evaluations} search evaluations, {res.rounds} round(s); design "
+          + _fmt(res.design))
+    runs = [("process pool, 2 workers", lambda: PoolExecutor(2))]
+    if not a.no_dask and dask_available():
+        from strongarm.executors import DaskExecutor
+
+        runs.append(("embedded Dask, 2 workers", lambda: DaskExecutor(None, 2)))
+    for name, make in runs:
+        t0 = time.perf_counter()
+        with make() as ex:
+            t_start = time.perf_counter() - t0
+            r2, t2, _ = design_on(a.seed, ex)
+        same = r2.design == res.design and r2.objective == res.objective
+        print(f"strongarm design, {name}: {t2:8.2f} s wall (+{t_start:.2f} s to start the workers)  speed-up "
+              f"{t_sa / t2:.2f}x over serial; identical design: {same}")
+
+    target = (1.0 - a.accuracy) * obj_sa
+    left = a.cap
+    last = None
+    reached = None
+    for N in sizes:
+        if last is not None:
+            proj = last[2] * (N / last[0]) ** 3
+            if proj > left:
+                print(f"grid {N}^3: not run (projected {proj:.0f} s wall > {left:.0f} s left of the {a.cap:g} s cap)")
+                break
+        best, tw, tc = grid(a.seed, N)
+        left -= tw
+        last = (N, tc, tw)
+        gap = (obj_sa - best[0]) / obj_sa if obj_sa else float("nan")
+        print(f"grid {N}^3 at 8 vertices:     {tw:8.2f} s wall, {tc:8.2f} s CPU  objective {best[0]:.8g} "
+              f"({100 * gap:+.3g} % below strongarm's); design {_fmt(best[1])}")
+        if best[0] >= target:
+            reached = (N, tc)
+            break
+    if reached is not None:
+        print(f"equal accuracy (within {100 * a.accuracy:g} %): grid {reached[0]}^3 {reached[1]:.2f} s CPU against "
+              f"strongarm {c_sa:.2f} s CPU: ratio {reached[1] / c_sa:.3g}x (measured)")
+    elif last is not None:
+        print(f"no grid came within {100 * a.accuracy:g} % of strongarm's objective within the {a.cap:g} s cap: the "
+              f"grid at equal accuracy takes MORE than {last[1]:.2f} s CPU (the {last[0]}^3 grid, measured): ratio "
+              f"> {last[1] / c_sa:.3g}x (a lower bound)")
     print("targets (issue 8): strongarm < 60 s on 2 cores; >= 10x faster than the grid at equal accuracy")
     return 0
 

@@ -78,9 +78,12 @@ def worst_person(f, uset, seed: int = 0, best_vertices: int = 2, random_starts: 
                         local_searches=local_searches, maxfev_per_dim=maxfev_per_dim, xatol=xatol)[0]
 
 
-#: Points of one figure evaluated per task of the first phase (a box's 2^3 vertices, centre and
-#: random points are one task).
-POINTS_PER_TASK = 16
+#: Points of one figure evaluated per task of the first phase.  A point is one analysis of one
+#: person (1-20 ms: a delay margin, a sampled loop); four amortise a Dask task's few ms of
+#: overhead, and a 3-parameter box's 11 points per figure still make 3 tasks per figure, so the
+#: figures' unequal costs (the objective is ~50 times cheaper than a delay margin) spread over
+#: the workers.  The local searches are one task each (45 evaluations in sequence).
+POINTS_PER_TASK = 4
 
 
 def _points_task(figures, uset, i: int, pts: list) -> list:

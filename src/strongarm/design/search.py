@@ -4,8 +4,16 @@ subject to every requirement for every person of the active set.
 Method
 ------
 *Global:* :func:`scipy.optimize.differential_evolution` over the variables in
-unit coordinates (log scale for gains spanning decades), with a fixed seed and
-one worker, so a given ``seed`` gives the same design.  Differential evolution
+unit coordinates (log scale for gains spanning decades), with a fixed seed, so a
+given ``seed`` gives the same design.  A generation is scored at once
+(``updating='deferred'``): its candidates are tasks of the problem's executor,
+one candidate a task (:mod:`strongarm.design.parallel`) -- a candidate costs
+20-100 ms of analyses over the active people, well above a Dask task's overhead
+of a few ms, and a population of 15-40 keeps 2 to ~16 workers busy; grouping
+candidates would only idle workers behind the slowest group (an infeasible
+candidate stops at its first failing person, a feasible one runs every check).
+The scores come back in population order, so the design does not depend on the
+executor.  Differential evolution
 is chosen because the feasible set is bounded by stability boundaries that are
 not smooth (a margin is a maximum over roots, with kinks where the rightmost
 root changes) and not convex (a stable interval can end in a degree drop or a
@@ -23,7 +31,8 @@ margin ``>= 0`` is located by Brent's method on the smallest normalised margin
 therefore located by root-finding, not by the best point of a sample.
 
 *Robust loop:* the adversary (:mod:`strongarm.design.adversary`) looks for the
-worst person of the whole set for every requirement and for the objective; each
+worst person of the whole set for every requirement and for the objective (all
+figures at once, their points and local searches as tasks); each
 violating person (and a person with a lower objective) is added to the active
 set and the search repeats, warm-started (the last design is in the new
 population, which runs a third of the generations), until the adversary finds
