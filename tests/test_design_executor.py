@@ -221,3 +221,22 @@ def test_lean_problem_pickles_without_the_parents_caches(gadi):
     assert small.executor is None and small.progress is None
     back = pickle.loads(pickle.dumps(small))
     assert back.requirements[1].builder is back.builder
+
+
+def test_a_builder_that_has_built_systems_still_pickles_as_its_config(gadi):
+    """A Dask worker may serialise the shared problem to hand it to another worker after tasks have
+    filled its builder's caches (systems hold closures) -- and while a task is running in it."""
+    import pickle
+
+    from strongarm.design.parallel import _Shared, lean
+
+    small = lean(_problem(gadi))
+    small.requirements[1].evaluate(START, {"human.K": 4.0})
+    small.builder.memo = lambda *a: None  # as while a task runs (the memo wrapper is installed)
+    assert len(small.builder._systems) == 1
+    back = pickle.loads(pickle.dumps(_Shared(small, ())))
+    del small.builder.memo
+    b = back.prob.builder
+    assert b is back.prob.requirements[1].builder and not b._systems and not b._memo and not b._cfgs
+    assert back.prob.requirements[1].evaluate(START, {"human.K": 4.0}) == small.requirements[1].evaluate(
+        START, {"human.K": 4.0})

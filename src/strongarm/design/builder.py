@@ -80,6 +80,14 @@ class Builder:
         self._put(self._memo, k, v)
         return v
 
+    def __getstate__(self):
+        # a builder travels (to a worker) as its config only: the caches are derived, hold systems
+        # that do not pickle, and may be growing in another thread while a worker serialises it
+        return {"cfg": self.cfg, "max_items": self.max_items, "builds": self.builds}
+
+    def __setstate__(self, state):
+        self.__dict__.update(state, _cfgs=OrderedDict(), _systems=OrderedDict(), _memo=OrderedDict())
+
     def _put(self, store: OrderedDict, k, v) -> None:
         store[k] = v
         if len(store) > self.max_items:

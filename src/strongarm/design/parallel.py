@@ -36,8 +36,8 @@ def lean(prob):
         c.builder = b
         return c
 
-    return replace(prob, builder=b, objective=rebind(prob.objective), requirements=[rebind(r) for r in prob.requirements],
-                   progress=None, executor=None, spread_front=None)
+    return replace(prob, builder=b, objective=rebind(prob.objective),
+                   requirements=[rebind(r) for r in prob.requirements], progress=None, executor=None, spread_front=None)
 
 
 class _Shared:

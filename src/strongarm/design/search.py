@@ -334,8 +334,8 @@ def _outer(prob: Problem, active: list, obj_ref: float, warm: np.ndarray | None,
     gens_max = prob.maxiter if round_ == 0 else max(5, prob.maxiter // 3)
     res = differential_evolution(
         sc.score, [(0.0, 1.0)] * n, seed=prob.seed + 7919 * round_, popsize=prob.popsize, maxiter=gens_max,
-        tol=1e-10, atol=0.0, polish=False, init="latinhypercube", x0=warm, updating="deferred", workers=_Population(sc, ev),
-        callback=cb,
+        tol=1e-10, atol=0.0, polish=False, init="latinhypercube", x0=warm, updating="deferred",
+        workers=_Population(sc, ev), callback=cb,
     )
     u = np.clip(np.asarray(res.x, float), 0.0, 1.0)
     if sc.score(u) >= _INFEASIBLE:
