@@ -1,6 +1,6 @@
 """Benchmark of ``strongarm design`` against a grid search at equal accuracy (not a test).
 
-    PYTHONPATH=src python benchmarks/design.py [--grids 10,14,20] [--cap 900] [--accuracy 0.01] [--seed S]
+    PYTHONPATH=src python benchmarks/design.py [--grids 9,17,33] [--cap 900] [--accuracy 0.01] [--seed S]
                                                [--no-dask]
 
 Problem (the example config ``gadi2013``): three design variables
@@ -20,6 +20,9 @@ first failing check), the best design whose every check holds; serially, in this
 process, from fresh caches.  The grids of ``--grids`` are run in turn, each only if its
 wall time projected from the last grid's (``~ N^3``) fits in what is left of ``--cap``
 seconds, until one comes within ``--accuracy`` (relative) of strongarm's objective.
+The default sizes are nested (every node of a grid is a node of the next: ``N = 2^k + 1``);
+grids that are not nested need not improve (measured: 14^3 ended 28 % below strongarm,
+10^3 only 25 %).
 
 Prints, side by side, measured wall and CPU times (CPU is the figure to compare on a
 shared machine) and objectives.  If a grid reached equal accuracy, the measured CPU
@@ -99,7 +102,7 @@ def grid(seed: int, N: int):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--grids", default="10,14,20", help="grid points per variable, in turn (default 10,14,20)")
+    ap.add_argument("--grids", default="9,17,33", help="grid points per variable, in turn (default 9,17,33: nested)")
     ap.add_argument("--cap", type=float, default=900.0, help="seconds (wall) of grid time in all (default 900)")
     ap.add_argument("--accuracy", type=float, default=0.01, help="equal accuracy: within this share of "
                     "strongarm's objective (default 0.01)")
