@@ -52,6 +52,13 @@ typedef struct {
     const double *Lx, *Ld, *LrK, *Lrnl, *Lru, *Ax, *Bd, *BrK, *Brnl, *Bru;
 } sk_mats;
 
+/* is v one of a[0..n-1]? (n is a handful of delay channels) */
+static int listed(const int *a, int n, int v) {
+    for (int j = 0; j < n; ++j)
+        if (a[j] == v) return 1;
+    return 0;
+}
+
 /* one signal row: S_i = Lx_i x + Ld_i Sd + LrK_i Rk (+ Lrnl_i f_nl added later) */
 static double signal_row(const sk_problem *P, const sk_mats *M, int i, const double *x, const double *Sd,
                          const double *Rk) {
@@ -106,8 +113,10 @@ static void evaluate(const sk_problem *P, const sk_mats *M, const double *x, con
         } else {
             if (full == 2)
                 for (int j = 0; j < P->nD; ++j) S[P->cidx[j]] += M->Lrnl[P->cidx[j]] * fnl;
-            if (full == 2 || P->cont_ctrl)
-                for (int j = 0; j < P->nm; ++j) S[P->meas_idx[j]] += M->Lrnl[P->meas_idx[j]] * fnl;
+            if (full == 2 || P->cont_ctrl)  /* a measured row that is also a delay source has it already */
+                for (int j = 0; j < P->nm; ++j)
+                    if (full != 2 || !listed(P->cidx, P->nD, P->meas_idx[j]))
+                        S[P->meas_idx[j]] += M->Lrnl[P->meas_idx[j]] * fnl;
         }
     }
     double u = u_held;

@@ -59,6 +59,13 @@ typedef struct {
     double *Lx, *Ld, *LrK, *Lrnl, *Lru, *Ax, *Bd, *BrK, *Brnl, *Bru;
 } lane_mats;
 
+/* is v one of a[0..n-1]? (n is a handful of delay channels) */
+static int listed(const int *a, int n, int v) {
+    for (int j = 0; j < n; ++j)
+        if (a[j] == v) return 1;
+    return 0;
+}
+
 /* y[i] += (sum_j M[i][j] v[j]) per lane; M per lane (r x c elements), v per lane */
 HOT void mv_ll(double *y, const double *M, const double *v, int r, int c) {
     for (int i = 0; i < r; ++i) {
@@ -157,8 +164,10 @@ HOT void evaluate_v(const sk_problem *P, const lane_mats *M, const double *x, co
         } else {
             if (full == 2)
                 for (int j = 0; j < P->nD; ++j) add_row(S, M->Lrnl, P->cidx[j], fnl);
-            if (full == 2 || P->cont_ctrl)
-                for (int j = 0; j < P->nm; ++j) add_row(S, M->Lrnl, P->meas_idx[j], fnl);
+            if (full == 2 || P->cont_ctrl)  /* a measured row that is also a delay source has it already */
+                for (int j = 0; j < P->nm; ++j)
+                    if (full != 2 || !listed(P->cidx, P->nD, P->meas_idx[j]))
+                        add_row(S, M->Lrnl, P->meas_idx[j], fnl);
         }
     }
     double u[W];
