@@ -40,7 +40,7 @@ from .data import FrequencyData
 from .models import Model, check_reference
 from .quality import Whiteness, nrmse, vaf_pct, whiteness
 
-__all__ = ["Parameter", "FitResult", "fit", "weights_for", "Transform"]
+__all__ = ["Parameter", "FitResult", "fit", "weights_for", "Transform", "intervals"]
 
 _LOG_BOUND = 690.0
 
@@ -440,11 +440,54 @@ def fit(model: Model, data: FrequencyData, fixed: dict | None = None, n_starts: 
     p = tr.to_p(theta)
     if model.reference is not None:
         check_reference(model, p, data.w)
-    e = best.fun
+    J = best.jac if not hasattr(best.jac, "toarray") else best.jac.toarray()
+    params, corr, cov, cost, dof = intervals(model, tr, theta, J, best.fun, abs_w, notes)
+    free_names = [model.names[i] for i in tr.free]
+    Hm = model.response(p, data.w)
+    wres = wt * (Hm - data.H)
+    big = np.argwhere(np.triu(np.abs(np.nan_to_num(corr)) > 0.95, 1))
+    if big.size:
+        pairs = ", ".join(f"{free_names[a]}~{free_names[b]} ({corr[a, b]:+.3f})" for a, b in big[:4])
+        notes.append(f"strongly correlated parameters: {pairs}; the Jacobian intervals rest on a linearisation "
+                     "(use --bootstrap N on time-series data for intervals that do not)")
+    if abs_w and dof > 0 and cost / dof > 4.0:
+        notes.append(f"chi^2/dof = {cost / dof:.3g} with the given std: the model does not explain the data to "
+                     "within its noise (or the std is too small); the intervals are too narrow")
+    if at_best < 2 and len(results) > 1:
+        notes.append(f"only 1 of {len(results)} starts reached the best fit: there may be other minima")
+    notes.append(f"weights: {how}; covariance {'absolute (known std)' if abs_w else 'scaled by the residual variance'}")
+    wh = whiteness(wres)
+    exact = cost <= 1e-20 * max(float(np.sum(np.abs(wt * data.H) ** 2)), 1e-300)
+    if exact:
+        notes.append("the model reproduces the data to rounding error (noise-free data?): the intervals "
+                     "and the whiteness test say nothing")
+    if not wh.white and not exact:
+        notes.append(f"the residuals are correlated across frequency (Ljung-Box p = {wh.p_value:.2g}): a model "
+                     "error, not only noise, remains")
+    return FitResult(
+        model=model.name, block=model.block, parameters=params, free=free_names,
+        correlation=np.nan_to_num(corr), cost=cost, dof=dof, sigma="absolute" if abs_w else "scaled",
+        residual=residual, vaf_pct=vaf_pct(data.H, Hm, wt), nrmse=nrmse(data.H, Hm, wt), whiteness=wh,
+        n_bins=data.n_bins, n_samples=n_samples, starts=len(results), starts_at_best=int(at_best), notes=notes,
+        data=data, H_fit=Hm, model_obj=model, p=p, theta=theta, cov_theta=cov, transform=tr, weights=wt,
+    )
+
+
+def intervals(model: Model, tr: "Transform", theta, J, e, abs_w: bool, notes: list):
+    """Parameters with 95 % intervals from the Jacobian ``J`` of the residual ``e`` at ``theta``.
+
+    ``abs_w``: the residual has unit variance (known std) — else the covariance is scaled by
+    ``RSS / dof`` and the interval uses Student's t.  Notes on bounds, unidentified directions
+    and dead parameters are appended to ``notes``.  Returns ``(parameters, correlation,
+    covariance of theta, cost, dof)``; shared by the frequency-domain :func:`fit` and the
+    time-domain refinement (:mod:`strongarm.identify.timefit`).
+    """
+    n_free = tr.free.size
+    p = tr.to_p(theta)
+    e = np.asarray(e, float)
     cost = float(np.sum(e**2))
     m = e.size
     dof = m - n_free
-    J = best.jac if not hasattr(best.jac, "toarray") else best.jac.toarray()
     if not np.all(np.isfinite(J)):
         J = np.nan_to_num(J, nan=0.0, posinf=0.0, neginf=0.0)
         notes.append("the Jacobian at the solution is not finite everywhere: the intervals are not reliable")
@@ -524,31 +567,4 @@ def fit(model: Model, data: FrequencyData, fixed: dict | None = None, n_starts: 
             lo = max(lo, 0.0)
             hi = min(hi, hi_dom)
         params[prm.name] = Parameter(prm.name, val, (float(lo), float(hi)), float(sd * scale[i]), prm.unit)
-    Hm = model.response(p, data.w)
-    wres = wt * (Hm - data.H)
-    big = np.argwhere(np.triu(np.abs(np.nan_to_num(corr)) > 0.95, 1))
-    if big.size:
-        pairs = ", ".join(f"{free_names[a]}~{free_names[b]} ({corr[a, b]:+.3f})" for a, b in big[:4])
-        notes.append(f"strongly correlated parameters: {pairs}; the Jacobian intervals rest on a linearisation "
-                     "(use --bootstrap N on time-series data for intervals that do not)")
-    if abs_w and dof > 0 and cost / dof > 4.0:
-        notes.append(f"chi^2/dof = {cost / dof:.3g} with the given std: the model does not explain the data to "
-                     "within its noise (or the std is too small); the intervals are too narrow")
-    if at_best < 2 and len(results) > 1:
-        notes.append(f"only 1 of {len(results)} starts reached the best fit: there may be other minima")
-    notes.append(f"weights: {how}; covariance {'absolute (known std)' if abs_w else 'scaled by the residual variance'}")
-    wh = whiteness(wres)
-    exact = cost <= 1e-20 * max(float(np.sum(np.abs(wt * data.H) ** 2)), 1e-300)
-    if exact:
-        notes.append("the model reproduces the data to rounding error (noise-free data?): the intervals "
-                     "and the whiteness test say nothing")
-    if not wh.white and not exact:
-        notes.append(f"the residuals are correlated across frequency (Ljung-Box p = {wh.p_value:.2g}): a model "
-                     "error, not only noise, remains")
-    return FitResult(
-        model=model.name, block=model.block, parameters=params, free=free_names,
-        correlation=np.nan_to_num(corr), cost=cost, dof=dof, sigma="absolute" if abs_w else "scaled",
-        residual=residual, vaf_pct=vaf_pct(data.H, Hm, wt), nrmse=nrmse(data.H, Hm, wt), whiteness=wh,
-        n_bins=data.n_bins, n_samples=n_samples, starts=len(results), starts_at_best=int(at_best), notes=notes,
-        data=data, H_fit=Hm, model_obj=model, p=p, theta=theta, cov_theta=cov, transform=tr, weights=wt,
-    )
+    return params, corr, cov, cost, dof

@@ -1,0 +1,429 @@
+"""Time-domain refinement: an output-error fit on the recorded samples, warm-started from the spectral fit.
+
+The Welch estimate of a frequency response is biased by the window's leakage
+(1-2 % near a resonance with the default segments), so a fit to it returns
+the parameters only to that accuracy however clean the recording.  The
+refinement fits the recorded samples themselves: with ``y_hat(theta)`` the
+model's output simulated *exactly as the data's sampling implies* and ``y`` the
+recording, it minimises ``sum_c sum_k ((y_hat_c[k] - y_c[k]) / sigma_c)^2``
+(:func:`scipy.optimize.least_squares`, the same fitted coordinates and bounds
+as the spectral fit, from its solution).  Two simulators:
+
+``lti`` (:class:`LtiPredictor`, open loop, ``tf:NZ/NP`` with ``NZ <= NP``)
+    ``y = N(s)/D(s) e^{-s d} u`` with the recorded input ``u`` taken as
+    piecewise linear between its samples (first-order hold, what
+    :func:`scipy.signal.lsim` assumes) or piecewise constant (zero-order hold,
+    ``hold="zoh"``; a digital command).  The delay ``d = (m + f) dt`` is an
+    integer shift ``m`` plus a fraction ``f``: each step ``[t_k, t_k + dt]``
+    sees the delayed input linear on ``[0, f dt]`` and on ``[f dt, dt]``, and
+    both pieces are integrated exactly in the modal form (the
+    ``phi_1, phi_2`` functions of each pole and piece), so the discretisation is
+    exact for the hold, not an approximation of order ``dt``.  The input is 0
+    before the record and the state at rest at its start.
+
+``config`` (:class:`ConfigPredictor`, closed loop, every block ``--into`` can hold)
+    The fitted block put into the config (:func:`strongarm.identify.writeconfig.fitted_raw`;
+    a ``tf:`` model as ``human.S_h``) and the coupled system simulated by
+    strongarm's own simulator (:func:`strongarm.sim.engine.simulate`, RK4 at
+    the recording's step, from rest) driven by the recorded excitation (the
+    load on the environment side, and the person's input when recorded, else
+    0: a passive person); the recorded outputs (``y_e``, ``f_eh`` by default)
+    are compared.  For a recording made by that simulator with the same
+    config this reproduces the data to rounding error, so noise-free data
+    return their parameters to the optimiser's tolerance; for a real
+    recording it assumes the config's device model is right (its error goes
+    into the fitted block).
+
+Weights: ``sigma_c`` is first the RMS of channel ``c``, then, once converged,
+the RMS of its residual (unless that is at rounding level), and the fit is
+repeated from there; the covariance is ``s^2 (J^T J)^-1`` with the Jacobian of
+the weighted residual and ``s^2 = RSS / (N - p)`` (Student's t intervals),
+which is honest for white measurement noise on the outputs (a test checks
+coverage).  Coloured noise (the person's own activity) makes these intervals
+too narrow: the residual whiteness test says so in the notes.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import replace
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.signal import lfilter
+
+from ..errors import InputError, ModelError, StrongarmError
+from .data import TimeData
+from .fit import FitResult, intervals
+from .models import Model
+from .quality import nrmse, vaf_pct, whiteness
+
+__all__ = ["LtiPredictor", "ConfigPredictor", "refine", "foh_delay_response"]
+
+
+# ------------------------------------------------------------------ exact discretisation
+def _phi12(x: complex) -> tuple[complex, complex]:
+    """``phi1 = (e^x - 1)/x`` and ``phi2 = (e^x - 1 - x)/x^2`` (series near 0, where the closed forms cancel)."""
+    if abs(x) < 0.5:
+        p1 = p2 = 0.0
+        term = 1.0  # x^k / k!
+        for k in range(24):
+            p1 += term / (k + 1)
+            p2 += term / ((k + 1) * (k + 2))
+            term *= x / (k + 1)
+        return p1, p2
+    ex = np.exp(x)
+    return (ex - 1.0) / x, (ex - 1.0 - x) / x**2
+
+
+def _piece(lam: complex, h: float) -> tuple[complex, complex, complex]:
+    """``(phi, g_a, g_b)`` of ``z' = lam z + v`` over ``h`` with ``v`` linear from ``a`` to ``b``:
+    ``z(h) = phi z(0) + g_a a + g_b b``, exactly: ``phi = e^{lam h}``, ``g_b = h phi2(lam h)``,
+    ``g_a = h (phi1 - phi2)`` (checked against ``expm`` of the augmented matrix in the tests)."""
+    x = complex(lam) * h
+    p1, p2 = _phi12(x)
+    return np.exp(x), h * (p1 - p2), h * p2
+
+
+def foh_delay_response(num, den, delay: float, u, dt: float, hold: str = "foh") -> np.ndarray:
+    """Samples of ``y = num(s)/den(s) e^{-s delay} u`` (exact for the hold; see the module docstring).
+
+    ``num``, ``den``: highest power first, ``len(num) <= len(den)``; ``u``: input samples at
+    step ``dt`` (s), zero before the first; ``hold``: ``"foh"`` (piecewise linear) or ``"zoh"``.
+    Raises :class:`ModelError` when ``den`` has repeated poles (the modal form is then singular).
+    """
+    num = np.trim_zeros(np.atleast_1d(np.asarray(num, float)), "f")
+    den = np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f")
+    if den.size == 0 or num.size > den.size:
+        raise ModelError("needs a proper transfer function (NZ <= NP)", "--model")
+    u = np.asarray(u, float)
+    n = u.size
+    num, den = num / den[0], den / den[0]
+    d0 = num[0] if num.size == den.size else 0.0
+    r = np.polysub(num, d0 * den) if num.size == den.size else num
+    r = np.trim_zeros(r, "f") if np.any(r) else np.zeros(1)
+    lam = np.roots(den)
+    m_int = int(math.floor(delay / dt + 1e-12))
+    f = float(delay / dt - m_int)
+    if f < 1e-12:
+        f = 0.0
+
+    def shifted(k):  # u[j - k] for j = 0..n-1, zero before the record
+        out = np.zeros(n)
+        if k < n:
+            if k >= 0:
+                out[k:] = u[: n - k]
+            else:
+                out[: n + k] = u[-k:]
+        return out
+
+    u0, u1 = shifted(m_int + 1), shifted(m_int)  # u[k-m-1], u[k-m]
+    if hold == "foh":
+        um = shifted(m_int - 1)  # u[k-m+1]
+        v0 = f * u0 + (1 - f) * u1  # delayed input at t_k
+        v2 = f * u1 + (1 - f) * um  # at t_k + dt
+    elif hold == "zoh":
+        v0 = u0 if f > 0 else u1
+        v2 = None
+    else:
+        raise InputError(f"must be foh or zoh, got {hold!r}", "hold")
+    y = d0 * v0
+    if lam.size == 0:
+        return y
+    if lam.size > 1:
+        sep = np.where(np.eye(lam.size, dtype=bool), np.inf, np.abs(lam[:, None] - lam[None, :]))
+        if sep.min() <= 1e-9 * max(float(np.abs(lam).max()), 1e-300):
+            raise ModelError("repeated poles: the modal discretisation is singular", "--model")
+    # partial fractions: r(s)/den(s) = sum c_i / (s - lam_i)
+    dden = np.polyder(den)
+    c = np.polyval(r, lam) / np.polyval(dden, lam)
+    for lam_i, c_i in zip(lam, c):
+        if hold == "foh":
+            p1, a1, b1 = _piece(lam_i, f * dt)
+            p2, a2, b2 = _piece(lam_i, (1 - f) * dt)
+            phi = p1 * p2
+            w = (p2 * a1) * v0 + (p2 * b1 + a2) * u1 + b2 * v2
+        else:
+            # zoh: the delayed input holds u[k-m-1] on [0, f dt] then u[k-m] on [f dt, dt]
+            p1, a1, b1 = _piece(lam_i, f * dt)
+            p2, a2, b2 = _piece(lam_i, (1 - f) * dt)
+            phi = p1 * p2
+            w = p2 * (a1 + b1) * (u0 if f > 0 else u1) + (a2 + b2) * u1
+        z = lfilter([0.0, 1.0], [1.0, -phi], w)  # z[k+1] = phi z[k] + w[k], z[0] = 0
+        y = y + (c_i * z).real if np.iscomplexobj(z) else y + c_i.real * z
+    return y
+
+
+# ------------------------------------------------------------------ predictors
+class LtiPredictor:
+    """Open-loop ``tf:NZ/NP`` (with its delay) driven by a recorded input column (see the module docstring)."""
+
+    kind = "lti"
+
+    def __init__(self, model: Model, data: TimeData, input_col: str, output_col: str, hold: str = "foh"):
+        o = model.options
+        if "nz" not in o:
+            raise InputError(f"the open-loop time-domain fit is for tf: models; {model.name} needs a config "
+                             "(--into) to be simulated in", "--time-domain")
+        if o["nz"] > o["np"]:
+            raise InputError(f"{model.name} is improper (NZ > NP): it cannot be simulated from its input alone; "
+                             "give --into CONFIG to simulate it as the arm's S_h", "--time-domain")
+        if hold not in ("foh", "zoh"):
+            raise InputError(f"must be foh or zoh, got {hold!r}", "--hold")
+        self.model, self.hold = model, hold
+        self.u = data.column(input_col, "input")
+        self.y = {output_col: data.column(output_col, "output")}
+        self.dt = data.dt
+        self.description = (f"{model.name} driven by the recorded {input_col!r} under a "
+                            f"{'first' if hold == 'foh' else 'zero'}-order hold, exact discretisation with the "
+                            "delay as an integer + fractional sample shift, from rest")
+
+    def predict(self, p) -> dict:
+        o = self.model.options
+        sc = self.model.scale
+        q = np.asarray(p, float) * sc
+        nb = o["nz"] + 1
+        num = q[:nb]
+        den = np.r_[1.0, q[nb:nb + o["np"]]]
+        d = float(q[-1]) if o["delay"] else 0.0
+        (name,) = self.y
+        return {name: foh_delay_response(num, den, d, self.u, self.dt, self.hold)}
+
+
+class _Values:
+    """What :func:`~strongarm.identify.writeconfig.fitted_block` reads of a result: the model's name and values."""
+
+    class _V:
+        def __init__(self, v):
+            self.value = v
+
+    def __init__(self, model: Model, p):
+        sc = model.scale if model.scale is not None else np.ones(len(model.params))
+        self.model = model.name
+        self.parameters = {prm.name: self._V(float(v * s)) for prm, v, s in zip(model.params, p, sc)}
+
+
+def _tf_as_S_h(model: Model, p) -> dict:
+    o = model.options
+    sc = model.scale
+    q = np.asarray(p, float) * sc
+    nb = o["nz"] + 1
+    spec = {"num": [float(v) for v in q[:nb]], "den": [1.0] + [float(v) for v in q[nb:nb + o["np"]]]}
+    if o["delay"] and q[-1] > 0:
+        spec["delay"] = float(q[-1])
+    return {"type": "impedance", "S_h": spec}
+
+
+class ConfigPredictor:
+    """The fitted block in a config, simulated by strongarm's simulator (see the module docstring).
+
+    Parameters
+    ----------
+    model : Model
+    cfg : LoadedConfig
+        The config the block goes into (its device is taken as known).
+    data : TimeData
+    load : str or None
+        Column of the external load on the environment side (the perturbation), or None.
+    human : str or None
+        Column of the person's input (``u_h``, ``theta_vd``), or None (0: a passive person).
+    outputs : sequence of str
+        Recorded columns compared with the simulated signals of the same names.
+    initial : str
+        ``"rest"`` or ``"equilibrium"`` (as the recording started).
+    """
+
+    kind = "config"
+
+    def __init__(self, model: Model, cfg, data: TimeData, load: str | None = "r", human: str | None = None,
+                 outputs=("y_e", "f_eh"), initial: str = "rest"):
+        from ..sim.inputs import Signal
+        from ..sim.run import settings
+
+        if cfg is None:
+            raise InputError(f"simulating {model.name} in the time domain needs the device: give --into CONFIG",
+                             "--time-domain")
+        self.model, self.cfg, self.initial = model, cfg, initial
+        t = data.t - data.t[0]
+        self.dt = data.dt
+        self.duration = float(t[-1])
+        self.n = data.n_samples
+        zero = Signal("csv", {"file": "(none)", "column": "0"}, (t, np.zeros_like(t)))
+        self.load = Signal("csv", {"file": data.source, "column": load}, (t, data.column(load, "load"))) \
+            if load else None
+        self.human = Signal("csv", {"file": data.source, "column": human}, (t, data.column(human, "human input"))) \
+            if human else zero
+        outputs = tuple(outputs)
+        if not outputs:
+            raise InputError("no output columns to compare", "--columns")
+        self.y = {c: data.column(c, "output") for c in outputs}
+        self.Ts = settings(cfg)["Ts"]
+        self.delay_floor = self.dt  # RK4 reads delayed signals from its history: delays >= dt
+        self.description = (f"{model.name} in the config {cfg.source}, simulated by strongarm's simulator (RK4, "
+                            f"dt = {self.dt:g} s, from {initial}) driven by the recorded "
+                            f"{load or 'no load'}{' and ' + human if human else ' (person passive)'}")
+
+    def raw(self, p) -> dict:
+        from .writeconfig import fitted_raw
+
+        if self.model.name.startswith("tf:"):
+            import copy
+
+            raw = copy.deepcopy(self.cfg.raw)
+            raw.pop("variants", None)
+            raw["human"] = _tf_as_S_h(self.model, p)
+            return raw
+        return fitted_raw(_Values(self.model, p), self.cfg.raw)
+
+    def predict(self, p) -> dict:
+        from ..config import LoadedConfig, validate
+        from ..sim.engine import simulate
+        from ..sim.run import config_model
+
+        raw = self.raw(p)
+        cfg = LoadedConfig(raw, validate(raw, self.cfg.source), self.cfg.source)
+        sm = config_model(cfg, self.Ts)
+        res = simulate(sm, self.human, self.load, duration=self.duration, dt=self.dt, initial=self.initial)
+        out = {}
+        for c in self.y:
+            if c not in res.signals:
+                raise InputError(f"the simulator has no signal {c!r} to compare (signals: {', '.join(res.signals)})",
+                                 "--columns")
+            v = np.asarray(res.signals[c], float)
+            if v.size != self.n:
+                raise ModelError(f"the simulation has {v.size} samples, the recording {self.n}", "identify")
+            out[c] = v
+        return out
+
+
+# ------------------------------------------------------------------ the refinement
+def refine(result: FitResult, predictor, n_starts: int = 3, max_nfev: int | None = None) -> FitResult:
+    """The output-error fit of ``predictor``'s recording from ``result`` (the spectral fit); a new
+    :class:`FitResult` with ``residual = "time"`` (see the module docstring).
+
+    ``n_starts``: time-domain starts (the spectral solution always among them, the others the
+    model's initial estimates with the lowest time-domain cost); ``max_nfev``: evaluation budget
+    of the final polish (default ``100 (p + 1)``).
+    """
+    model, tr = result.model_obj, result.transform
+    names = list(predictor.y)
+    Y = np.concatenate([predictor.y[c] for c in names])
+    sizes = [predictor.y[c].size for c in names]
+    rms = np.array([max(float(np.sqrt(np.mean(predictor.y[c] ** 2))), 1e-300) for c in names])
+    if not np.all(rms > 1e-300):
+        raise InputError("an output column is all zero", "--columns")
+    sig = rms.copy()
+
+    def expand(s):
+        return np.concatenate([np.full(k, v) for k, v in zip(sizes, s)])
+
+    state = {"bad": None}
+
+    def sim(theta):
+        try:
+            with np.errstate(all="ignore"):
+                out = predictor.predict(tr.to_p(theta))
+            v = np.concatenate([out[c] for c in names])
+        except StrongarmError:  # the block model or the config refuses these values
+            return None
+        return v if np.all(np.isfinite(v)) else None
+
+    def make_fun(wv):
+        def fun(theta):
+            v = sim(theta)
+            if v is None:
+                if state["bad"] is None:
+                    state["bad"] = 1e6 * math.sqrt(Y.size) * np.ones(Y.size)
+                return state["bad"]
+            return (v - Y) / wv
+        return fun
+
+    floor = float(getattr(predictor, "delay_floor", 0.0))
+    if floor > 0:  # the simulator needs every positive delay >= its step: fit those in [dt, hi]
+        tr = copy.copy(tr)
+        tr.lb = tr.lb.copy()
+        for k, i in enumerate(tr.free):
+            if model.params[i].domain == "delay":
+                tr.lb[k] = floor
+    theta0 = np.clip(result.theta, tr.lb, tr.ub)
+    if sim(theta0) is None:
+        raise InputError(f"the spectral fit of {model.name} does not simulate (non-finite or refused); "
+                         "the time-domain fit cannot start", "--time-domain")
+    wv = expand(sig)
+    fun = make_fun(wv)
+    # candidates: the spectral solution, its copy with parameters on the bound 0 moved inside (so their
+    # gradient is seen), and the model's own initial estimates on the spectral data (a leakage-biased
+    # spectrum can put the spectral fit in another basin); the best few by their time-domain cost are run
+    # with a short budget, the best of those polished
+    cands = [theta0]
+    th_in = theta0.copy()
+    for k, i in enumerate(tr.free):
+        if model.params[i].domain == "nonneg" and th_in[k] <= 0:
+            th_in[k] = 1e-3 * max(1.0, float(np.abs(result.p[tr.free]).max()))
+    if np.any(th_in != theta0):
+        cands.append(th_in)
+    if n_starts > 1 and result.data is not None:
+        try:
+            extra = model.starts(result.data, tr.p_fixed)
+        except StrongarmError:
+            extra = []
+        cands += [np.clip(tr.to_theta(c), tr.lb, tr.ub) for c in extra[: 3 * n_starts]]
+    with np.errstate(all="ignore"):
+        costs = [float(np.sum(fun(th) ** 2)) for th in cands]
+    order = [int(i) for i in np.argsort(costs)[:n_starts]]
+    if 0 not in order:
+        order = order[:-1] + [0] if n_starts > 1 else [0]
+    budget = max_nfev or 100 * (tr.free.size + 1)
+    kw = dict(method="trf", bounds=(tr.lb, tr.ub), x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12)
+    short = 10 * (tr.free.size + 1) if len(order) > 1 else budget
+    runs = []
+    for i in order:
+        with np.errstate(all="ignore"):
+            runs.append(least_squares(fun, cands[i], max_nfev=short, **kw))
+    best = min(runs, key=lambda r: r.cost)
+    if best.status == 0 and short < budget:
+        with np.errstate(all="ignore"):
+            best = least_squares(fun, best.x, max_nfev=budget, **kw)
+    n_runs = len(runs)
+    # re-weight by each channel's residual RMS and polish
+    e = best.fun * wv
+    res_rms = np.array([float(np.sqrt(np.mean(seg ** 2))) for seg in np.split(e, np.cumsum(sizes)[:-1])])
+    exact = bool(np.all(res_rms <= 1e-9 * rms))
+    if len(names) > 1 and not exact:
+        sig = np.maximum(res_rms, 1e-12 * rms)
+        wv = expand(sig)
+        fun = make_fun(wv)
+        with np.errstate(all="ignore"):
+            best = least_squares(fun, best.x, max_nfev=budget, **kw)
+    notes = [f"time-domain output-error fit on {Y.size} samples ({', '.join(names)}) from the spectral fit: "
+             + predictor.description + f" ({n_runs} start{'s' if n_runs > 1 else ''})"]
+    if floor > 0 and any(model.params[i].domain == "delay" for i in tr.free):
+        notes.append(f"delays fitted in [{floor:g} s, their bound]: the simulator needs a delay of at least its step")
+    if best.status == 0:
+        notes.append(f"the time-domain fit stopped at its evaluation limit ({best.nfev}): it may not be converged")
+    J = best.jac if not hasattr(best.jac, "toarray") else best.jac.toarray()
+    params, corr, cov, cost, dof = intervals(model, tr, best.x, J, best.fun, False, notes)
+    p = tr.to_p(best.x)
+    out = predictor.predict(p)
+    yh = np.concatenate([out[c] for c in names])
+    wres = (yh - Y) / wv
+    wh = whiteness(wres[: sizes[0]])
+    if exact or cost <= 1e-20 * float(np.sum((Y / wv) ** 2)):
+        notes.append("the simulation reproduces the recording to rounding error (noise-free data?): the intervals "
+                     "and the whiteness test say nothing")
+    elif not wh.white:
+        notes.append(f"the time-domain residual is not white (Ljung-Box p = {wh.p_value:.2g}): coloured noise or a "
+                     "model error; the intervals assume white noise and are too narrow")
+    notes.append("weights: 1 / RMS of each output's residual; covariance scaled by the residual variance")
+    data = result.data
+    H_fit = model.response(p, data.w) if data is not None else None
+    free_names = [model.names[i] for i in tr.free]
+    return replace(
+        result, parameters=params, free=free_names, correlation=np.nan_to_num(corr), cost=cost, dof=dof,
+        sigma="scaled", residual="time", whiteness=wh,
+        vaf_pct=vaf_pct(data.H, H_fit, result.weights) if data is not None else result.vaf_pct,
+        nrmse=nrmse(data.H, H_fit, result.weights) if data is not None else result.nrmse,
+        n_samples=int(sizes[0]), notes=list(result.notes) + notes, H_fit=H_fit, p=p, theta=best.x, cov_theta=cov,
+        time_vaf_pct=vaf_pct(Y, yh), time_nrmse=nrmse(Y, yh),
+    )
