@@ -21,6 +21,7 @@ __all__ = ["add_parser", "run", "identify_one", "result_to_json"]
 _COLUMNS = {
     "human": ("y_e", "f_eh", -1.0),  # S_h = -f_eh / y_e (Part I eq. 3)
     "actuator": ("i", "v_e", 1.0),
+    "actuator.G_d": ("f_l", "v_e", 1.0),  # v_e per external torque f l (lbf in)
     "primary_loop": ("u_e", "y_e", 1.0),
     "primary_loop.S_en": ("f_en", "y_e", 1.0),
     "tf": ("u", "y", 1.0),
@@ -33,7 +34,7 @@ def add_parser(subparsers):
     p.add_argument("data", nargs="+", metavar="DATA.csv",
                    help="frequency response (w_rad_s|f_hz, re,im|mag,phase_deg[, coherence|std]) or time series (t, ...)")
     p.add_argument("--model", required=True,
-                   help="human.impedance | human.flesh_muscle | human.servo_reflex | actuator | primary_loop | "
+                   help="human.impedance | human.flesh_muscle | human.servo_reflex | actuator | actuator.G_d | primary_loop | "
                         "primary_loop.S_en | tf:NZ/NP")
     p.add_argument("--delay", action="store_true", help="fit a pure delay (human.impedance, tf:)")
     p.add_argument("--delay-max", type=float, default=0.2, metavar="S", help="upper bound of fitted delays (default 0.2 s)")
@@ -62,6 +63,13 @@ def add_parser(subparsers):
                         "correlate beyond 0.95; 0 = never")
     p.add_argument("--select-order", action="store_true",
                    help="tf:NZ/NP: fit every order up to NP poles and choose by BIC (reports the table)")
+    p.add_argument("--time-domain", action="store_true",
+                   help="time series: refine the spectral fit by an output-error fit on the samples (tf: open loop, "
+                        "or any block simulated in the --into config)")
+    p.add_argument("--load-col", default="r", metavar="COL",
+                   help="--time-domain with --into: the recorded load driving the simulation (default r)")
+    p.add_argument("--hold", default="foh", choices=["foh", "zoh"],
+                   help="--time-domain, tf: open loop: the input between samples (default foh)")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                    help="override a value of the --into config")
     p.add_argument("--variant", default=None, help="variant of the --into config")
@@ -124,7 +132,8 @@ def identify_one(path, args, cfg=None, fixed=None):
     name = args.model
     if name.startswith("tf:"):
         parse_tf_order(name)
-    elif name not in ("human.impedance", "human.flesh_muscle", "human.servo_reflex", "actuator", "primary_loop",
+    elif name not in ("human.impedance", "human.flesh_muscle", "human.servo_reflex", "actuator", "actuator.G_d",
+                      "primary_loop",
                       "primary_loop.S_en"):
         make_model(name)  # raises the unknown-model error
     n_samples = None
@@ -208,6 +217,18 @@ def identify_one(path, args, cfg=None, fixed=None):
         c = np.abs(result.correlation - np.eye(len(result.free)))
         if c.size and c.max() > 0.95:
             result = apply_bootstrap(result, bootstrap(result, 100, args.seed))
+    if getattr(args, "time_domain", False):
+        if extras["time"] is None:
+            raise InputError("applies to time series; the data are a frequency response", "--time-domain")
+        from .timefit import ConfigPredictor, LtiPredictor, refine
+
+        d, inp, out, sign = extras["time"]
+        if cfg is None and result.model.startswith("tf:"):
+            pred = LtiPredictor(result.model_obj, d, inp, out, hold=args.hold)
+        else:
+            outs = [c for c in dict.fromkeys((inp, out)) if c in d.signals and c != args.load_col]
+            pred = ConfigPredictor(result.model_obj, cfg, d, load=args.load_col, outputs=outs)
+        result = refine(result, pred)
     if extras["time"] is not None:
         d, inp, out, sign = extras["time"]
         cmp = compare(result, d, inp, out, sign)

@@ -28,6 +28,13 @@ Models (``--model``):
     ``G_p = (K_q/D_m) / (s^2/omega_e^2 + 2 zeta_e s/omega_e + 1)`` (Part II
     eq. A5), evaluated with :class:`strongarm.models.extender.HydraulicActuator`;
     data ``v_e / i`` in (rad/s)/A.
+``actuator.G_d``
+    The disturbance (load) path of the same actuator, ``G_d = (K_p/D_m^2)
+    (tau_d s + 1) / (same denominator)`` (Part II eq. 2, App. A), data
+    ``v_e / (f l)`` in (rad/s)/(lbf in): fits ``Kp_over_Dm2, tau_d, omega_e,
+    zeta_e``.  The config holds ``tau_d`` as ``V_t / (4 beta_e K_p)``: ``--into``
+    writes ``V_t = 4 beta_e Kp_over_Dm2 D_m^2 tau_d`` with the config's
+    ``beta_e`` and ``D_m`` (only ``V_t / beta_e`` is identifiable).
 ``primary_loop``, ``primary_loop.S_en``
     The closed primary loop ``G_e`` (or ``S_en``) of a config's extender
     (:func:`~strongarm.models.extender.velocity_loop` or
@@ -52,7 +59,7 @@ from .data import FrequencyData
 
 __all__ = ["Param", "Model", "make_model", "MODEL_NAMES", "parse_tf_order", "DEFAULT_DELAY_MAX"]
 
-MODEL_NAMES = ("human.impedance", "human.flesh_muscle", "human.servo_reflex", "actuator", "primary_loop",
+MODEL_NAMES = ("human.impedance", "human.flesh_muscle", "human.servo_reflex", "actuator", "actuator.G_d", "primary_loop",
                "primary_loop.S_en", "tf:NZ/NP")
 
 #: default upper bound of a fitted delay, s (human reflex delays are 20-100 ms)
@@ -426,6 +433,42 @@ def _actuator() -> Model:
                  equation="Part II eq. A5 (G_p = (K_q/D_m)/(s^2/omega_e^2 + 2 zeta_e s/omega_e + 1))")
 
 
+def _actuator_G_d() -> Model:
+    from ..models.extender import HydraulicActuator
+
+    params = (Param("Kp_over_Dm2", "(rad/s)/(lbf in)", "pos", description="pressure gain over displacement squared"),
+              Param("tau_d", "s", "pos", description="time constant of the zero, V_t / (4 beta_e K_p)"),
+              Param("omega_e", "rad/s", "pos", description="hydraulic natural frequency"),
+              Param("zeta_e", "1", "pos", description="hydraulic damping ratio"))
+
+    def response(p, w):
+        act = HydraulicActuator(Kq_over_Dm=1.0, omega_e=p[2], zeta_e=p[3], Kp_over_Dm2=p[0], tau_d=p[1], l_eh=1.0,
+                                l_en=1.0)
+        return act.G_d().freqresp(w)
+
+    def jac(p, w):
+        s = 1j * w
+        K, tau, wn, z = p
+        D = s**2 / wn**2 + 2 * z * s / wn + 1.0
+        N = K * (tau * s + 1.0)
+        G = N / D
+        dD_dw = -2 * s**2 / wn**3 - 2 * z * s / wn**2
+        return np.column_stack([(tau * s + 1.0) / D, K * s / D, -G / D * dD_dw, -G / D * (2 * s / wn)])
+
+    def starts(data: FrequencyData, p_fixed):
+        base = _second_order_starts(data, np.r_[p_fixed[0], p_fixed[2:]])
+        out = []
+        wn_mid = float(np.sqrt(data.w[0] * data.w[-1]))
+        for b in base[:6]:
+            for tau in (0.1 / wn_mid, 1.0 / wn_mid, 10.0 / wn_mid):
+                out.append(_fill(p_fixed, np.array([b[0], tau, b[1], b[2]])))
+        return out
+
+    return Model("actuator.G_d", "extender.actuator", params, response, starts, jacobian=jac,
+                 equation="Part II eq. 2 / App. A: G_d = (K_p/D_m^2)(tau_d s + 1)/(s^2/omega_e^2 + 2 zeta_e s/omega_e + 1), "
+                          "tau_d = V_t/(4 beta_e K_p)")
+
+
 def _primary_loop(cfg, channel: str) -> Model:
     from ..models import extender as X
 
@@ -577,6 +620,8 @@ def make_model(name: str, data: FrequencyData | None = None, delay: bool = False
         return _human_servo_reflex(delay_max)
     if name == "actuator":
         return _actuator()
+    if name == "actuator.G_d":
+        return _actuator_G_d()
     if name in ("primary_loop", "primary_loop.S_en"):
         return _primary_loop(cfg, "G_e" if name == "primary_loop" else "S_en")
     if name.startswith("tf:"):

@@ -298,7 +298,8 @@ class ConfigPredictor:
 
 
 # ------------------------------------------------------------------ the refinement
-def refine(result: FitResult, predictor, n_starts: int = 3, max_nfev: int | None = None) -> FitResult:
+def refine(result: FitResult, predictor, n_starts: int = 3, max_nfev: int | None = None, method: str = "trf",
+           verbose: int = 0) -> FitResult:
     """The output-error fit of ``predictor``'s recording from ``result`` (the spectral fit); a new
     :class:`FitResult` with ``residual = "time"`` (see the module docstring).
 
@@ -375,7 +376,7 @@ def refine(result: FitResult, predictor, n_starts: int = 3, max_nfev: int | None
     if 0 not in order:
         order = order[:-1] + [0] if n_starts > 1 else [0]
     budget = max_nfev or 100 * (tr.free.size + 1)
-    kw = dict(method="trf", bounds=(tr.lb, tr.ub), x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12)
+    kw = dict(method=method, bounds=(tr.lb, tr.ub), x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12, verbose=verbose)
     short = 10 * (tr.free.size + 1) if len(order) > 1 else budget
     runs = []
     for i in order:

@@ -37,7 +37,7 @@ def fitted_block(result: FitResult, raw: dict) -> tuple[str, dict]:
     if name == "human.servo_reflex":
         return "human", {"type": "servo_reflex",
                          **{k: _v(result, k) for k in ("J", "B", "K", "Gp", "Gv", "E", "la", "d1", "d2")}}
-    if name in ("actuator", "primary_loop", "primary_loop.S_en"):
+    if name in ("actuator", "actuator.G_d", "primary_loop", "primary_loop.S_en"):
         ext = raw.get("extender")
         if not isinstance(ext, dict) or not isinstance(ext.get("actuator"), dict):
             raise InputError("the config has no [extender.actuator] to put the fitted actuator into", "--into")
@@ -46,6 +46,13 @@ def fitted_block(result: FitResult, raw: dict) -> tuple[str, dict]:
             # the physical form cannot hold fitted K_q/D_m, omega_e, zeta_e: switch to the fitted form
             old = {"form": "fitted", "Kp_over_Dm2": old["K_p"] / old["D_m"] ** 2, "D_m": old["D_m"],
                    "V_t": old["V_t"], "beta_e": old["beta_e"], "l_eh": old["l_eh"], "l_en": old["l_en"]}
+        if name == "actuator.G_d":
+            if "Kq_over_Dm" not in old:
+                old["Kq_over_Dm"] = ext["actuator"]["K_q"] / ext["actuator"]["D_m"]
+            old.update({k: _v(result, k) for k in ("Kp_over_Dm2", "omega_e", "zeta_e")})
+            # tau_d = V_t / (4 beta_e K_p), K_p = Kp_over_Dm2 D_m^2: V_t from the fitted tau_d, beta_e and D_m kept
+            old["V_t"] = 4.0 * old["beta_e"] * _v(result, "Kp_over_Dm2") * old["D_m"] ** 2 * _v(result, "tau_d")
+            return "extender.actuator", old
         old.update({k: _v(result, k) for k in ("Kq_over_Dm", "omega_e", "zeta_e")})
         return "extender.actuator", old
     raise InputError(f"a {name} model has no block in a strongarm config to replace; --into applies to the human "

@@ -1,0 +1,173 @@
+"""Identification in the time domain (issue 9): exact discretisation, round trips from time series, coverage.
+
+Time series come from strongarm's own simulator (closed loop, the config predictor) or, for the
+open-loop tf: path, from scipy's lsim on a 50 times finer grid with the delayed input interpolated
+linearly (an independent evaluation of the first-order hold with a fractional delay).  The G_d
+model (Part II App. A's load path) is round-tripped on frequency data evaluated in the test.
+"""
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+from scipy.signal import butter, lsim, sosfilt
+
+from strongarm.identify.data import FrequencyData, TimeData
+from strongarm.identify.fit import fit
+from strongarm.identify.models import make_model
+from strongarm.identify.spectra import frf_from_time
+from strongarm.identify.timefit import ConfigPredictor, LtiPredictor, _piece, foh_delay_response, refine
+
+
+def values(r):
+    return np.array([p.value for p in r.parameters.values()])
+
+
+def lsim_foh_delayed(num, den, delay, u, dt, up=10):
+    """y at the samples of num/den e^{-s delay} u, u linear between samples and 0 before the first one
+    (the fine grid, dt / up, holds every breakpoint of the delayed input for the delays used here)."""
+    t = np.arange(u.size) * dt
+    tf = np.arange(0, t[-1] + dt / up / 2, dt / up)
+    ud = np.interp(tf - delay, np.r_[-dt, t], np.r_[0.0, u], left=0.0)
+    _, y, _ = lsim((num, den), ud, tf)
+    return y[::up]
+
+
+# ----------------------------------------------------------------- exact discretisation
+def test_piece_matches_the_matrix_exponential():
+    for lam in (-0.3 + 0j, -30 + 80j, -1e-7 + 0j, 2.0 - 1j, -900.0 + 0j):
+        for h in (1e-3, 0.37e-3, 0.0):
+            M = expm(np.array([[lam * h, h, 0], [0, 0, 1], [0, 0, 0]], complex))
+            got = _piece(lam, h)
+            want = (M[0, 0], M[0, 1] - M[0, 2], M[0, 2])
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-18)
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.02, 0.0203, 0.0005])
+def test_foh_with_fractional_delay_matches_lsim(delay):
+    dt = 1e-3
+    u = np.random.default_rng(0).standard_normal(3000)
+    num, den = [4e4, 8e5], np.polymul([1, 4, 100], [1, 30, 900])
+    want = lsim_foh_delayed(num, den, delay, u, dt)
+    got = foh_delay_response(num, den, delay, u, dt)
+    assert np.max(np.abs(got - want)) < 1e-10 * np.max(np.abs(want))
+
+
+def test_zoh_matches_the_zoh_discretisation():
+    from scipy.signal import cont2discrete, dlsim
+
+    dt, k = 1e-3, 20
+    u = np.random.default_rng(1).standard_normal(2000)
+    num, den = [2.0, 30.0], [1.0, 3.0, 50.0]
+    nd, dd, _ = cont2discrete((num, den), dt, method="zoh")
+    _, want = dlsim((nd.ravel(), dd, dt), np.r_[np.zeros(k), u[:-k]])
+    got = foh_delay_response(num, den, k * dt, u, dt, hold="zoh")
+    assert np.max(np.abs(got - want.ravel())) < 1e-8 * np.max(np.abs(want))
+
+
+# ----------------------------------------------------------------- open loop, tf: with delay
+def _tf_record(delay, noise, rng, T=8.0, dt=1e-3):
+    num, den = [50.0, 100.0], np.polymul([1, 1], [1, 4, 100])
+    u = rng.standard_normal(int(round(T / dt)))
+    y = lsim_foh_delayed(num, den, delay, u, dt)
+    y = y + noise * np.std(y) * rng.standard_normal(y.size)
+    return TimeData(np.arange(u.size) * dt, {"u": u, "y": y}, "lsim"), np.r_[num, den[1:], delay]
+
+
+def test_tf_with_delay_from_a_time_series_round_trips_noise_free():
+    data, truth = _tf_record(0.0237, 0.0, np.random.default_rng(3))
+    f = frf_from_time(data, "u", "y", nperseg=1024)
+    f = f.subset(f.w < 2 * np.pi * 50)
+    r = fit(make_model("tf:1/3", f, delay=True), f)
+    assert np.max(np.abs(values(r) / truth - 1)) > 1e-4  # the Welch estimate alone: leakage
+    rr = refine(r, LtiPredictor(r.model_obj, data, "u", "y"))
+    np.testing.assert_allclose(values(rr), truth, rtol=1e-6)
+    assert rr.residual == "time" and rr.n_samples == data.n_samples
+    assert any("rounding error" in n for n in rr.notes)
+
+
+def test_time_domain_intervals_cover_the_truth():
+    """100 seeds (each a 4 s record at 1 kHz, 5 % white output noise): the time-domain 95 % intervals
+    of every tf:1/3 + delay parameter cover the truth in 88-99 % of the seeds (100 seeds, not 200:
+    the binomial spread at 100 is +-4.4 %, hence the lower bound 88 %)."""
+    rng = np.random.default_rng(20261217)
+    n = 100
+    hits = None
+    for _ in range(n):
+        data, truth = _tf_record(0.0237, 0.05, rng, T=4.0)
+        f = frf_from_time(data, "u", "y", nperseg=512)
+        f = f.subset(f.w < 2 * np.pi * 50)
+        r = fit(make_model("tf:1/3", f, delay=True), f, n_starts=1)
+        rr = refine(r, LtiPredictor(r.model_obj, data, "u", "y"), n_starts=1)
+        h = np.array([lo <= t <= hi for (lo, hi), t in zip((p.ci95 for p in rr.parameters.values()), truth)])
+        hits = h.astype(int) if hits is None else hits + h
+    cover = hits / n
+    assert np.all((cover >= 0.88) & (cover <= 0.99)), cover
+
+
+def test_open_loop_time_fit_refuses_an_improper_tf():
+    from strongarm.errors import InputError
+
+    data, _ = _tf_record(0.0, 0.0, np.random.default_rng(0), T=1.0)
+    f = frf_from_time(data, "u", "y", nperseg=256)
+    with pytest.raises(InputError, match="improper"):
+        LtiPredictor(make_model("tf:3/2", f), data, "u", "y")
+
+
+# ----------------------------------------------------------------- closed loop, strongarm's simulator
+def _sim_record(cfg, T, amp, fc, seed=0):
+    from strongarm.sim.engine import simulate
+    from strongarm.sim.inputs import Signal
+    from strongarm.sim.run import config_model
+
+    dt = 1e-3
+    t = np.arange(0, T + dt / 2, dt)
+    r = amp * sosfilt(butter(4, 2 * fc * dt, output="sos"), np.random.default_rng(seed).standard_normal(t.size))
+    res = simulate(config_model(cfg, None), Signal("csv", {}, (t, 0 * t)), Signal("csv", {}, (t, r)),
+                   duration=T, dt=dt, initial="rest")
+    return TimeData(res.t, {"r": r, "y_e": res.signals["y_e"], "f_eh": res.signals["f_eh"]}, "sim")
+
+
+def test_impedance_from_the_simulator_round_trips_to_1e6():
+    """Part I's extender with S_h = 0.143 s^2 + s + 3 (a passive person pushed by a random load), 10 s of
+    the simulator's y_e, f_eh: the Welch fit is off by about 1 %, the time-domain fit returns I, B, K to 1e-6."""
+    from strongarm.config import load_example
+
+    cfg = load_example("kazerooni1990", sets=["human.S_h.num[2]=3.0"])
+    data = _sim_record(cfg, 10.0, 5.0, 30.0)
+    f = frf_from_time(data, "y_e", "f_eh", nperseg=2048, sign=-1)
+    f = f.subset((f.coherence > 0.5) & (f.w < 2 * np.pi * 15))
+    r = fit(make_model("human.impedance", f), f)
+    truth = np.array([0.143, 1.0, 3.0])
+    assert np.max(np.abs(values(r) / truth - 1)) > 1e-3
+    rr = refine(r, ConfigPredictor(r.model_obj, cfg, data, load="r"))
+    np.testing.assert_allclose(values(rr), truth, rtol=1e-6)
+
+
+# ----------------------------------------------------------------- G_d (Part II App. A)
+def gd_actuator(K, tau, wn, z, w):
+    s = 1j * w
+    return K * (tau * s + 1) / (s**2 / wn**2 + 2 * z * s / wn + 1)
+
+
+def test_actuator_G_d_round_trip_and_config(part2):
+    """G_d of Part II's actuator evaluated here from its constants: fitted back to Kp_over_Dm2, tau_d,
+    omega_e, zeta_e to 1e-6, and --into writes V_t so that the config's G_d is the fitted one."""
+    from strongarm.identify.writeconfig import fitted_raw
+    from strongarm.config import validate
+    from strongarm.models.extender import HydraulicActuator
+
+    a = part2.model.extender.actuator
+    tau = a.V_t / (4 * a.beta_e * a.Kp_over_Dm2 * a.D_m**2)
+    truth = np.array([a.Kp_over_Dm2, tau, a.omega_e, a.zeta_e])
+    w = np.logspace(-0.5, 2.5, 80)
+    d = FrequencyData(w, gd_actuator(*truth, w))
+    r = fit(make_model("actuator.G_d"), d)
+    np.testing.assert_allclose(values(r), truth, rtol=1e-6)
+    # a config with a different G_d gets the fitted one back
+    raw = dict(part2.raw)
+    raw["extender"] = {**raw["extender"], "actuator": {**raw["extender"]["actuator"], "V_t": a.V_t * 3,
+                                                      "omega_e": 40.0}}
+    new = validate(fitted_raw(r, raw)).extender.actuator
+    act = HydraulicActuator.fitted(**new.model_dump(exclude={"form"}))
+    np.testing.assert_allclose(act.G_d().freqresp(w), d.H, rtol=1e-6)
+    assert new.Kq_over_Dm == a.Kq_over_Dm
