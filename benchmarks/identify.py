@@ -9,12 +9,14 @@
 2. A 60 s, 1 kHz time series through a 4th-order transfer function with a 20 ms delay (white input,
    5 % output noise): strongarm's Welch H1 estimate + ``tf:1/4 --delay`` fit (target < 1 s)
    against ``curve_fit`` on the same H1 data with the same model in raw coefficients, started from
-   a generic guess (unit coefficients, 10 ms).
+   a generic guess (unit coefficients, 10 ms); and the spectral fit followed by the time-domain
+   output-error refinement (:mod:`strongarm.identify.timefit`, exact first-order-hold discretisation)
+   on the 60 000 samples, which removes the Welch estimate's leakage bias.
 
 For each: the median wall time of ``--repeat`` runs and the largest relative parameter error
 (for the transfer function: of its poles), ours and the baseline's.
 
-    python benchmarks/identify.py [--repeat 5]
+    python benchmarks/identify.py [--repeat 5]      (quote ``uptime`` with the figures: 2 shared cores)
 """
 
 import argparse
@@ -114,6 +116,16 @@ def tf_case(repeat):
     _, poles = tf_roots(r)
     err_ours = np.max(np.abs(np.sort_complex(poles) - true_poles) / np.abs(true_poles))
 
+    def ours_time():  # the spectral fit, then the time-domain output-error refinement on the 60 000 samples
+        from strongarm.identify.timefit import LtiPredictor, refine
+
+        r0, _ = ours()
+        return refine(r0, LtiPredictor(r0.model_obj, data, "u", "y"))
+
+    t_time, rt = median_time(ours_time, repeat)
+    _, poles_t = tf_roots(rt)
+    err_time = np.max(np.abs(np.sort_complex(poles_t) - true_poles) / np.abs(true_poles))
+
     def user_model(ww, b0, b1, a1, a2, a3, a4, d):
         s = 1j * ww[: ww.size // 2]
         G = (b0 * s + b1) / (s**4 + a1 * s**3 + a2 * s**2 + a3 * s + a4) * np.exp(-s * d)
@@ -135,14 +147,19 @@ def tf_case(repeat):
     print("2. 60 s at 1 kHz -> tf:1/4 with delay (Welch H1 + fit)")
     print(f"   strongarm:       {t_ours:8.3f} s  delay {r.parameters['delay'].value*1e3:6.2f} ms  max pole rel err "
           f"{err_ours:.3g}  ({f.n_bins} bins)")
+    print(f"   + time domain:   {t_time:8.3f} s  delay {rt.parameters['delay'].value*1e3:6.2f} ms  max pole rel err "
+          f"{err_time:.3g}  (output-error on {rt.n_samples} samples, from the spectral fit)")
     print(f"   curve_fit (user): {t_base:8.3f} s  delay {popt[6]*1e3:6.2f} ms  max pole rel err {err_base:.3g}")
-    print(f"   ratio baseline/ours: {t_base / t_ours:.2f}")
+    print(f"   ratio baseline/ours: {t_base / t_ours:.2f} (spectral), {t_base / t_time:.2f} (with the time domain)")
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
     a = ap.parse_args()
+    import os
+
+    print("load average (1, 5, 15 min):", " ".join(f"{x:.2f}" for x in os.getloadavg()))
     servo_case(a.repeat)
     tf_case(a.repeat)
 

@@ -217,3 +217,24 @@ def test_servo_reflex_into_the_gadi_config_analyses_with_the_fitted_delays(tmp_p
     assert (h.d1, h.d2, h.Gp) == pytest.approx((0.03, 0.06, 2.0), rel=1e-6)
     assert main(["delays", str(out), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["configured_delays_s"] == pytest.approx({"d1": 0.03, "d2": 0.06})
+
+
+def test_time_domain_refinement_from_the_cli(tmp_path, capsys):
+    """--time-domain on a noise-free tf:1/3 + delay recording (lsim, first-order hold): the JSON says
+    residual = time and the parameters are the truth to 1e-6; on a frequency response it exits 2."""
+    import test_identify_time as TT
+
+    d, truth = TT._tf_record(0.0237, 0.0, np.random.default_rng(3))
+    path = tmp_path / "u_y.csv"
+    with open(path, "w") as fh:
+        fh.write("t,u,y\n")
+        for row in zip(d.t, d.signals["u"], d.signals["y"]):
+            fh.write(",".join(repr(float(v)) for v in row) + "\n")
+    assert main(["identify", str(path), "--model", "tf:1/3", "--delay", "--segment", "1024", "--band", "0:314",
+                 "--bootstrap", "0", "--time-domain", "--json"]) == 0
+    j = json.loads(capsys.readouterr().out)
+    assert j["residual"] == "time"
+    got = [j["parameters"][k]["value"] for k in ("num[0]", "num[1]", "den[1]", "den[2]", "den[3]", "delay")]
+    np.testing.assert_allclose(got, truth, rtol=1e-6)
+    assert main(["identify", person(tmp_path), "--model", "human.flesh_muscle", "--time-domain"]) == 2
+    assert "--time-domain" in capsys.readouterr().err

@@ -79,7 +79,7 @@ def test_tf_with_delay_from_a_time_series_round_trips_noise_free():
     f = f.subset(f.w < 2 * np.pi * 50)
     r = fit(make_model("tf:1/3", f, delay=True), f)
     assert np.max(np.abs(values(r) / truth - 1)) > 1e-4  # the Welch estimate alone: leakage
-    rr = refine(r, LtiPredictor(r.model_obj, data, "u", "y"))
+    rr = refine(r, LtiPredictor(r.model_obj, data, "u", "y"), n_starts=4)
     np.testing.assert_allclose(values(rr), truth, rtol=1e-6)
     assert rr.residual == "time" and rr.n_samples == data.n_samples
     assert any("rounding error" in n for n in rr.notes)

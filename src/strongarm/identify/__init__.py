@@ -4,6 +4,7 @@ One concept a module: :mod:`.data` (reading and checking recordings),
 :mod:`.spectra` (Welch H1, coherence, the instrumented closed-loop estimate),
 :mod:`.models` (the parametric models, named by their config keys),
 :mod:`.fit` (weighted least squares, multi-start, covariance and intervals),
+:mod:`.timefit` (the time-domain output-error refinement on the recorded samples),
 :mod:`.bootstrap` (intervals by resampling segments), :mod:`.order`
 (AIC/BIC and held-out validation), :mod:`.quality` (VAF, NRMSE, whiteness),
 :mod:`.compare` (time-domain prediction), :mod:`.population` (several people),

@@ -228,7 +228,7 @@ def identify_one(path, args, cfg=None, fixed=None):
         else:
             outs = [c for c in dict.fromkeys((inp, out)) if c in d.signals and c != args.load_col]
             pred = ConfigPredictor(result.model_obj, cfg, d, load=args.load_col, outputs=outs)
-        result = refine(result, pred)
+        result = refine(result, pred, n_starts=args.starts)
     if extras["time"] is not None:
         d, inp, out, sign = extras["time"]
         cmp = compare(result, d, inp, out, sign)

@@ -97,6 +97,8 @@ def foh_delay_response(num, den, delay: float, u, dt: float, hold: str = "foh") 
     den = np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f")
     if den.size == 0 or num.size > den.size:
         raise ModelError("needs a proper transfer function (NZ <= NP)", "--model")
+    if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den)) and math.isfinite(delay) and delay >= 0):
+        raise ModelError("non-finite coefficients or delay", "--model")
     u = np.asarray(u, float)
     n = u.size
     num, den = num / den[0], den / den[0]
@@ -298,13 +300,14 @@ class ConfigPredictor:
 
 
 # ------------------------------------------------------------------ the refinement
-def refine(result: FitResult, predictor, n_starts: int = 3, max_nfev: int | None = None, method: str = "trf",
+def refine(result: FitResult, predictor, n_starts: int = 1, max_nfev: int | None = None, method: str = "trf",
            verbose: int = 0) -> FitResult:
     """The output-error fit of ``predictor``'s recording from ``result`` (the spectral fit); a new
     :class:`FitResult` with ``residual = "time"`` (see the module docstring).
 
-    ``n_starts``: time-domain starts (the spectral solution always among them, the others the
-    model's initial estimates with the lowest time-domain cost); ``max_nfev``: evaluation budget
+    ``n_starts``: time-domain starts (the spectral solution first, run to convergence; the others
+    the model's initial estimates with the lowest time-domain cost, run only when the first does not
+    reproduce the recording to rounding error); ``max_nfev``: evaluation budget
     of the final polish (default ``100 (p + 1)``).
     """
     model, tr = result.model_obj, result.transform
@@ -320,6 +323,7 @@ def refine(result: FitResult, predictor, n_starts: int = 3, max_nfev: int | None
         return np.concatenate([np.full(k, v) for k, v in zip(sizes, s)])
 
     state = {"bad": None}
+    y_max = max(float(np.abs(Y).max()), 1e-300)
 
     def sim(theta):
         try:
@@ -328,7 +332,8 @@ def refine(result: FitResult, predictor, n_starts: int = 3, max_nfev: int | None
             v = np.concatenate([out[c] for c in names])
         except StrongarmError:  # the block model or the config refuses these values
             return None
-        return v if np.all(np.isfinite(v)) else None
+        # a simulation that diverges (an unstable candidate) is refused like a non-finite one
+        return v if np.all(np.isfinite(v)) and float(np.abs(v).max()) <= 1e6 * y_max else None
 
     def make_fun(wv):
         def fun(theta):
@@ -348,44 +353,74 @@ def refine(result: FitResult, predictor, n_starts: int = 3, max_nfev: int | None
             if model.params[i].domain == "delay":
                 tr.lb[k] = floor
     theta0 = np.clip(result.theta, tr.lb, tr.ub)
-    if sim(theta0) is None:
-        raise InputError(f"the spectral fit of {model.name} does not simulate (non-finite or refused); "
-                         "the time-domain fit cannot start", "--time-domain")
     wv = expand(sig)
     fun = make_fun(wv)
-    # candidates: the spectral solution, its copy with parameters on the bound 0 moved inside (so their
-    # gradient is seen), and the model's own initial estimates on the spectral data (a leakage-biased
-    # spectrum can put the spectral fit in another basin); the best few by their time-domain cost are run
-    # with a short budget, the best of those polished
-    cands = [theta0]
+    start_note = None
+    if sim(theta0) is None:  # e.g. an unstable spectral fit: the model's initial estimate that simulates best
+        try:
+            extra = model.starts(result.data, tr.p_fixed) if result.data is not None else []
+        except StrongarmError:
+            extra = []
+        ok = []
+        for c in extra:
+            th = np.clip(tr.to_theta(c), tr.lb, tr.ub)
+            if sim(th) is not None:
+                ok.append((float(np.sum(fun(th) ** 2)), th))
+        if not ok:
+            raise InputError(f"the spectral fit of {model.name} does not simulate (non-finite, diverging or refused) "
+                             "and neither does any initial estimate: the time-domain fit cannot start", "--time-domain")
+        theta0 = min(ok, key=lambda c: c[0])[1]
+        start_note = ("the spectral fit does not simulate (unstable or refused): the time-domain fit started from "
+                      "the model's initial estimate that simulates best")
+    # the spectral solution (and its copy with parameters on the bound 0 moved inside, so that their
+    # gradient is seen) to convergence; with n_starts > 1, the model's own initial estimates on the
+    # spectral data with the lowest time-domain cost too (a leakage-biased spectrum can put the spectral
+    # fit in another basin), each with a short budget, the best polished
+    budget = max_nfev or 100 * (tr.free.size + 1)
+    kw = dict(method=method, bounds=(tr.lb, tr.ub), x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12, verbose=verbose)
+    floor_cost = 1e-24 * float(np.sum((Y / wv) ** 2))
     th_in = theta0.copy()
     for k, i in enumerate(tr.free):
         if model.params[i].domain == "nonneg" and th_in[k] <= 0:
             th_in[k] = 1e-3 * max(1.0, float(np.abs(result.p[tr.free]).max()))
-    if np.any(th_in != theta0):
-        cands.append(th_in)
-    if n_starts > 1 and result.data is not None:
+    def solve(th, nfev):
+        try:
+            with np.errstate(all="ignore"):
+                return least_squares(fun, th, max_nfev=nfev, **kw)
+        except (ValueError, np.linalg.LinAlgError):  # a non-finite Jacobian along the way
+            return None
+
+    runs = []
+    for th in (theta0, th_in) if np.any(th_in != theta0) else (theta0,):
+        r = solve(th, budget)
+        if r is not None:
+            runs.append(r)
+            if r.cost <= floor_cost:
+                break
+    if not runs:
+        raise InputError(f"the time-domain fit of {model.name} failed from the spectral fit (non-finite "
+                         "Jacobian)", "--time-domain")
+    best = min(runs, key=lambda r: r.cost)
+    if n_starts > 1 and best.cost > floor_cost and result.data is not None:
         try:
             extra = model.starts(result.data, tr.p_fixed)
         except StrongarmError:
             extra = []
-        cands += [np.clip(tr.to_theta(c), tr.lb, tr.ub) for c in extra[: 3 * n_starts]]
-    with np.errstate(all="ignore"):
-        costs = [float(np.sum(fun(th) ** 2)) for th in cands]
-    order = [int(i) for i in np.argsort(costs)[:n_starts]]
-    if 0 not in order:
-        order = order[:-1] + [0] if n_starts > 1 else [0]
-    budget = max_nfev or 100 * (tr.free.size + 1)
-    kw = dict(method=method, bounds=(tr.lb, tr.ub), x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12, verbose=verbose)
-    short = 10 * (tr.free.size + 1) if len(order) > 1 else budget
-    runs = []
-    for i in order:
+        cands = [np.clip(tr.to_theta(c), tr.lb, tr.ub) for c in extra[: 3 * n_starts]]
         with np.errstate(all="ignore"):
-            runs.append(least_squares(fun, cands[i], max_nfev=short, **kw))
-    best = min(runs, key=lambda r: r.cost)
-    if best.status == 0 and short < budget:
-        with np.errstate(all="ignore"):
-            best = least_squares(fun, best.x, max_nfev=budget, **kw)
+            costs = [float(np.sum(fun(th) ** 2)) for th in cands]
+        short = 10 * (tr.free.size + 1)
+        more = []
+        for i in [int(i) for i in np.argsort(costs)[: n_starts - 1]]:
+            r = solve(cands[i], short)
+            if r is not None:
+                more.append(r)
+        if more:
+            cand = min(more, key=lambda r: r.cost)
+            if cand.cost < best.cost:
+                cand = solve(cand.x, budget) or cand
+                best = min((best, cand), key=lambda r: r.cost)
+            runs += more
     n_runs = len(runs)
     # re-weight by each channel's residual RMS and polish
     e = best.fun * wv
@@ -396,9 +431,11 @@ def refine(result: FitResult, predictor, n_starts: int = 3, max_nfev: int | None
         wv = expand(sig)
         fun = make_fun(wv)
         with np.errstate(all="ignore"):
-            best = least_squares(fun, best.x, max_nfev=budget, **kw)
+            best = solve(best.x, budget) or least_squares(fun, best.x, max_nfev=1, **kw)
     notes = [f"time-domain output-error fit on {Y.size} samples ({', '.join(names)}) from the spectral fit: "
              + predictor.description + f" ({n_runs} start{'s' if n_runs > 1 else ''})"]
+    if start_note:
+        notes.append(start_note)
     if floor > 0 and any(model.params[i].domain == "delay" for i in tr.free):
         notes.append(f"delays fitted in [{floor:g} s, their bound]: the simulator needs a delay of at least its step")
     if best.status == 0:
