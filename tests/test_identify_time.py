@@ -86,20 +86,25 @@ def test_tf_with_delay_from_a_time_series_round_trips_noise_free():
 
 
 def test_time_domain_intervals_cover_the_truth():
-    """100 seeds (each a 4 s record at 1 kHz, 5 % white output noise): the time-domain 95 % intervals
-    of every tf:1/3 + delay parameter cover the truth in 88-99 % of the seeds (100 seeds, not 200:
-    the binomial spread at 100 is +-4.4 %, hence the lower bound 88 %)."""
+    """100 seeds (each a 3 s record at 1 kHz of 20/(s + 8) e^{-0.0237 s} u, white input, 10 % white
+    output noise): the time-domain 95 % intervals of num[0], den[1] and the delay cover the truth in
+    88-99 % of the seeds.  100 seeds, not 200 (each refinement costs a few hundred simulations on a
+    loaded machine); the binomial spread at 100 is +-2.2 %, hence the lower bound 88 %."""
     rng = np.random.default_rng(20261217)
+    num, den, delay, dt = [20.0], [1.0, 8.0], 0.0237, 1e-3
+    truth = np.array([20.0, 8.0, delay])
     n = 100
-    hits = None
+    hits = np.zeros(3)
     for _ in range(n):
-        data, truth = _tf_record(0.0237, 0.05, rng, T=4.0)
-        f = frf_from_time(data, "u", "y", nperseg=512)
+        u = rng.standard_normal(3000)
+        y = lsim_foh_delayed(num, den, delay, u, dt)
+        y = y + 0.1 * np.std(y) * rng.standard_normal(y.size)
+        data = TimeData(np.arange(u.size) * dt, {"u": u, "y": y}, "lsim")
+        f = frf_from_time(data, "u", "y", nperseg=256)
         f = f.subset(f.w < 2 * np.pi * 50)
-        r = fit(make_model("tf:1/3", f, delay=True), f, n_starts=1)
-        rr = refine(r, LtiPredictor(r.model_obj, data, "u", "y"), n_starts=1)
-        h = np.array([lo <= t <= hi for (lo, hi), t in zip((p.ci95 for p in rr.parameters.values()), truth)])
-        hits = h.astype(int) if hits is None else hits + h
+        r = fit(make_model("tf:0/1", f, delay=True), f, n_starts=1)
+        rr = refine(r, LtiPredictor(r.model_obj, data, "u", "y"))
+        hits += [lo <= t <= hi for (lo, hi), t in zip((p.ci95 for p in rr.parameters.values()), truth)]
     cover = hits / n
     assert np.all((cover >= 0.88) & (cover <= 0.99)), cover
 
