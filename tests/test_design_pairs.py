@@ -255,3 +255,40 @@ def test_unknown_people_column_and_pair_base_name_the_nearest_key(tmp_path, gadi
         parse_tune("compensator.H1.pols[0].wn=10:100", cfg)
     with pytest.raises(ConfigError, match=r"^--tune controller.Zzzz: unknown key; this table takes KA, Kd, Kp$"):
         parse_tune("controller.Zzzz=1:2", gadi)
+
+
+def test_the_abscissa_margin_applies_to_the_sampled_loop_too():
+    """--abscissa SIGMA with --rate: the sampled requirement asks max|z| <= exp(-SIGMA Ts), so the design
+    found is where the discrete loop's spectral radius equals exp(-SIGMA Ts), checked independently by
+    sampled_stability at the designed gain."""
+    import json as _json
+    import math as _math
+
+    from strongarm.analysis.sampled import sampled_stability
+    from strongarm.cli import main as _main
+    from strongarm.config import build_system as _build, load_example as _load
+
+    sigma = 0.5
+    import contextlib
+    import io
+
+    buf, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(err):
+        code = _main(["design", "gadi2013", "--set", "human.d1=0.05", "--set", "human.d2=0.04", "--tune",
+                      "controller.KA=1:300", "--rate", "1000", "--abscissa", str(sigma), "--seed", "1", "--json",
+                      "--scheduler", "serial"])
+    assert code == 0, err.getvalue()
+    d = _json.loads(buf.getvalue())
+    KA = d["design"]["controller.KA"]
+    req = {r["name"]: r for r in d["requirements"]}
+    name = next(n for n in req if n.startswith("sampled loop"))
+    assert "exp(-0.5/1000)" in name and req[name]["holds"]
+    cfg = _load("gadi2013", sets=["human.d1=0.05", "human.d2=0.04"])
+    rho = sampled_stability(_build(cfg.with_value("controller.KA", KA)), 1e-3, margins=False).spectral_radius
+    bound = _math.exp(-sigma * 1e-3)
+    if abs(req[name]["margin"]) < 1e-6:  # the sampled requirement binds: |z| sits on the bound
+        assert rho == pytest.approx(bound, abs=1e-7)
+    assert rho <= bound + 1e-9
+    # without the margin the same design problem gives a larger gain, on |z| = 1 or another bound
+    rho_hi = sampled_stability(_build(cfg.with_value("controller.KA", KA * 1.02)), 1e-3, margins=False).spectral_radius
+    assert rho_hi > bound or req[name]["margin"] > 1e-6

@@ -43,7 +43,7 @@ def add_parser(sub) -> None:
                    help="of the sampled controller (default [simulation] discretization)")
     p.add_argument("--compute-delay", action="store_true", help="with --rate: one-sample computation delay")
     p.add_argument("--abscissa", type=float, default=0.0, metavar="SIGMA",
-                   help="spectral abscissa at most -SIGMA (1/s) for every person (default 0: stability)")
+                   help="spectral abscissa at most -SIGMA (1/s) for every person (default 0: stability); with --rate also the sampled loop, |z| <= exp(-SIGMA Ts)")
     p.add_argument("--small-gain", action="store_true", help="require the small-gain condition (Part I eqs 29-36)")
     p.add_argument("--limits", action="store_true",
                    help="command peak and rate within [simulation.limits] during the config's manoeuvre")
@@ -134,7 +134,8 @@ def design_from_args(args, progress=None):
     if args.rate is not None:
         sm = cfg.model.simulation
         reqs.append(Sampled(b, rate_hz=_num(args.rate, "--rate"), discretization=args.discretization or sm.discretization,
-                            prewarp_rad_s=sm.prewarp_rad_s, computation_delay=bool(args.compute_delay)))
+                            prewarp_rad_s=sm.prewarp_rad_s, computation_delay=bool(args.compute_delay),
+                            sigma_min=float(args.abscissa)))
     if args.amplification is not None:
         reqs.insert(1, AmplificationFloor(b, A=_num(args.amplification, "--amplification")))
     elif objective.kind == "delay_margin":

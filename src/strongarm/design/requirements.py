@@ -315,26 +315,36 @@ class DelayBox(Requirement):
 
 @dataclass
 class Sampled(Requirement):
-    """The sampled-data loop (controller at ``rate_hz``) is stable: ``max |z| < 1``."""
+    """The sampled-data loop (controller at ``rate_hz``) is stable: ``max |z| < 1``; with
+    ``sigma_min`` > 0 (``--abscissa``, 1/s) ``max |z| <= exp(-sigma_min / rate_hz)``, the sampled
+    image of a spectral abscissa at most ``-sigma_min`` (``z = exp(s Ts)``)."""
 
     rate_hz: float = 1000.0
     discretization: str = "zoh"
     prewarp_rad_s: float | None = None
     computation_delay: bool = False
+    sigma_min: float = 0.0
     name: str = "sampled loop"
     unit: str = "1 - max|z|"
 
     def __post_init__(self):
         self.name = f"sampled loop ({self.rate_hz:g} Hz, {self.discretization}" + (
-            ", one-sample computation delay)" if self.computation_delay else ")")
+            ", one-sample computation delay" if self.computation_delay else "") + (
+            f", |z| <= exp(-{self.sigma_min:g}/{self.rate_hz:g}))" if self.sigma_min else ")")
+        if self.sigma_min:
+            self.unit = "exp(-sigma Ts) - max|z|"
         self.scale = 1e-3
         self.tolerance = 1e-12
 
     def _margin(self, design, person):
         from ..analysis.sampled import sampled_stability
 
+        # only the verdict and |z| are needed: the command factor's stable range (margins=True) costs a
+        # hundred eigenvalue problems more, of the lifted loop's hundreds of states when there are delays
         r = sampled_stability(self.builder.system(design, person), 1.0 / self.rate_hz, self.discretization,
-                              self.prewarp_rad_s, self.computation_delay)
+                              self.prewarp_rad_s, self.computation_delay, margins=False)
+        if self.sigma_min:
+            return math.exp(-self.sigma_min / self.rate_hz) - float(r.spectral_radius)
         m = 1.0 - float(r.spectral_radius)
         if (m > 0) != bool(r.stable):  # the analysis' verdict (|z| < 1 - 1e-12) decides the sign
             m = max(abs(m), 1e-300) * (1 if r.stable else -1)
@@ -342,7 +352,9 @@ class Sampled(Requirement):
 
     def describe(self):
         return (f"the loop with the controller discretised ({self.discretization}) at {self.rate_hz:g} Hz is stable: "
-                "eigenvalues of the discrete closed loop inside the unit circle")
+                "eigenvalues of the discrete closed loop inside the unit circle"
+                + (f", within |z| <= exp(-{self.sigma_min:g} Ts) (the abscissa margin of --abscissa)"
+                   if self.sigma_min else ""))
 
 
 @dataclass
