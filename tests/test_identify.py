@@ -393,3 +393,40 @@ def test_servo_reflex_from_the_fad_simulator():
         assert rr.parameters[k].value == pytest.approx(v, rel=0.02), k
     if rr.parameters["Gp"].at_bound:
         assert any("Gp" in n and "bound" in n for n in rr.notes)
+
+
+def test_a_parameter_on_its_bound_does_not_narrow_the_others_intervals(tmp_path, capsys):
+    """A servo-reflex fit (0.5 % noise) that ends with d1 on its bound 0: the other parameters'
+    intervals used to be conditional on d1 = 0 (K = 3.41 [3.35, 3.47] against the true 4.0).  At
+    d1 = 0 the derivative in d1 is collinear with the one in B, so the linearisation cannot bound
+    them: every reported interval now holds the truth (unbounded where it must be) and the tool
+    says which direction is not identified."""
+    import csv as _csv
+    import json as _json
+
+    from strongarm.cli import main as _main
+    from strongarm.models import human as Hm
+
+    true = dict(J=0.1, B=0.89, K=4.0, Gp=2.0, Gv=0.3, E=920.0, la=0.35, d1=0.030, d2=0.020)
+    rng = np.random.default_rng(7)
+    w = np.logspace(-1, 2.5, 200)
+    h = Hm.servo_reflex(*true.values())
+    S = h.S_h.freqresp(w, h.delays)
+    S = S * (1 + 0.005 * (rng.standard_normal(w.size) + 1j * rng.standard_normal(w.size)))
+    f = tmp_path / "arm.csv"
+    with open(f, "w", newline="") as fh:
+        wr = _csv.writer(fh)
+        wr.writerow(["w_rad_s", "re", "im"])
+        wr.writerows([[repr(float(a)), repr(float(b.real)), repr(float(b.imag))] for a, b in zip(w, S)])
+    code = _main(["identify", str(f), "--model", "human.servo_reflex", "--fix", "la=0.35", "--fix", "J=0.1",
+                  "--fix", "Gv=0.3", "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    d = _json.loads(out)
+    P = d["parameters"]
+    assert P["d1"]["value"] == 0.0  # the case this test is about: d1 ends on its bound
+    for k in ("B", "K", "Gp", "E", "d2"):
+        lo, hi = P[k]["ci95"]  # JSON null: an unbounded end
+        lo, hi = -np.inf if lo is None else lo, np.inf if hi is None else hi
+        assert lo <= true[k] <= hi, (k, P[k], true[k])
+    assert any("not identifiable" in n and "d1" in n for n in d["notes"])

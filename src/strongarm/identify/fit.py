@@ -495,8 +495,10 @@ def intervals(model: Model, tr: "Transform", theta, J, e, abs_w: bool, notes: li
     free_names = [names[i] for i in tr.free]
     s2 = 1.0 if abs_w else (cost / dof if dof > 0 else float("inf"))
     q = norm.ppf(0.975) if abs_w else student_t.ppf(0.975, max(dof, 1))
-    # parameters on a bound, and parameters the fit does not depend on at all there (a reflex delay
-    # whose gain is 0), are left out of the covariance of the others
+    # parameters the fit does not depend on at all (a reflex delay whose gain is 0) are left out of
+    # the covariance of the others; parameters on a bound stay in it (their one-sided derivative):
+    # holding them would make the others' intervals conditional on the bound, too narrow when the
+    # bound parameter correlates with them (a reflex delay on 0 against the stiffness)
     cn_all = np.linalg.norm(J, axis=0)
     on_bound = np.zeros(n_free, bool)
     for k, i in enumerate(tr.free):
@@ -504,7 +506,7 @@ def intervals(model: Model, tr: "Transform", theta, J, e, abs_w: bool, notes: li
         if prm.domain in ("nonneg", "delay"):
             on_bound[k] = p[i] <= 1e-9 * max(abs(p[i]), 1e-12) or (prm.domain == "delay" and p[i] >= prm.hi * (1 - 1e-9))
     dead = cn_all <= 1e-10 * max(float(cn_all.max()) if cn_all.size else 0.0, 1e-300)
-    inner = ~on_bound & ~dead
+    inner = ~dead
     cov = np.full((n_free, n_free), np.inf)
     ii = np.flatnonzero(inner)
     if ii.size:
@@ -526,7 +528,8 @@ def intervals(model: Model, tr: "Transform", theta, J, e, abs_w: bool, notes: li
     for k in np.flatnonzero(dead):
         notes.append(f"{free_names[k]} does not affect the fit at the solution (another parameter switches its "
                      "term off): it is not identified, its interval is its whole domain")
-    # one-sided intervals of the parameters on a bound: conditional standard error of that parameter alone
+    # one-sided intervals of the parameters on a bound: their marginal standard error (the others
+    # free), or the conditional one (that parameter alone) where the joint covariance is singular
     sd_cond = np.where(cn_all > 0, np.sqrt(s2) / np.where(cn_all > 0, cn_all, 1.0), np.inf)
     with np.errstate(invalid="ignore"):
         sd_th = np.sqrt(np.maximum(np.diag(cov), 0.0))
@@ -547,11 +550,14 @@ def intervals(model: Model, tr: "Transform", theta, J, e, abs_w: bool, notes: li
                                          math.inf, prm.unit, at_bound=bool(on_bound[k]), interval="not identified")
             continue
         if on_bound[k]:
-            sd = sd_cond[k]
+            joint = bool(np.isfinite(sd_th[k]))
+            sd = sd_th[k] if joint else sd_cond[k]
             at_lo = p[i] <= prm.hi / 2
             lo, hi = (0.0, min(q * sd, hi_dom)) if at_lo else (max(prm.hi - q * sd, 0.0), prm.hi)
-            notes.append(f"{prm.name} = {val:.6g} is on a bound of its domain: its interval is one-sided (the "
-                         "conditional standard error, the others held)")
+            notes.append(f"{prm.name} = {val:.6g} is on a bound of its domain: its interval is one-sided ("
+                         + ("the marginal standard error, the others free; their intervals allow for it)" if joint
+                            else "the conditional standard error, the others held: the joint covariance is "
+                            "singular)"))
             params[prm.name] = Parameter(prm.name, val, (float(lo * scale[i]), float(hi * scale[i])),
                                          float(sd * scale[i]), prm.unit, at_bound=True, interval="one-sided")
             continue
