@@ -414,9 +414,11 @@ def design(cfg, options: list, progress=None) -> dict:
         sets += ["--set", f"{k}={v!r}" if isinstance(v, float) else f"{k}={v}"]
     try:
         args = parser.parse_args(["design", cfg.source, *(["--variant", cfg.variant] if cfg.variant else []),
-                                  *sets, *opts, "--json"])
+                                  *sets, *opts, "--scheduler", "serial", "--json"])
     except _UsageError as e:
         raise ConfigError(str(e).removeprefix("strongarm design: "), "design") from None
+    # serially: the design already runs in the server's background (daemonic) process, which may
+    # start no pool of its own, and the page's cores are the user's
     if args.samples > LIMITS["design_samples"]:
         raise ConfigError(f"at most {LIMITS['design_samples']} in the designer, got {args.samples}", "--samples")
     prob, res, cert, pareto, notes = design_cli.design_from_args(args, progress)
