@@ -7,11 +7,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
-import socket
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,8 +20,9 @@ from strongarm.design.uncertainty import UncertaintySet, parse_human
 from strongarm.design.variables import parse_tune
 from strongarm.executors import Executor, PoolExecutor, SerialExecutor
 
-SRC = str(Path(__file__).resolve().parents[1] / "src")
-PY = sys.executable
+from daskcluster import cluster as dask_cluster
+from daskcluster import cli as _cli
+
 START = {"controller.KA": 125.0, "controller.Kd": 65.0}
 
 
@@ -136,34 +132,6 @@ CLI = ["design", "gadi2013", "--tune", "controller.KA=1:300", "--human", "human.
        "--seed", "2", "--samples", "4", "--json"]
 
 
-def _env():
-    env = dict(os.environ, PYTHONPATH=SRC, OPENBLAS_NUM_THREADS="1")
-    env.pop("STRONGARM_SCHEDULER", None)
-    return env
-
-
-def _cli(args):
-    return subprocess.run([PY, "-m", "strongarm.cli", *args], env=_env(), capture_output=True, text=True, timeout=600)
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _stop(procs):
-    for p in procs:
-        if p.poll() is None:
-            os.kill(p.pid, signal.SIGTERM)
-    for p in procs:
-        try:
-            p.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.kill(p.pid, signal.SIGKILL)
-            p.wait()
-
-
 def _comparable(stdout: str) -> dict:
     d = json.loads(stdout)
     return {k: d[k] for k in ("design", "objective", "worst_person", "requirements", "verified", "search")}
@@ -171,21 +139,9 @@ def _comparable(stdout: str) -> dict:
 
 def test_cli_on_a_separate_scheduler_equals_serial(tmp_path):
     pytest.importorskip("distributed")
-    dask = str(Path(PY).with_name("dask"))
-    port = _free_port()
-    addr = f"tcp://127.0.0.1:{port}"
-    procs = []
-    try:
-        procs.append(subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                                      env=_env(), stdout=(tmp_path / "s.log").open("w"), stderr=subprocess.STDOUT))
-        for i in range(2):
-            procs.append(subprocess.Popen([dask, "worker", addr, "--nthreads", "1", "--no-nanny", "--host", "127.0.0.1",
-                                           "--no-dashboard", "--name", f"w{i}"], env=_env(),
-                                          stdout=(tmp_path / f"w{i}.log").open("w"), stderr=subprocess.STDOUT))
+    with dask_cluster(tmp_path) as (addr, _):
         from distributed import Client
 
-        with Client(addr, timeout=120, set_as_default=False) as c:
-            c.wait_for_workers(2, timeout=300)
         serial = _cli(CLI + ["--scheduler", "serial"])
         assert serial.returncode == 0, serial.stderr
         remote = _cli(CLI + ["--scheduler", addr])
@@ -196,8 +152,6 @@ def test_cli_on_a_separate_scheduler_equals_serial(tmp_path):
         with Client(addr, timeout=60, set_as_default=False) as c:
             counts = c.run(lambda dask_worker: dask_worker.state.executed_count)
         assert len(counts) == 2 and all(n > 0 for n in counts.values()), counts
-    finally:
-        _stop(procs[::-1])
 
 
 def test_cli_bad_scheduler_is_one_line_exit_2():

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -17,8 +16,12 @@ import pytest
 pytest.importorskip("distributed")
 psutil = pytest.importorskip("psutil")
 
-SRC = str(Path(__file__).resolve().parents[1] / "src")
-DASK = str(Path(sys.executable).with_name("dask"))
+from daskcluster import cluster as dask_cluster  # noqa: E402
+from daskcluster import env as _env  # noqa: E402
+from daskcluster import free_port as _free_port  # noqa: E402
+from daskcluster import SRC  # noqa: E402
+from daskcluster import cli as _cli  # noqa: E402
+
 PY = sys.executable
 
 # 15 tasks of 8 samples (chunk_size for 120 samples), a few seconds of work on 2 cores
@@ -26,61 +29,12 @@ BATCH = ["simulate", "gadi2013", "--set", "human.d1=0.12", "--set", "human.d2=0.
          "--spread", "human.K=30%", "--spread", "human.d1=0.08:0.12", "--duration", "1.5", "--seed", "11"]
 
 
-def _env(**extra):
-    env = dict(os.environ, PYTHONPATH=SRC, OPENBLAS_NUM_THREADS="1")
-    env.pop("STRONGARM_SCHEDULER", None)
-    env.update(extra)
-    return env
-
-
-def _cli(args, **kw):
-    return subprocess.run([PY, "-m", "strongarm.cli", *args], env=_env(), capture_output=True, text=True,
-                          timeout=600, **kw)
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _stop(procs):
-    for p in procs:
-        if p.poll() is None:
-            os.kill(p.pid, signal.SIGTERM)
-    for p in procs:
-        try:
-            p.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.kill(p.pid, signal.SIGKILL)
-            p.wait()
-
-
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
     """``dask scheduler`` and two single-threaded ``dask worker`` processes (no nanny: a killed
     worker stays dead) on 127.0.0.1; yields (address, [worker Popen])."""
-    log = tmp_path_factory.mktemp("dask")
-    port = _free_port()
-    addr = f"tcp://127.0.0.1:{port}"
-    procs = []
-    try:
-        procs.append(subprocess.Popen([DASK, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                                      env=_env(), stdout=(log / "s.log").open("w"), stderr=subprocess.STDOUT))
-        workers = []
-        for i in range(2):
-            w = subprocess.Popen([DASK, "worker", addr, "--nthreads", "1", "--no-nanny", "--host", "127.0.0.1",
-                                  "--no-dashboard", "--name", f"w{i}"],
-                                 env=_env(), stdout=(log / f"w{i}.log").open("w"), stderr=subprocess.STDOUT)
-            procs.append(w)
-            workers.append(w)
-        from distributed import Client
-
-        with Client(addr, timeout=120, set_as_default=False) as c:
-            c.wait_for_workers(2, timeout=300)
-        yield addr, workers
-    finally:
-        _stop(procs[::-1])
+    with dask_cluster(tmp_path_factory.mktemp("dask")) as c:
+        yield c
 
 
 def _api_table(args, path: Path, executor) -> bytes:
