@@ -15,29 +15,6 @@
 
 #include "_kernel.h"
 
-static double clampd(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
-
-static double limit(const sk_problem *P, double u, double u_prev, double dt, int have_prev) {
-    if (!P->limits_active) return u;
-    u = clampd(u, P->lo, P->hi);
-    if (isfinite(P->rate) && have_prev) {
-        double step = P->rate * dt;
-        u = clampd(u, u_prev - step, u_prev + step);
-    }
-    return u;
-}
-
-static double f_nl(const sk_problem *P, double y, double v) {
-    if (P->nl_kind == 1) return -P->nl_p0 * cos(y);
-    if (P->nl_kind == 2) {
-        double pen = y - P->nl_p2;
-        double push = P->nl_p0 * pen + P->nl_p1 * v;
-        if (pen > 0) return -(push > 0 ? push : 0.0);
-        return 0.0;
-    }
-    return 0.0;
-}
-
 /* y += M v, M is r x c row-major; accumulation left to right (like numpy for small sizes) */
 static void matvec_add(double *y, const double *M, const double *v, int r, int c) {
     for (int i = 0; i < r; ++i) {
@@ -51,13 +28,6 @@ static void matvec_add(double *y, const double *M, const double *v, int r, int c
 typedef struct {
     const double *Lx, *Ld, *LrK, *Lrnl, *Lru, *Ax, *Bd, *BrK, *Brnl, *Bru;
 } sk_mats;
-
-/* is v one of a[0..n-1]? (n is a handful of delay channels) */
-static int listed(const int *a, int n, int v) {
-    for (int j = 0; j < n; ++j)
-        if (a[j] == v) return 1;
-    return 0;
-}
 
 /* one signal row: S_i = Lx_i x + Ld_i Sd + LrK_i Rk (+ Lrnl_i f_nl added later) */
 static double signal_row(const sk_problem *P, const sk_mats *M, int i, const double *x, const double *Sd,
@@ -107,7 +77,7 @@ static void evaluate(const sk_problem *P, const sk_mats *M, const double *x, con
     }
     double fnl = 0.0;
     if (P->has_nl) {
-        fnl = f_nl(P, S[P->iy], S[P->iv]);
+        fnl = sk_f_nl(P, S[P->iy], S[P->iv]);
         if (full == 1) {
             for (int i = 0; i < nS; ++i) S[i] += M->Lrnl[i] * fnl;
         } else {
@@ -115,7 +85,7 @@ static void evaluate(const sk_problem *P, const sk_mats *M, const double *x, con
                 for (int j = 0; j < P->nD; ++j) S[P->cidx[j]] += M->Lrnl[P->cidx[j]] * fnl;
             if (full == 2 || P->cont_ctrl)  /* a measured row that is also a delay source has it already */
                 for (int j = 0; j < P->nm; ++j)
-                    if (full != 2 || !listed(P->cidx, P->nD, P->meas_idx[j]))
+                    if (full != 2 || !sk_listed(P->cidx, P->nD, P->meas_idx[j]))
                         S[P->meas_idx[j]] += M->Lrnl[P->meas_idx[j]] * fnl;
         }
     }
@@ -133,7 +103,7 @@ static void evaluate(const sk_problem *P, const sk_mats *M, const double *x, con
             for (int j = 0; j < P->nm; ++j) b += P->cD[j] * M->Lru[P->meas_idx[j]];
             if (b != 0.0) ucmd = ucmd / (1.0 - b);
         }
-        u = limit(P, ucmd, u_prev, dt, have_prev);
+        u = sk_limit(P, ucmd, u_prev, dt, have_prev);
         if (P->has_u)
             for (int j = 0; j < P->nm; ++j)
                 if (M->Lru[P->meas_idx[j]] != 0.0) meas[j] += M->Lru[P->meas_idx[j]] * u;
@@ -247,7 +217,7 @@ int sk_run(const sk_problem *P, int i0, int i1, double dt) {
                 matvec_add(xdn, P->dA, xdig, nd, nd);
                 matvec_add(xdn, P->dB, dm, nd, nm);
                 memcpy(xdig, xdn, sizeof(double) * nd);
-                ucmd = limit(P, ucmd, u_prev, dt * P->ratio, have_prev);
+                ucmd = sk_limit(P, ucmd, u_prev, dt * P->ratio, have_prev);
                 double unew;
                 if (P->comp_delay) {
                     unew = pending;

@@ -6,6 +6,8 @@
 #ifndef SK_KERNEL_H
 #define SK_KERNEL_H
 
+#include <math.h>
+
 #define SK_OK 0
 #define SK_NOMEM 1
 
@@ -50,5 +52,45 @@ typedef struct {
     double *out;
     int T_out;
 } sk_problem;
+
+/* Operations both kernels perform (_kernel.c one sample, _lanes.c each lane): written once, and
+ * inlined where they are used (so the AVX2 clone of the lane kernel runs them AVX2 throughout). */
+#if defined(__GNUC__)
+#define SK_INLINE static inline __attribute__((always_inline))
+#else
+#define SK_INLINE static inline
+#endif
+
+SK_INLINE double sk_clamp(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
+
+/* the command limits: saturation, then the rate limit against the previous command */
+SK_INLINE double sk_limit(const sk_problem *P, double u, double u_prev, double dt, int have_prev) {
+    if (!P->limits_active) return u;
+    u = sk_clamp(u, P->lo, P->hi);
+    if (isfinite(P->rate) && have_prev) {
+        double step = P->rate * dt;
+        u = sk_clamp(u, u_prev - step, u_prev + step);
+    }
+    return u;
+}
+
+/* the nonlinear load: gravity (1) or one-sided contact (2) */
+SK_INLINE double sk_f_nl(const sk_problem *P, double y, double v) {
+    if (P->nl_kind == 1) return -P->nl_p0 * cos(y);
+    if (P->nl_kind == 2) {
+        double pen = y - P->nl_p2;
+        double push = P->nl_p0 * pen + P->nl_p1 * v;
+        if (pen > 0) return -(push > 0 ? push : 0.0);
+        return 0.0;
+    }
+    return 0.0;
+}
+
+/* is v one of a[0..n-1]? (n is a handful of delay channels) */
+SK_INLINE int sk_listed(const int *a, int n, int v) {
+    for (int j = 0; j < n; ++j)
+        if (a[j] == v) return 1;
+    return 0;
+}
 
 #endif

@@ -29,42 +29,10 @@
 /* inlined into each build of sk_run_lanes (so the AVX2 one runs AVX2 throughout) */
 #define HOT static inline __attribute__((always_inline))
 
-HOT double clampd(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
-
-/* the same as _kernel.c limit() */
-HOT double limit1(const sk_problem *P, double u, double u_prev, double dt, int have_prev) {
-    if (!P->limits_active) return u;
-    u = clampd(u, P->lo, P->hi);
-    if (isfinite(P->rate) && have_prev) {
-        double step = P->rate * dt;
-        u = clampd(u, u_prev - step, u_prev + step);
-    }
-    return u;
-}
-
-/* the same as _kernel.c f_nl() */
-HOT double f_nl1(const sk_problem *P, double y, double v) {
-    if (P->nl_kind == 1) return -P->nl_p0 * cos(y);
-    if (P->nl_kind == 2) {
-        double pen = y - P->nl_p2;
-        double push = P->nl_p0 * pen + P->nl_p1 * v;
-        if (pen > 0) return -(push > 0 ? push : 0.0);
-        return 0.0;
-    }
-    return 0.0;
-}
-
 /* plant matrices of a group, element-major: M[e * W + lane] */
 typedef struct {
     double *Lx, *Ld, *LrK, *Lrnl, *Lru, *Ax, *Bd, *BrK, *Brnl, *Bru;
 } lane_mats;
-
-/* is v one of a[0..n-1]? (n is a handful of delay channels) */
-static int listed(const int *a, int n, int v) {
-    for (int j = 0; j < n; ++j)
-        if (a[j] == v) return 1;
-    return 0;
-}
 
 /* y[i] += (sum_j M[i][j] v[j]) per lane; M per lane (r x c elements), v per lane */
 HOT void mv_ll(double *y, const double *M, const double *v, int r, int c) {
@@ -158,7 +126,7 @@ HOT void evaluate_v(const sk_problem *P, const lane_mats *M, const double *x, co
     double fnl[W];
     LANE fnl[l] = 0.0;
     if (nl) {
-        LANE fnl[l] = f_nl1(P, S[P->iy * W + l], S[P->iv * W + l]);
+        LANE fnl[l] = sk_f_nl(P, S[P->iy * W + l], S[P->iv * W + l]);
         if (full == 1) {
             for (int i = 0; i < nS; ++i) add_row(S, M->Lrnl, i, fnl);
         } else {
@@ -166,7 +134,7 @@ HOT void evaluate_v(const sk_problem *P, const lane_mats *M, const double *x, co
                 for (int j = 0; j < P->nD; ++j) add_row(S, M->Lrnl, P->cidx[j], fnl);
             if (full == 2 || P->cont_ctrl)  /* a measured row that is also a delay source has it already */
                 for (int j = 0; j < P->nm; ++j)
-                    if (full != 2 || !listed(P->cidx, P->nD, P->meas_idx[j]))
+                    if (full != 2 || !sk_listed(P->cidx, P->nD, P->meas_idx[j]))
                         add_row(S, M->Lrnl, P->meas_idx[j], fnl);
         }
     }
@@ -185,7 +153,7 @@ HOT void evaluate_v(const sk_problem *P, const lane_mats *M, const double *x, co
             for (int j = 0; j < nm; ++j) LANE b[l] += P->cD[j] * M->Lru[P->meas_idx[j] * W + l];
             LANE if (b[l] != 0.0) ucmd[l] = ucmd[l] / (1.0 - b[l]);
         }
-        LANE u[l] = limit1(P, ucmd[l], u_prev[l], dt, have_prev);
+        LANE u[l] = sk_limit(P, ucmd[l], u_prev[l], dt, have_prev);
         if (P->has_u)
             for (int j = 0; j < nm; ++j) {
                 const double *lru = M->Lru + (long)P->meas_idx[j] * W;
@@ -348,7 +316,7 @@ SK_CLONES int sk_run_lanes(const sk_problem *P, int i0, int i1, double dt) {
                 mv_sl(xdn, P->dB, dm, nd, nm);
                 memcpy(xdig, xdn, sizeof(double) * nd * W);
                 LANE {
-                    double c = limit1(P, ucmd[l], u_prev[l], dt * P->ratio, have_prev);
+                    double c = sk_limit(P, ucmd[l], u_prev[l], dt * P->ratio, have_prev);
                     double unew;
                     if (P->comp_delay) {
                         unew = pending[l];
