@@ -212,6 +212,25 @@ _ROW_CACHE: dict = {}
 """Realised rows by their equations (batches rebuild many models that share most rows)."""
 
 
+def row_input_maps(rows: dict, sidx: dict, didx: dict, ridx: dict) -> tuple[dict, dict, dict]:
+    """Each row's input vector as a linear map of (S, S_del, R): ``U_r = PS S + Pd Sd + Pr R``,
+    0/1 selection matrices by row name (the structure only: shared by every sample of a batch)."""
+    nS, nD, nR = len(sidx), len(didx), len(ridx)
+    row_PS, row_Pd, row_Pr = {}, {}, {}
+    for name, r in rows.items():
+        m = len(r.inputs)
+        PS, Pd, Pr = np.zeros((m, nS)), np.zeros((m, nD)), np.zeros((m, nR))
+        for a, ch in enumerate(r.inputs):
+            if ch.delayed:
+                Pd[a, didx[ch]] = 1.0
+            elif ch.src in rows:
+                PS[a, sidx[ch]] = 1.0
+            else:
+                Pr[a, ridx[ch]] = 1.0
+        row_PS[name], row_Pd[name], row_Pr[name] = PS, Pd, Pr
+    return row_PS, row_Pd, row_Pr
+
+
 def assemble(
     equations: dict[str, dict[str, object]],
     external: list[str],
@@ -288,19 +307,8 @@ def assemble(
     didx = {c: i for i, c in enumerate(delayed)}
     ridx = {c: i for i, c in enumerate(in_channels)}
     Ax = np.zeros((n, n))
-    # row input vector u_r as linear map of (S, S_del, R): U_r = PS S + Pd Sd + Pr R
-    row_PS, row_Pd, row_Pr = {}, {}, {}
+    row_PS, row_Pd, row_Pr = row_input_maps(rows, sidx, didx, ridx)
     for name, r in rows.items():
-        m = len(r.inputs)
-        PS, Pd, Pr = np.zeros((m, nS)), np.zeros((m, nD)), np.zeros((m, nR))
-        for a, ch in enumerate(r.inputs):
-            if ch.delayed:
-                Pd[a, didx[ch]] = 1.0
-            elif ch.src in rows:
-                PS[a, sidx[ch]] = 1.0
-            else:
-                Pr[a, ridx[ch]] = 1.0
-        row_PS[name], row_Pd[name], row_Pr[name] = PS, Pd, Pr
         sl = slice(offs[name], offs[name] + r.A.shape[0])
         Ax[sl, sl] = r.A
     # algebraic relations: S = Kx x + KS S + Kd Sd + Kr R

@@ -140,18 +140,8 @@ def assemble_stacked(equations: list, external: list, delay_names: tuple = ()):
         return np.ascontiguousarray(np.stack([getattr(p[name], field) for p in per]))
 
     Ax = np.zeros((N, n, n))
-    row_PS, row_Pd, row_Pr = {}, {}, {}
+    row_PS, row_Pd, row_Pr = A.row_input_maps(rows, sidx, didx, ridx)
     for name, r in rows.items():
-        m = len(r.inputs)
-        PS, Pd, Pr = np.zeros((m, nS)), np.zeros((m, nD)), np.zeros((m, nR))
-        for a, ch in enumerate(r.inputs):
-            if ch.delayed:
-                Pd[a, didx[ch]] = 1.0
-            elif ch.src in rows:
-                PS[a, sidx[ch]] = 1.0
-            else:
-                Pr[a, ridx[ch]] = 1.0
-        row_PS[name], row_Pd[name], row_Pr[name] = PS, Pd, Pr
         sl = slice(offs[name], offs[name] + r.A.shape[0])
         Ax[:, sl, sl] = stack(name, "A")
     Kx, KS = np.zeros((N, nS, n)), np.zeros((N, nS, nS))
