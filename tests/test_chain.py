@@ -19,7 +19,11 @@ import numpy as np
 import pytest
 
 from strongarm.cli import main
-from strongarm.config import get_path, load_config
+from strongarm import cosim
+from strongarm.analysis.exact import stability
+from strongarm.analysis.sampled import sampled_stability
+from strongarm.config import build_system, get_path, load_config
+from strongarm.export import HEADER_NAME, SOURCE_NAME, design_from_config
 from strongarm.models import human as Hm
 
 # (J, B, K, Gp, Gv, E, la, d1, d2) of each person, SI units
@@ -104,34 +108,28 @@ def test_measure_identify_design_verify_simulate_export_run(chain, capsys):
     assert code == 0, err
     a = json.loads(out)
     assert a["stable"] is True and a["sampled"]["stable"] is True
-    from strongarm.analysis.exact import stability
-    from strongarm.analysis.sampled import sampled_stability
-    from strongarm.config import build_system
-
     true_rows = [{f"human.{k}": v for k, v in zip(KEYS, p)} for p in PEOPLE]
     for row in rows + true_rows:
         sets = [f"{k}={row[k]}" for k in row if k.startswith("human.")]
         system = build_system(load_config(designed, sets=sets))
         assert stability(system).stable, row
         assert sampled_stability(system, 1e-3, margins=False).stable, row
-    # the design is the most amplification, not just a stable one: a requirement binds
-    binding = [r for r in d["requirements"] if r["holds"] and r["margin"] is not None and abs(r["margin"]) < 1e-3]
+    # the design is the most amplification, not just a stable one: a requirement binds (its margin
+    # is zero to the boundary search's tolerance; at 1 kHz any 1 - |z| is below 1e-3, so a looser
+    # threshold would hold for every design)
+    binding = [r for r in d["requirements"] if r["holds"] and r["margin"] is not None and abs(r["margin"]) < 1e-9]
     assert binding, d["requirements"]
 
     # simulate the config's manoeuvre with the designed controller at 1 kHz
     code, out, err = run(capsys, "simulate", designed, "--Ts", "0.001", "--json")
     assert code == 0, err
-    sim = json.loads(out)
-    assert sim
+    assert json.loads(out)["verdict"] is True
 
     # export and run: the compiled runtime in the loop gives the sampled simulation
-    from strongarm import cosim
-    from strongarm.export import design_from_config
-
     outdir = chain / "c"
     code, out, err = run(capsys, "export-c", designed, "--rate", "1000", "-o", outdir)
     assert code == 0, err
-    assert sorted(p.name for p in outdir.iterdir())
+    assert sorted(p.name for p in outdir.iterdir()) == sorted([HEADER_NAME, SOURCE_NAME])
     dcfg = load_config(designed)
     design = design_from_config(dcfg, 1000.0)
     base = design.runtime_config()

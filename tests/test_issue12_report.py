@@ -19,7 +19,7 @@ import pytest  # noqa: E402
 
 from strongarm import _poly  # noqa: E402
 from strongarm.cli import main  # noqa: E402
-from strongarm.config import build_system, load_example  # noqa: E402
+from strongarm.config import load_example  # noqa: E402
 from strongarm.models.environment import lifted_mass  # noqa: E402
 from strongarm.report import figures  # noqa: E402
 from strongarm.report.text import bounded_text, fmt_num, format_summary, growth_text, unique_notes  # noqa: E402

@@ -10,7 +10,6 @@ column at a time, one bisection halving per pass, one piece at a time, complex H
 import json
 import sys
 
-import numpy as np
 
 from strongarm.analysis.delays import two_delay_map
 from strongarm.config import build_system, load_example
