@@ -24,7 +24,8 @@ from strongarm.analysis.exact import stability
 from strongarm.analysis.sampled import sampled_stability
 from strongarm.config import build_system, get_path, load_config
 from strongarm.export import HEADER_NAME, SOURCE_NAME, design_from_config
-from strongarm.models import human as Hm
+
+from recordings import KEYS, servo_frf_csv
 
 # (J, B, K, Gp, Gv, E, la, d1, d2) of each person, SI units
 PEOPLE = [
@@ -32,7 +33,6 @@ PEOPLE = [
     (0.1, 0.89, 5.5, 2.4, 0.3, 920.0, 0.35, 0.045, 0.035),
     (0.1, 0.89, 3.0, 1.6, 0.3, 920.0, 0.35, 0.060, 0.050),
 ]
-KEYS = ("J", "B", "K", "Gp", "Gv", "E", "la", "d1", "d2")
 needs_cc = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="no C compiler")
 
 
@@ -40,18 +40,6 @@ def run(capsys, *args):
     code = main([str(a) for a in args])
     out, err = capsys.readouterr()
     return code, out, err
-
-
-def _record(path, p, rng):
-    w = np.logspace(-1, 2.5, 200)
-    h = Hm.servo_reflex(*p)
-    S = h.S_h.freqresp(w, h.delays)
-    S = S * (1 + 0.005 * (rng.standard_normal(w.size) + 1j * rng.standard_normal(w.size)))
-    with open(path, "w", newline="") as f:
-        wr = csv.writer(f)
-        wr.writerow(["w_rad_s", "re", "im"])
-        for wi, si in zip(w, S):
-            wr.writerow([repr(float(wi)), repr(float(si.real)), repr(float(si.imag))])
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +53,7 @@ def test_measure_identify_design_verify_simulate_export_run(chain, capsys):
     data = []
     for i, p in enumerate(PEOPLE):
         data.append(chain / f"person{i}.csv")
-        _record(data[-1], p, rng)
+        servo_frf_csv(data[-1], p, rng)
 
     # identify: one fit per recording (arm length, inertia and velocity-reflex gain measured
     # apart and fixed, as Gadi et al. take them from the literature), the people table, and a

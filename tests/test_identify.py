@@ -401,23 +401,14 @@ def test_a_parameter_on_its_bound_does_not_narrow_the_others_intervals(tmp_path,
     d1 = 0 the derivative in d1 is collinear with the one in B, so the linearisation cannot bound
     them: every reported interval now holds the truth (unbounded where it must be) and the tool
     says which direction is not identified."""
-    import csv as _csv
     import json as _json
 
+    from recordings import servo_frf_csv
     from strongarm.cli import main as _main
-    from strongarm.models import human as Hm
 
     true = dict(J=0.1, B=0.89, K=4.0, Gp=2.0, Gv=0.3, E=920.0, la=0.35, d1=0.030, d2=0.020)
-    rng = np.random.default_rng(7)
-    w = np.logspace(-1, 2.5, 200)
-    h = Hm.servo_reflex(*true.values())
-    S = h.S_h.freqresp(w, h.delays)
-    S = S * (1 + 0.005 * (rng.standard_normal(w.size) + 1j * rng.standard_normal(w.size)))
     f = tmp_path / "arm.csv"
-    with open(f, "w", newline="") as fh:
-        wr = _csv.writer(fh)
-        wr.writerow(["w_rad_s", "re", "im"])
-        wr.writerows([[repr(float(a)), repr(float(b.real)), repr(float(b.imag))] for a, b in zip(w, S)])
+    servo_frf_csv(f, list(true.values()), np.random.default_rng(7))
     code = _main(["identify", str(f), "--model", "human.servo_reflex", "--fix", "la=0.35", "--fix", "J=0.1",
                   "--fix", "Gv=0.3", "--json"])
     out, err = capsys.readouterr()
