@@ -42,6 +42,13 @@ def stop(procs) -> None:
             p.wait()
 
 
+def start_worker(addr: str, log: Path, name: str) -> subprocess.Popen:
+    """One single-threaded ``dask worker`` without a nanny (the caller stops it by PID)."""
+    return subprocess.Popen([DASK, "worker", addr, "--nthreads", "1", "--no-nanny", "--host", "127.0.0.1",
+                             "--no-dashboard", "--name", name],
+                            env=env(), stdout=(log / f"{name}.log").open("w"), stderr=subprocess.STDOUT)
+
+
 @contextlib.contextmanager
 def cluster(log: Path, workers: int = 2):
     """Yield ``(address, [worker Popen])`` once every worker has joined; stop all on exit."""
@@ -53,9 +60,7 @@ def cluster(log: Path, workers: int = 2):
                                       env=env(), stdout=(log / "s.log").open("w"), stderr=subprocess.STDOUT))
         ws = []
         for i in range(workers):
-            w = subprocess.Popen([DASK, "worker", addr, "--nthreads", "1", "--no-nanny", "--host", "127.0.0.1",
-                                  "--no-dashboard", "--name", f"w{i}"],
-                                 env=env(), stdout=(log / f"w{i}.log").open("w"), stderr=subprocess.STDOUT)
+            w = start_worker(addr, log, f"w{i}")
             procs.append(w)
             ws.append(w)
         from distributed import Client

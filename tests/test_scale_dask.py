@@ -21,6 +21,7 @@ from daskcluster import env as _env  # noqa: E402
 from daskcluster import free_port as _free_port  # noqa: E402
 from daskcluster import SRC  # noqa: E402
 from daskcluster import cli as _cli  # noqa: E402
+from daskcluster import start_worker, stop  # noqa: E402
 
 PY = sys.executable
 
@@ -163,6 +164,38 @@ def test_embedded_cluster_is_the_default_and_survives_a_killed_worker(local_tabl
     assert "ran on                   cluster (" in so
     assert mid, "the worker was killed after the batch had finished: the test did not test a failure"
     assert out.read_bytes() == local_table
+
+
+def test_shared_inputs_survive_the_death_of_the_only_worker_holding_them(tmp_path):
+    """The inputs common to every task live on one worker at first.  Kill that worker once a
+    second one has joined: the tasks still to run need the inputs again, and the scheduler must
+    recompute them (scattered data would be lost, and every remaining task cancelled)."""
+    import operator
+
+    from distributed import Client
+
+    from strongarm.executors import DaskExecutor
+
+    shared = {f"k{i}": i * i for i in range(40)}
+    with dask_cluster(tmp_path, workers=1) as (addr, (w0,)):
+        ex = DaskExecutor(addr)
+        extra = None
+        try:
+            it = ex.imap(operator.getitem, [(f"k{i}",) for i in range(40)], shared=shared, window=2)
+            got = [next(it)]
+            extra = start_worker(addr, tmp_path, "w1")
+            with Client(addr, timeout=60, set_as_default=False) as c:
+                c.wait_for_workers(2, timeout=300)
+                holders = {w for ws in c.who_has().values() for w in ws}
+                assert len(holders) == 1  # only w0 has run anything yet
+            os.kill(w0.pid, signal.SIGKILL)
+            assert w0.wait(timeout=60) == -signal.SIGKILL
+            got += list(it)
+        finally:
+            ex.close()
+            if extra is not None:
+                stop([extra])
+    assert got == [i * i for i in range(40)]
 
 
 def test_scheduler_errors(tmp_path, monkeypatch):

@@ -27,6 +27,7 @@ counted twice.
 from __future__ import annotations
 
 import os
+import pickle
 import re
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -169,8 +170,11 @@ class PoolExecutor(Executor):
 class DaskExecutor(Executor):
     """Tasks on a Dask cluster: an embedded ``LocalCluster`` or an existing scheduler.
 
-    ``shared`` (the inputs common to every task) is scattered to every worker once.  A task whose
-    worker dies is rerun by the scheduler on another worker (``retries`` more times on errors).
+    ``shared`` (the inputs common to every task) is sent once, as the pickled argument of one
+    task that every other task depends on, not scattered: the scheduler keeps that task, so when
+    the only worker holding ``shared`` dies it recomputes it (scattered data would be lost and every
+    dependent task cancelled).  A task whose worker dies is rerun by the scheduler on another worker
+    (``retries`` more times on errors).
     """
 
     def __init__(self, address: str | None = None, workers: int | None = None, retries: int = 2,
@@ -206,7 +210,9 @@ class DaskExecutor(Executor):
         from distributed import as_completed
 
         client = self._client
-        head = () if shared is None else (client.scatter(shared, broadcast=True, hash=False),)
+        head = () if shared is None else (
+            client.submit(pickle.loads, pickle.dumps(shared, protocol=pickle.HIGHEST_PROTOCOL),
+                          pure=False, retries=self.retries),)
         seq = None
         order = {}
 
