@@ -30,7 +30,7 @@ from scipy.optimize import minimize_scalar
 from .. import _poly
 from ..delay import QPoly
 
-__all__ = ["FrequencyGrid", "frequency_grid", "limit_at_zero", "limit_at_infinity", "refined_sup"]
+__all__ = ["FrequencyGrid", "FrequencyResponse", "frequency_grid", "limit_at_zero", "limit_at_infinity", "refined_sup"]
 
 POINTS_PER_DECADE = 150
 DECADES_BEYOND = 2.0
@@ -58,12 +58,86 @@ class FrequencyGrid:
     notes: list = field(default_factory=list)
 
 
+class FrequencyResponse:
+    """``t(j w)`` of a transfer function ``t`` (a :class:`~strongarm.lti.TF`) at fixed delay
+    values, for ``w`` in rad/s: the values of ``t.freqresp(w, delays)``, bit for bit, at a
+    fraction of its cost on short arrays (the refinement's single points).
+
+    The terms of numerator and denominator are the rows of one coefficient matrix (shorter
+    polynomials padded with leading zeros, which leave Horner's rule unchanged) evaluated by
+    Horner's rule over all rows at once; each row with a delay ``tau > 0`` is multiplied by
+    ``exp(-s tau)``, and the rows are summed in the order of the terms, as
+    :meth:`strongarm.delay.QPoly.evaluate` does term by term.
+    """
+
+    __slots__ = ("_C", "_delayed", "_tau", "_nn")
+
+    def __init__(self, tf, delays=None):
+        rows, taus = [], []
+        for q in (tf.num, tf.den):
+            tau = q.term_delays(delays)
+            for e, c in q.terms.items():
+                rows.append(np.asarray(c, float))
+                taus.append(float(tau[e]))
+        self._nn = len(tf.num.terms)
+        width = max((len(c) for c in rows), default=1)
+        C = np.zeros((len(rows), width))
+        for i, c in enumerate(rows):
+            C[i, width - len(c):] = c
+        self._C = [C[:, k:k + 1] for k in range(width)]  # the columns, highest power first
+        tau = np.asarray(taus, float)
+        self._delayed = np.flatnonzero(tau)
+        self._tau = tau[self._delayed][:, None]
+
+    def __call__(self, omega) -> np.ndarray:
+        s = (1j * np.asarray(omega, dtype=float))
+        shape = s.shape
+        s = s.reshape(1, -1)
+        out = np.zeros((self._C[0].shape[0], s.shape[1]), complex)
+        for ck in self._C:
+            out = out * s + ck
+        if self._delayed.size:
+            out[self._delayed] = out[self._delayed] * np.exp(-s * self._tau)
+        num = np.zeros(s.shape[1], complex)
+        for row in out[: self._nn]:
+            num = num + row
+        den = np.zeros(s.shape[1], complex)
+        for row in out[self._nn:]:
+            den = den + row
+        return (num / den).reshape(shape)
+
+    def magnitude(self, omega) -> np.ndarray:
+        """``|t(j w)|``."""
+        return np.abs(self(omega))
+
+
 def _qpolys(tfs):
     for t in tfs:
         if t is None:
             continue
         yield t.num
         yield t.den
+
+
+#: The roots of the polynomials seen lately, by their coefficients (a designer moving one slider
+#: re-grids blocks the slider does not change): ``_poly.roots`` is deterministic, so a hit is the
+#: very array it would return.  Cleared when it holds more than :data:`ROOT_CACHE_SIZE`.
+_ROOTS: dict = {}
+ROOT_CACHE_SIZE = 2048
+
+
+def _roots(c) -> np.ndarray:
+    """``_poly.roots(c)`` (a read-only array), memoised on the exact coefficients."""
+    c = np.asarray(c)
+    key = (c.dtype.str, c.tobytes())
+    r = _ROOTS.get(key)
+    if r is None:
+        r = _poly.roots(c)
+        r.flags.writeable = False
+        if len(_ROOTS) >= ROOT_CACHE_SIZE:
+            _ROOTS.clear()
+        _ROOTS[key] = r
+    return r
 
 
 def frequency_grid(tfs, delays, extra_roots=()) -> FrequencyGrid:
@@ -74,7 +148,7 @@ def frequency_grid(tfs, delays, extra_roots=()) -> FrequencyGrid:
     for q in _qpolys(tfs):
         for c in q.terms.values():
             if _poly.degree(c) >= 1:
-                roots.append(_poly.roots(c))
+                roots.append(_roots(c))
         if q.names:
             taus.extend(t for t in q.term_delays(delays).values() if t > 0)
     r = np.concatenate(roots) if roots else np.zeros(0, complex)

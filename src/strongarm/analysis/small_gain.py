@@ -41,7 +41,7 @@ from ..errors import AnalysisError
 from ..lti import TF, TFMatrix
 from ..models.compensators import Compensators
 from ..system import CoupledSystem, cancel_s
-from ._freqgrid import FrequencyGrid, frequency_grid, limit_at_infinity, limit_at_zero, refined_sup
+from ._freqgrid import FrequencyGrid, FrequencyResponse, frequency_grid, limit_at_infinity, limit_at_zero, refined_sup
 from .exact import IntervalResult, parametric, search_end, stability
 
 __all__ = ["SmallGainResult", "small_gain", "small_gain_interval", "sides", "h1_bound"]
@@ -186,6 +186,22 @@ def _grid(system: CoupledSystem, tfs) -> FrequencyGrid:
                           system.delays, nominal_roots)
 
 
+def _matrix_response(M: TFMatrix, delays):
+    """``w -> M.freqresp(w, delays)`` (shape ``w.shape + M.shape``), each entry a compiled
+    :class:`~strongarm.analysis._freqgrid.FrequencyResponse` (the same values)."""
+    p, m = M.shape
+    entries = [[FrequencyResponse(M[i, j], delays) for j in range(m)] for i in range(p)]
+
+    def at(w):
+        w = np.asarray(w, dtype=float)
+        out = np.empty(w.shape + (p, m), dtype=complex)
+        for i in range(p):
+            for j in range(m):
+                out[..., i, j] = entries[i][j](w)
+        return out
+    return at
+
+
 def small_gain(system: CoupledSystem, omega=None) -> SmallGainResult:
     """Evaluate the small-gain condition of Part I eq. 32 (34 for SISO).
 
@@ -205,7 +221,7 @@ def small_gain(system: CoupledSystem, omega=None) -> SmallGainResult:
         if q is None:
             ratio_fn = lambda w: np.zeros(np.shape(w))
         else:
-            ratio_fn = lambda w: np.abs(q.freqresp(w, delays))
+            ratio_fn = FrequencyResponse(q, delays).magnitude
         grid = _grid(system, [q, R[0, 0]])
         if q is None:
             limits = (0.0, 0.0)
@@ -213,14 +229,16 @@ def small_gain(system: CoupledSystem, omega=None) -> SmallGainResult:
             at_inf, inf_notes = limit_at_infinity(q.num, q.den, delays)
             limits = (limit_at_zero(q.num, q.den, delays), at_inf)
             notes += inf_notes
-        lhs_fn = lambda w: np.abs(L[0, 0].freqresp(w, delays))
-        rhs_fn = lambda w: np.abs(R[0, 0].freqresp(w, delays))
+        lhs_fn = FrequencyResponse(L[0, 0], delays).magnitude
+        rhs_fn = FrequencyResponse(R[0, 0], delays).magnitude
         form = "siso"
     else:
+        Lf, Rf = _matrix_response(L, delays), _matrix_response(R, delays)
+
         def both(w):
             w = np.atleast_1d(w)
-            Lw = L.freqresp(w, delays)
-            Rw = R.freqresp(w, delays)
+            Lw = Lf(w)
+            Rw = Rf(w)
             smax = np.linalg.svd(Lw, compute_uv=False)[..., 0]
             smin = np.linalg.svd(Rw, compute_uv=False)[..., -1]
             return smax, smin

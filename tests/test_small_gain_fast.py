@@ -1,0 +1,85 @@
+"""The small-gain condition's fast evaluation is its plain evaluation, bit for bit: the compiled
+frequency response against ``TF.freqresp``, the memoised roots against ``_poly.roots``, and whole
+results against the ones computed without either."""
+
+import numpy as np
+import pytest
+
+from strongarm import _poly
+from strongarm.analysis import _freqgrid as FG
+from strongarm.analysis import small_gain as SG
+from strongarm.config import build_system, load_config
+from strongarm.system import cancel_s
+
+CASES = [("gadi2013", [("human.d1", 0.02), ("human.d2", 0.05)], None), ("gadi2013", [("controller.KA", 137.0)], None),
+         ("kazerooni_part2", [], None), ("kazerooni_part2", [("compensator.Kh", 40.0)], "constrained"),
+         ("kazerooni1990", [("compensator.alpha", 0.3)], None)]
+
+
+def _functions(system):
+    L, R = SG.sides(system)
+    out = SG._blocks(system) + [L[0, 0], R[0, 0]]
+    if not L[0, 0].is_zero:
+        out.append(cancel_s(L[0, 0] / R[0, 0]))
+    return out
+
+
+def same_bits(a, b):
+    a, b = np.asarray(a), np.asarray(b)
+    if a.shape != b.shape or a.dtype != b.dtype:
+        return False
+    a, b = np.atleast_1d(a), np.atleast_1d(b)
+    return np.array_equal(a.view(float), b.view(float), equal_nan=True)
+
+
+@pytest.mark.parametrize("name,sets,variant", CASES)
+def test_compiled_response_is_freqresp_bit_for_bit(name, sets, variant):
+    system = build_system(load_config(name, sets, variant))
+    w = np.concatenate([np.logspace(-5, 6, 3001), [1.0, 1e9]])
+    for tf in _functions(system):
+        f = FG.FrequencyResponse(tf, system.delays)
+        with np.errstate(all="ignore"):  # w = 0 on a pole at the origin: inf either way
+            assert same_bits(f(np.array([0.0])), tf.freqresp(np.array([0.0]), system.delays))
+        assert same_bits(f(w), tf.freqresp(w, system.delays))
+        for x in (np.array([2.345]), np.array(17.0), np.array([0.5, 60.0])):  # the refinement's short arrays
+            assert same_bits(f(x), tf.freqresp(x, system.delays))
+        assert same_bits(f.magnitude(w), np.abs(tf.freqresp(w, system.delays)))
+
+
+def test_memoised_roots_are_keyed_on_the_exact_coefficients():
+    c = np.array([1.0, 0.3, 40.0, 2.0])
+    r = FG._roots(c)
+    assert same_bits(r, _poly.roots(c)) and FG._roots(c.copy()) is r
+    d = c.copy()
+    d[2] = np.nextafter(d[2], 1e3)  # one ulp: a different polynomial, a different entry
+    assert FG._roots(d) is not r and same_bits(FG._roots(d), _poly.roots(d))
+    with pytest.raises(ValueError):
+        FG._roots(c)[0] = 0.0  # shared: read-only
+
+
+class _Plain:
+    """The evaluation the fast one replaced."""
+
+    def __init__(self, tf, delays):
+        self.tf, self.delays = tf, delays
+
+    def __call__(self, w):
+        return self.tf.freqresp(w, self.delays)
+
+    def magnitude(self, w):
+        return np.abs(self(w))
+
+
+@pytest.mark.parametrize("name,sets,variant", CASES)
+def test_small_gain_results_equal_the_plain_evaluation(monkeypatch, name, sets, variant):
+    cfg = load_config(name, sets, variant)
+    fast = SG.small_gain(build_system(cfg))
+    fast_again = SG.small_gain(build_system(cfg))  # roots from the memo now
+    monkeypatch.setattr(SG, "FrequencyResponse", _Plain)
+    monkeypatch.setattr(FG, "_roots", _poly.roots)
+    plain = SG.small_gain(build_system(cfg))
+    for r in (fast, fast_again):
+        assert (r.holds, r.inequality_holds, r.premise_holds, r.form, r.notes) == \
+            (plain.holds, plain.inequality_holds, plain.premise_holds, plain.form, plain.notes)
+        assert r.worst_ratio == plain.worst_ratio and r.worst_frequency_rad_s == plain.worst_frequency_rad_s
+        assert same_bits(r.omega, plain.omega) and same_bits(r.lhs, plain.lhs) and same_bits(r.rhs, plain.rhs)
