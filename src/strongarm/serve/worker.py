@@ -77,6 +77,19 @@ def _noop():
     pass
 
 
+def _spare(conn):
+    """A child started before its task (see :class:`Background`): it waits for one task on
+    ``conn``, runs it as :func:`_child` does and sends the result on the same pipe."""
+    try:
+        task = conn.recv()
+    except (EOFError, OSError):
+        return
+    if task is None:
+        conn.close()
+        return
+    _child(conn, *task)
+
+
 def _side_loop(conn):
     """A persistent child: runs generator functions of :mod:`strongarm.serve.panels`, one task at a
     time, sending each ``(part, data)`` as it is yielded."""
@@ -187,23 +200,68 @@ class Side:
         self._kill()
 
 
+#: How many idle children :class:`Background` keeps started ahead of the tasks.
+SPARES = 2
+
+
 class Background:
-    """One child process per slot; :meth:`run` returns its result or raises :class:`Cancelled`."""
+    """One child process per slot; :meth:`run` returns its result or raises :class:`Cancelled`.
+
+    Starting a child from the fork server takes tens of milliseconds (more on a busy machine),
+    most of the time to the first drawing of a small map; so up to :data:`SPARES` children are
+    started ahead, each waiting for one task, and a task goes to one of them (a new one is
+    started after each task, when the cores are free again).  A cancelled task's child is
+    terminated as before: a spare is never reused."""
 
     def __init__(self):
         self._ctx = mp.get_context("forkserver")
         self._ctx.set_forkserver_preload(list(PRELOAD))
         self._procs: dict[str, mp.Process] = {}
         self._lock = threading.Lock()
+        self._spares: list = []  # (process, connection) started ahead, idle
+        self._closed = False
         self.side = Side(self._ctx)
 
     def warm(self) -> None:
         """Start the fork server now (it imports strongarm once, seconds on a busy machine), so
-        the first heavy panel after the page opens does not wait for it."""
+        the first heavy panel after the page opens does not wait for it; then the spares."""
         p = self._ctx.Process(target=_noop, daemon=True)
         p.start()
         p.join()
         self.side.warm()
+        self._replenish()
+
+    def _start_child(self):
+        mine, theirs = self._ctx.Pipe(duplex=True)
+        p = self._ctx.Process(target=_spare, args=(theirs,), daemon=True)
+        p.start()
+        theirs.close()
+        return p, mine
+
+    def _replenish(self) -> None:
+        """Start children until :data:`SPARES` wait (none once closed)."""
+        while True:
+            with self._lock:
+                if self._closed or len(self._spares) >= SPARES:
+                    return
+            pc = self._start_child()
+            with self._lock:
+                if not self._closed:
+                    self._spares.append(pc)
+                    continue
+            pc[0].terminate()
+            pc[1].close()
+            return
+
+    def _take(self):
+        """An idle started child (a spare if one is alive, else a new one)."""
+        with self._lock:
+            while self._spares:
+                p, c = self._spares.pop(0)
+                if p.is_alive():
+                    return p, c
+                c.close()
+        return self._start_child()
 
     def cancel(self, slot: str) -> bool:
         """Stop the slot's running task; True if one was running."""
@@ -216,22 +274,34 @@ class Background:
         return False
 
     def close(self):
+        with self._lock:
+            self._closed = True
+            spares, self._spares = self._spares, []
+        for p, c in spares:
+            with contextlib.suppress(OSError, ValueError):
+                c.send(None)
+            c.close()
+            p.join(1.0)
+            if p.is_alive():
+                p.terminate()
         for slot in list(self._procs):
             self.cancel(slot)
         self.side.close()
 
     async def run(self, slot: str, fn_name: str, source: str, variant, sets, kwargs: dict, on_progress=None):
         self.cancel(slot)
-        recv, send = self._ctx.Pipe(duplex=False)
         kwargs = dict(kwargs)
         if on_progress is not None:
             kwargs["_progress"] = True
-        p = self._ctx.Process(target=_child, args=(send, fn_name, source, variant, list(sets), kwargs), daemon=True)
+        p, recv = self._take()
         with self._lock:
             self._procs[slot] = p
-        p.start()
-        send.close()
         loop = asyncio.get_running_loop()
+        try:
+            recv.send((fn_name, source, variant, list(sets), kwargs))
+        except (OSError, ValueError):  # cancelled meanwhile
+            recv.close()
+            raise Cancelled() from None
         try:
             while True:
                 try:
@@ -249,6 +319,7 @@ class Background:
                 if self._procs.get(slot) is p:
                     del self._procs[slot]
             p.join(0.5)
+            loop.run_in_executor(None, self._replenish)  # for the next task, off the event loop
         if msg[0] == "ok":
             return msg[1]
         raise TaskError(msg[1], msg[2])

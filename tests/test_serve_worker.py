@@ -1,0 +1,48 @@
+"""The designer's background children: heavy tasks go to children started ahead of them, a
+cancelled one is stopped for real, and none outlives the server."""
+
+import asyncio
+
+import pytest
+
+from strongarm.config import load_config
+from strongarm.serve import panels
+from strongarm.serve.worker import SPARES, Background, Cancelled
+
+
+def test_tasks_run_in_children_started_ahead_and_none_outlives_close():
+    bg = Background()
+    try:
+        bg.warm()
+        spares = [p for p, _ in bg._spares]
+        assert len(spares) == SPARES and all(p.is_alive() for p in spares)
+        cfg = load_config("kazerooni_part2", [("compensator.Kh", 20.0)])
+
+        async def go():
+            ran = []
+            task = asyncio.create_task(bg.run("t", "tunables", cfg.source, None, [("compensator.Kh", 20.0)], {}))
+            while "t" not in bg._procs:
+                await asyncio.sleep(0.001)
+            ran.append(bg._procs["t"])
+            out = await task
+            # a long task cancelled by the slot's next request: its child is terminated, not reused
+            slow = asyncio.create_task(bg.run("m", "delay_map", load_config("gadi2013").source, None, [],
+                                              {"n": 80, "curve_points": 500}))
+            while "m" not in bg._procs:
+                await asyncio.sleep(0.001)
+            victim = bg._procs["m"]
+            await asyncio.sleep(0.05)
+            assert bg.cancel("m")
+            with pytest.raises(Cancelled):
+                await slow
+            return ran[0], out, victim
+
+        child, out, victim = asyncio.run(go())
+        assert child in spares  # started before the request
+        assert out == panels.tunables(cfg)
+        assert not child.is_alive() and not victim.is_alive()
+        assert victim not in [p for p, _ in bg._spares]
+    finally:
+        bg.close()
+    assert not bg._spares and not bg._procs
+    assert all(not p.is_alive() for p in spares)
