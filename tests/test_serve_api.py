@@ -489,3 +489,32 @@ def test_the_same_values_get_the_same_reply_and_a_new_rate_a_new_one(part2_clien
     assert "sampled" in c["parts"] and c["data"]["analysis"]["sampled"]["rate_hz"] == 400.0
     assert a["data"]["analysis"]["sampled"] is None
     assert d["data"]["analysis"]["poles"] != a["data"]["analysis"]["poles"]
+
+
+def test_a_sequence_of_slider_moves_gets_the_cli_numbers_each_time(gadi_client, tmp_path, monkeypatch):
+    """The fast path's memos (roots by coefficients, compiled responses, replies by values) never
+    carry one design's numbers into another's: after each move, there and back, the served
+    objects are ``analyze --json`` of the values on screen, computed without any memo."""
+    from strongarm import _poly
+    from strongarm.analysis import _freqgrid
+    from strongarm.analysis.small_gain import small_gain
+    from strongarm.config import build_system, load_config
+
+    nogain = without_gain("gadi2013", tmp_path)
+    moves = [{"controller.KA": 100.0}, {"controller.KA": 140.0}, {"controller.KA": 100.0},
+             {"controller.KA": 100.5}, {"controller.KA": 100.5, "human.d1": 0.02},
+             {"controller.KA": 150.0, "human.d1": 0.02}, {"human.d1": 0.02}, {}]
+    served = []
+    with gadi_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        for i, params in enumerate(moves):
+            r = ask(ws, {"id": i + 1, "op": "cheap", "params": params})
+            assert r["ok"] and r["id"] == i + 1, r
+            served.append(r["data"])
+    monkeypatch.setattr(_freqgrid, "_roots", _poly.roots)  # the CLI's numbers from scratch
+    for params, data in zip(moves, served):
+        cli = cli_json("analyze", nogain, *sets(params), "--json", "--no-variants")
+        assert same_but_source(data["analysis"], cli), params
+        sg = small_gain(build_system(load_config("gadi2013", list(params.items()))))
+        assert max(v for v in data["bound"]["lhs"] if v is not None) == float(np.nanmax(sg.lhs))
+    assert served[0] == served[2]  # the same values, the same reply
+    assert served[3]["analysis"]["poles"] != served[0]["analysis"]["poles"]
