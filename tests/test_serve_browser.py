@@ -159,6 +159,10 @@ def test_keyboard_moves_a_slider_and_the_verdicts_follow(page_of, gadi_server, t
     assert "controller.KA=" in pg.url
     pg.locator("#badges").screenshot(path=str(tmp_path / "badges.png"))
     pg.locator("#panel-sim").screenshot(path=str(tmp_path / "simulation.png"))
+    for op in ("map", "intervals", "locus", "analysis"):  # every panel drawn for the values shown
+        wait_painted(pg, op)
+    assert shown(pg, "controller.KA") == after
+    pg.screenshot(path=str(tmp_path / "page.png"), full_page=True)  # the README's picture
 
 
 def test_mouse_click_on_a_slider_track(page_of, part2_server):
