@@ -46,3 +46,34 @@ def test_tasks_run_in_children_started_ahead_and_none_outlives_close():
         bg.close()
     assert not bg._spares and not bg._procs
     assert all(not p.is_alive() for p in spares)
+
+
+def test_the_delay_study_and_the_run_come_from_two_side_processes_and_stop_with_the_server():
+    from strongarm.errors import ConfigError
+
+    cfg = load_config("gadi2013", [("controller.KA", 120.0)])
+    both = dict(panels.side_parts(cfg))
+    assert [p for p, _ in panels.side_parts(cfg, ["delay"])] == ["delay"]
+    assert dict(panels.side_parts(cfg, ["simulation"]))["simulation"] == both["simulation"]
+    with pytest.raises(ConfigError) as e:
+        list(panels.side_parts(cfg, ["delay", "locus"]))
+    assert e.value.field == "parts"
+    bg = Background()
+    try:
+        bg.warm()
+        procs = [bg.side._proc, bg.sim._proc]
+        assert all(p is not None and p.is_alive() for p in procs) and procs[0].pid != procs[1].pid
+        got = {}
+
+        async def on_part(part, data):
+            got[part] = data
+
+        async def go():
+            await asyncio.gather(bg.side.run("side_parts", cfg.source, None, list(cfg.sets), {"parts": ["delay"]}, on_part),
+                                 bg.sim.run("side_parts", cfg.source, None, list(cfg.sets), {"parts": ["simulation"]},
+                                            on_part))
+        asyncio.run(go())
+        assert got == both
+    finally:
+        bg.close()
+    assert not any(p.is_alive() for p in procs)

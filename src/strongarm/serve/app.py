@@ -11,7 +11,7 @@ where ``params`` maps config keys to numbers (applied to the given config as
                (``{"part": "stability" | "small_gain" | "delay" | "simulation" |
                "sampled" | "final", "data": ...}``, see
                :func:`strongarm.serve.panels.cheap_parts`): the verdicts and the small-gain
-               condition here, meanwhile the delay study and the run in a second process
+               condition here, meanwhile the delay study and the run in two other processes
                (:class:`~strongarm.serve.worker.Side`); ``final`` (the whole ``analyze``
                object, cross-checked) always last.  The last :data:`CACHED_REPLIES`
                complete replies are kept by the values (and rate) they are for, and sent
@@ -247,7 +247,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
 
     def _parts(req: Request, delay):
         """The cheap parts of ``req`` computed here (a generator: one ``next`` per part, run in a
-        thread); the delay study and the simulation come from the side process (``delay()``)."""
+        thread); the delay study and the simulation come from the side processes (``delay()``)."""
         cfg = design.config(req.params)
         gen = panels.cheap_parts(cfg, req.rate_hz, with_sim=False, delay=delay)
 
@@ -351,7 +351,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
             await send({"id": req.id, "op": "cheap", "ok": True, "part": part, "data": data})
 
         async def side(req: Request, box: queue.Queue):
-            """The side process's parts to the page; the delay study also to ``box``."""
+            """The side processes' parts to the page; the delay study also to ``box``."""
             handed = False
 
             async def on_part(part, data):
@@ -363,9 +363,17 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                         return
                 await emit(req, part, data)
 
-            try:
-                await background.side.run("side_parts", design.source, design.variant, design.sets(req.params), {},
-                                          on_part)
+            sets = design.sets(req.params)
+            try:  # the delay study and the run each in its own process, at the same time
+                got = await asyncio.gather(
+                    background.side.run("side_parts", design.source, design.variant, sets, {"parts": ["delay"]},
+                                        on_part),
+                    background.sim.run("side_parts", design.source, design.variant, sets, {"parts": ["simulation"]},
+                                       on_part),
+                    return_exceptions=True)
+                for r in got:
+                    if isinstance(r, BaseException):
+                        raise r
             except Exception as e:  # noqa: BLE001 - to the main part, which reports it
                 if not handed:
                     box.put(e)

@@ -344,7 +344,7 @@ def cheap_parts(cfg, rate_hz: float | None = None, with_sim: bool = True, delay=
     config's ``[analysis] gain`` (``exact``, ``small_gain.range``/``interval``, the amplification
     slope): the page gets them on release (:func:`analysis`, in the background).
     ``delay``: see :func:`strongarm.analysis.quick.stages` (the server runs :func:`side_parts`
-    in a second process meanwhile).
+    in two other processes meanwhile).
     """
     from ..analysis.quick import stages
     from ..report.jsonout import analysis_to_json
@@ -371,14 +371,19 @@ def cheap_parts(cfg, rate_hz: float | None = None, with_sim: bool = True, delay=
         yield stage, data
 
 
-def side_parts(cfg):
-    """The parts of :func:`cheap_parts` that do not need its other results, for a second process:
-    ``delay`` (``data["analysis"]["delay"]`` None without delays) and ``simulation``."""
+def side_parts(cfg, parts=("delay", "simulation")):
+    """The parts of :func:`cheap_parts` that do not need its other results, for other processes:
+    ``delay`` (``data["analysis"]["delay"]`` None without delays) and ``simulation``, those of
+    them named in ``parts``."""
     from ..analysis.quick import delay_part
     from ..config import build_system
 
-    yield "delay", {"analysis": {"delay": delay_part(build_system(cfg))}}
-    if cfg.model.model != "quasipolynomial":
+    unknown = set(parts) - {"delay", "simulation"}
+    if unknown:
+        raise ConfigError(f"no such side part: {', '.join(sorted(unknown))}", "parts")
+    if "delay" in parts:
+        yield "delay", {"analysis": {"delay": delay_part(build_system(cfg))}}
+    if "simulation" in parts and cfg.model.model != "quasipolynomial":
         try:
             yield "simulation", {"simulation": simulation(cfg)}
         except StrongarmError as e:

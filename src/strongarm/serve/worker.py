@@ -90,9 +90,10 @@ def _spare(conn):
     _child(conn, *task)
 
 
-def _side_loop(conn):
+def _side_loop(conn, nice: int = 0):
     """A persistent child: runs generator functions of :mod:`strongarm.serve.panels`, one task at a
-    time, sending each ``(part, data)`` as it is yielded."""
+    time, sending each ``(part, data)`` as it is yielded (at ``nice`` more niceness than the server)."""
+    import os
     import warnings
 
     import numpy as np
@@ -102,6 +103,8 @@ def _side_loop(conn):
     from . import panels
 
     warnings.simplefilter("ignore", RuntimeWarning)
+    if nice:
+        os.nice(nice)
     while True:
         try:
             task = conn.recv()
@@ -127,13 +130,14 @@ def _side_loop(conn):
 
 class Side:
     """One persistent child process that computes some parts of a cheap request while the server
-    computes the others (two cores: the reply is ready in about half the time).  A persistent
+    computes the others (the server keeps two: the delay study and the run, each on its own).  A persistent
     process, not one per request: starting one would cost more than the parts.  Tasks run one at
     a time, in order; a task's messages carry its number, so nothing of an abandoned one is taken
     for a later one's."""
 
-    def __init__(self, ctx):
+    def __init__(self, ctx, nice: int = 0):
         self._ctx = ctx
+        self._nice = nice
         self._proc = None
         self._conn = None
         self._n = 0
@@ -144,7 +148,7 @@ class Side:
         with self._start:
             if self._proc is None or not self._proc.is_alive():
                 mine, theirs = self._ctx.Pipe(duplex=True)
-                self._proc = self._ctx.Process(target=_side_loop, args=(theirs,), daemon=True)
+                self._proc = self._ctx.Process(target=_side_loop, args=(theirs, self._nice), daemon=True)
                 self._proc.start()
                 theirs.close()
                 self._conn = mine
@@ -200,6 +204,10 @@ class Side:
         self._kill()
 
 
+#: The niceness the simulation's side process adds: with three busy processes on two cores it
+#: yields to the server and the delay study, whose panels come first.
+SIM_NICE = 5
+
 #: How many idle children :class:`Background` keeps started ahead of the tasks.
 SPARES = 2
 
@@ -220,7 +228,9 @@ class Background:
         self._lock = threading.Lock()
         self._spares: list = []  # (process, connection) started ahead, idle
         self._closed = False
-        self.side = Side(self._ctx)
+        self.side = Side(self._ctx)  # the delay study of a cheap request
+        # its simulated run, meanwhile, yielding to the verdicts (the first panels) for a core
+        self.sim = Side(self._ctx, nice=SIM_NICE)
 
     def warm(self) -> None:
         """Start the fork server now (it imports strongarm once, seconds on a busy machine), so
@@ -229,6 +239,7 @@ class Background:
         p.start()
         p.join()
         self.side.warm()
+        self.sim.warm()
         self._replenish()
 
     def _start_child(self):
@@ -287,6 +298,7 @@ class Background:
         for slot in list(self._procs):
             self.cancel(slot)
         self.side.close()
+        self.sim.close()
 
     async def run(self, slot: str, fn_name: str, source: str, variant, sets, kwargs: dict, on_progress=None):
         self.cancel(slot)
