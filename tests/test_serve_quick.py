@@ -67,3 +67,24 @@ def test_thinning_keeps_ends_extrema_and_its_budget():
         for y in ys:
             assert np.nanmax(y[idx]) == np.nanmax(y) and np.nanmin(y[idx]) == np.nanmin(y)
     assert list(_thin(10, 500, ys)) == list(range(10))
+
+
+def test_bucket_extrema_are_those_of_each_bucket_one_by_one():
+    from strongarm.serve.panels import _bucket_extrema
+
+    rng = np.random.default_rng(7)
+    for n, b, k in ((10001, 166, 8), (10001, 79, 3), (97, 5, 1), (50, 7, 0), (12, 12, 2)):
+        ys = rng.standard_normal((k, n)).cumsum(axis=1)
+        if k:
+            ys[0, rng.integers(0, n, 4)] = np.nan
+        hi = np.where(np.isfinite(ys), ys, -np.inf)
+        lo = np.where(np.isfinite(ys), ys, np.inf)
+        size = -(-n // b)
+        want = {n - 1}
+        for s0 in range(0, n, size):  # each bucket on its own, plain Python
+            want.add(s0)
+            for y_hi, y_lo in zip(hi, lo):
+                seg_hi, seg_lo = list(y_hi[s0:s0 + size]), list(y_lo[s0:s0 + size])
+                want.add(s0 + seg_hi.index(max(seg_hi)))
+                want.add(s0 + seg_lo.index(min(seg_lo)))
+        assert list(_bucket_extrema(n, b, hi, lo)) == sorted(want)
