@@ -8,7 +8,9 @@ very request has been drawn (``window.__sa.perf``); the script prints the median
 those latencies per part (the verdict badges, poles and amplification first, then the
 small-gain panel, the delay badge, the simulation) and for all cheap panels, and for the
 two-delay map from the release of a key (first drawing: curves and stable set; then the
-spectral grid).  The machine's load (``uptime``) is printed with the figures.
+spectral grid).  The machine's load (``uptime``) is printed with the figures, and so is the time
+each panel takes to compute in one process (what the server's processes do, without the browser and
+the pipes; load inflates it less).
 
 Baseline, side by side: what a user does without the designer, one
 ``strongarm analyze CONFIG --set ... --json`` process per change (median wall time).
@@ -60,14 +62,49 @@ def wait_painted(pg, op):
         return id && S.perf.painted[op] && S.perf.painted[op][id]; }""", arg=op, timeout=600_000)
 
 
+def in_process(config, key, values):
+    """Per panel, the time (ms) each part of a cheap reply takes to compute in one process, the
+    work of the server's processes without the browser, the pipes and the other processes'
+    share of the cores: ``{part: [ms per value]}`` (``map`` is the map's first drawing)."""
+    from strongarm.config import load_config
+    from strongarm.serve import panels
+
+    out: dict = {}
+    for v in values:
+        cfg = load_config(config, [(key, float(v))])
+        for gen in (panels.cheap_parts(cfg, with_sim=False, delay=lambda: None), panels.side_parts(cfg)):
+            t = time.perf_counter()
+            for part, _ in gen:
+                now = time.perf_counter()
+                out.setdefault(part, []).append((now - t) * 1e3)
+                t = now
+        t = time.perf_counter()
+        coarse = []  # the time of the first drawing's data (curves and stable set), before the grid
+        panels.delay_map(cfg, n=4, curve_points=200, progress=lambda *_: coarse.append(time.perf_counter()))
+        out.setdefault("map", []).append((coarse[0] - t) * 1e3)
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--events", type=int, default=200)
     ap.add_argument("--config", default="gadi2013")
     ap.add_argument("--key", default="controller.KA")
     ap.add_argument("--maps", type=int, default=10, help="releases timed for the delay map")
+    ap.add_argument("--in-process", type=int, default=40, help="values timed in one process, per panel")
     a = ap.parse_args()
     load0 = load()
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from strongarm.config import get_path, load_config
+
+        x = float(get_path(load_config(a.config).raw, a.key))
+        values = [x * (0.5 + 1.5 * i / max(1, a.in_process)) for i in range(a.in_process + 2)]
+        local = in_process(a.config, a.key, values[:2])  # warm (imports, caches of unchanged blocks)
+        local = in_process(a.config, a.key, values[2:])
+        load_local = load()
     srv = subprocess.Popen([sys.executable, "-m", "strongarm.cli", "serve", a.config, "--port", "0"],
                            stdout=subprocess.PIPE, text=True)
     url = srv.stdout.readline().strip()
@@ -134,6 +171,12 @@ def main():
     row("delay map: request -> repainted", maps_from_request)
     print(f"baseline: one `strongarm analyze --json` process per change: {statistics.median(base):.1f} ms median "
           f"({len(base)} runs)")
+    print(f"in one process (ms; {a.in_process} values of {a.key}; load average {load_local} after):")
+    local_names = {"stability": "verdicts, poles, amplification", "small_gain": "small-gain condition and curves",
+                   "delay": "delay study (side process)", "simulation": "simulation (side process)",
+                   "final": "final object", "map": "delay map: curves + stable set"}
+    for k, xs in local.items():
+        row(f"  {local_names.get(k, k)}", xs)
     first = parts["stability"] or cheap
     print(f"targets: cheap p95 < 50 ms: first paint {'met' if pct(first, 0.95) < 50 else 'NOT met'}, "
           f"all cheap panels {'met' if pct(cheap, 0.95) < 50 else 'NOT met'}; delay map p95 < 300 ms: "
