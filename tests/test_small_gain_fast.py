@@ -17,8 +17,10 @@ CASES = [("gadi2013", [("human.d1", 0.02), ("human.d2", 0.05)], None), ("gadi201
 
 
 def _functions(system):
+    from strongarm.lti import as_tf
+
     L, R = SG.sides(system)
-    out = SG._blocks(system) + [L[0, 0], R[0, 0]]
+    out = SG._blocks(system) + [L[0, 0], R[0, 0], as_tf(0.0), as_tf(2.5)]  # zero and constant too
     if not L[0, 0].is_zero:
         out.append(cancel_s(L[0, 0] / R[0, 0]))
     return out
@@ -70,14 +72,33 @@ class _Plain:
         return np.abs(self(w))
 
 
-@pytest.mark.parametrize("name,sets,variant", CASES)
+def _mimo(cfg):
+    """Two copies of the SISO system side by side: the MIMO form, with zero entries."""
+    from strongarm.lti import TFMatrix
+    from strongarm.models import compensators as C
+    from strongarm.models.extender import from_transfer
+    from strongarm.system import CoupledSystem
+
+    s1 = build_system(cfg)
+    b = s1.blocks
+    diag = lambda k: TFMatrix.diag([b[k][0, 0]] * 2)
+    return CoupledSystem(from_transfer(diag("G_e"), diag("S_eh"), diag("S_en")), s1.human, s1.environment,
+                         C.transfer(diag("H1"), diag("H2"), n=2))
+
+
+@pytest.mark.parametrize("name,sets,variant", CASES + [("mimo", [], None)])
 def test_small_gain_results_equal_the_plain_evaluation(monkeypatch, name, sets, variant):
-    cfg = load_config(name, sets, variant)
-    fast = SG.small_gain(build_system(cfg))
-    fast_again = SG.small_gain(build_system(cfg))  # roots from the memo now
+    if name == "mimo":
+        cfg = load_config("kazerooni_part2", [], "constrained")
+        build = _mimo
+    else:
+        cfg = load_config(name, sets, variant)
+        build = build_system
+    fast = SG.small_gain(build(cfg))
+    fast_again = SG.small_gain(build(cfg))  # roots from the memo now
     monkeypatch.setattr(SG, "FrequencyResponse", _Plain)
     monkeypatch.setattr(FG, "_roots", _poly.roots)
-    plain = SG.small_gain(build_system(cfg))
+    plain = SG.small_gain(build(cfg))
     for r in (fast, fast_again):
         assert (r.holds, r.inequality_holds, r.premise_holds, r.form, r.notes) == \
             (plain.holds, plain.inequality_holds, plain.premise_holds, plain.form, plain.notes)

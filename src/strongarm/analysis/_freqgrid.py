@@ -94,17 +94,26 @@ class FrequencyResponse:
         shape = s.shape
         s = s.reshape(1, -1)
         out = np.zeros((self._C[0].shape[0], s.shape[1]), complex)
-        for ck in self._C:
-            out = out * s + ck
+        mul, add = np.multiply, np.add
+        for ck in self._C:  # out = out * s + ck, in place
+            mul(out, s, out=out)
+            add(out, ck, out=out)
         if self._delayed.size:
             out[self._delayed] = out[self._delayed] * np.exp(-s * self._tau)
-        num = np.zeros(s.shape[1], complex)
-        for row in out[: self._nn]:
-            num = num + row
-        den = np.zeros(s.shape[1], complex)
-        for row in out[self._nn:]:
-            den = den + row
+        rows = list(out)
+        num, den = self._sum(rows[:self._nn], s.shape[1]), self._sum(rows[self._nn:], s.shape[1])
         return (num / den).reshape(shape)
+
+    @staticmethod
+    def _sum(rows, n):
+        """``0 + rows[0] + rows[1] + ...`` in this order, as :meth:`~strongarm.delay.QPoly.evaluate`
+        sums its terms (no term: zeros)."""
+        if not rows:
+            return np.zeros(n, complex)
+        acc = rows[0] + 0.0
+        for row in rows[1:]:
+            np.add(acc, row, out=acc)
+        return acc
 
     def magnitude(self, omega) -> np.ndarray:
         """``|t(j w)|``."""
@@ -146,9 +155,8 @@ def frequency_grid(tfs, delays, extra_roots=()) -> FrequencyGrid:
     roots = [np.asarray(extra_roots, complex).ravel()]
     taus = []
     for q in _qpolys(tfs):
-        for c in q.terms.values():
-            if _poly.degree(c) >= 1:
-                roots.append(_roots(c))
+        for c in q.terms.values():  # a constant term (degree 0) has no roots: an empty array
+            roots.append(_roots(c))
         if q.names:
             taus.extend(t for t in q.term_delays(delays).values() if t > 0)
     r = np.concatenate(roots) if roots else np.zeros(0, complex)
@@ -162,16 +170,17 @@ def frequency_grid(tfs, delays, extra_roots=()) -> FrequencyGrid:
         lo, hi = float(min(scales)), float(max(scales))
     a, b = math.log10(lo) - DECADES_BEYOND, math.log10(hi) + DECADES_BEYOND
     parts = [np.logspace(a, b, int(math.ceil((b - a) * POINTS_PER_DECADE)) + 1)]
-    res = []
-    for z in r:
-        m = abs(z)
-        zeta = abs(z.real) / m
-        if zeta < 0.5 and abs(z.imag) > 0:
-            w0 = abs(z.imag)
-            res.append((w0, zeta))
-            k = np.array([0.25, 0.5, 1.0, 2.0, 4.0])
-            pts = np.concatenate([[w0, m], w0 * (1 + k * zeta), w0 * (1 - k * zeta)])
-            parts.append(pts[pts > 0])
+    # every lightly damped root at once (the magnitudes one by one, as abs() of each root gives them)
+    m = np.array([abs(z) for z in r.tolist()], float)
+    zeta = np.abs(r.real) / m if r.size else np.zeros(0)
+    light = (zeta < 0.5) & (np.abs(r.imag) > 0)
+    w0, zl, ml = np.abs(r.imag)[light], zeta[light], m[light]
+    res = list(zip(w0.tolist(), zl.tolist()))
+    if w0.size:
+        k = np.array([0.25, 0.5, 1.0, 2.0, 4.0])
+        pts = np.concatenate([np.stack([w0, ml], 1), w0[:, None] * (1 + k * zl[:, None]),
+                              w0[:, None] * (1 - k * zl[:, None])], 1).ravel()
+        parts.append(pts[pts > 0])
     if taus:
         step = 2.0 * math.pi / max(taus) / 16.0
         w_lo = 0.1 / max(taus)
