@@ -159,6 +159,10 @@ def test_keyboard_moves_a_slider_and_the_verdicts_follow(page_of, gadi_server, t
     assert "controller.KA=" in pg.url
     pg.locator("#badges").screenshot(path=str(tmp_path / "badges.png"))
     pg.locator("#panel-sim").screenshot(path=str(tmp_path / "simulation.png"))
+    # axis ticks: two significant digits unless two ticks would then read the same (the force axis
+    # of a run near a constant force showed "1.6" twice)
+    assert pg.evaluate("() => tickFmt(null, [1.55, 1.6, 1.65, null])") == ["1.55", "1.6", "1.65", ""]
+    assert pg.evaluate("() => tickFmt(null, [0.01, 0.1, 1, 10, 150])") == ["0.01", "0.1", "1", "10", "150"]
     for op in ("map", "intervals", "locus", "analysis"):  # every panel drawn for the values shown
         wait_painted(pg, op)
     assert shown(pg, "controller.KA") == after

@@ -382,7 +382,12 @@ function drawLine(name, el, c, cols, logxy) {
   const u = new uPlot(opts, data, box); u._key = key; S.plots[name] = u;
 }
 
-function tickFmt(u, vals) { return vals.map(v => v === null ? "" : fmt(v, 2)); }
+function tickFmt(u, vals) {  // two significant digits, more when two ticks would read the same
+  const shown = vals.filter(v => v !== null);
+  let p = 2;
+  while (p < 8 && new Set(shown.map(v => fmt(v, p))).size < shown.length) p++;
+  return vals.map(v => v === null ? "" : fmt(v, p));
+}
 
 function resample(xs, ys, x) {
   const out = new Array(x.length).fill(null);
