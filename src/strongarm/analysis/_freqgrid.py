@@ -203,9 +203,11 @@ def _taylor_at_zero(q: QPoly, delays, order: int) -> tuple[np.ndarray, np.ndarra
     mag = np.zeros(order + 1)
     tau = q.term_delays(delays) if q.names else {e: 0.0 for e in q.terms}
 
-    def fit(x):
+    def fit(x):  # the first order + 1 coefficients, zeros after the last
+        out = np.zeros(order + 1)
         x = x[: order + 1]
-        return np.pad(x, (0, order + 1 - len(x)))
+        out[: len(x)] = x
+        return out
 
     for e, p in q.terms.items():
         asc = np.asarray(p, float)[::-1]
