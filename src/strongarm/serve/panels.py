@@ -154,12 +154,9 @@ def _thin(n: int, m: int, ys=()) -> np.ndarray:
         return np.arange(n)
     arrays = [np.asarray(y, float).ravel() for y in ys]
     arrays = [y for y in arrays if y.size == n]
-    Y = np.stack(arrays) if arrays else np.zeros((0, n))
-    finite = np.isfinite(Y)
-    hi, lo = np.where(finite, Y, -np.inf), np.where(finite, Y, np.inf)  # once for every bucket count
     b = max(2, m // 3)
     while True:
-        idx = _bucket_extrema(n, b, hi, lo)
+        idx = _bucket_extrema(n, b, arrays)
         if idx.size <= m:
             return idx
         if b <= 2:
@@ -167,22 +164,21 @@ def _thin(n: int, m: int, ys=()) -> np.ndarray:
         b = max(2, int(b * m / idx.size * 0.95))
 
 
-def _bucket_extrema(n: int, b: int, hi: np.ndarray, lo: np.ndarray) -> np.ndarray:
-    """The start of each of ``b`` buckets of ``n`` samples, the last sample, and in each bucket
-    the index of the largest of every row of ``hi`` and of the smallest of every row of ``lo``
-    (the curves with non-finite samples as -inf and +inf)."""
+def _bucket_extrema(n: int, b: int, arrays) -> np.ndarray:
     size = -(-n // b)  # samples per bucket (the last one may be short)
     starts = np.arange(0, n, size)
+    keep = [starts, np.array([n - 1])]
     pad = starts.size * size - n
-    k = hi.shape[0]
-    keep = np.zeros(n + size, bool)  # the sorted union, by marking (cheaper than np.unique here)
-    keep[starts] = keep[n - 1] = True
-    if k:
-        H = np.concatenate([hi, np.full((k, pad), -np.inf)], axis=1).reshape(k, -1, size)
-        L = np.concatenate([lo, np.full((k, pad), np.inf)], axis=1).reshape(k, -1, size)
-        keep[(starts + np.argmax(H, axis=2)).ravel()] = True
-        keep[(starts + np.argmin(L, axis=2)).ravel()] = True
-    return np.flatnonzero(keep[:n])
+    for y in arrays:
+        hi = np.where(np.isfinite(y), y, -np.inf)
+        lo = np.where(np.isfinite(y), y, np.inf)
+        hi = np.concatenate([hi, np.full(pad, -np.inf)]).reshape(-1, size)
+        lo = np.concatenate([lo, np.full(pad, np.inf)]).reshape(-1, size)
+        keep += [starts + np.argmax(hi, axis=1), starts + np.argmin(lo, axis=1)]
+    mark = np.zeros(n + size, bool)  # the sorted union, by marking (no sort)
+    for i in keep:
+        mark[i] = True
+    return np.flatnonzero(mark[:n])
 
 
 def _finite(a: np.ndarray) -> list:
