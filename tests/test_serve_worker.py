@@ -38,6 +38,7 @@ def test_tasks_run_in_children_started_ahead_and_none_outlives_close():
             return ran[0], out, victim
 
         child, out, victim = asyncio.run(go())
+        assert len(bg._spares) <= SPARES  # replenished after each task, never beyond
         assert child in spares  # started before the request
         assert out == panels.tunables(cfg)
         assert not child.is_alive() and not victim.is_alive()

@@ -227,6 +227,7 @@ class Background:
         self._procs: dict[str, mp.Process] = {}
         self._lock = threading.Lock()
         self._spares: list = []  # (process, connection) started ahead, idle
+        self._starting = 0  # spares being started
         self._closed = False
         self.side = Side(self._ctx)  # the delay study of a cheap request
         # its simulated run, meanwhile, yielding to the verdicts (the first panels) for a core
@@ -252,10 +253,15 @@ class Background:
     def _replenish(self) -> None:
         """Start children until :data:`SPARES` wait (none once closed)."""
         while True:
-            with self._lock:
-                if self._closed or len(self._spares) >= SPARES:
+            with self._lock:  # counting the ones being started by other threads
+                if self._closed or len(self._spares) + self._starting >= SPARES:
                     return
-            pc = self._start_child()
+                self._starting += 1
+            try:
+                pc = self._start_child()
+            finally:
+                with self._lock:
+                    self._starting -= 1
             with self._lock:
                 if not self._closed:
                     self._spares.append(pc)
