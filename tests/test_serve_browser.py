@@ -29,6 +29,7 @@ CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 if not Path(CHROMIUM).exists():
     pytest.skip("Debian's chromium is not installed (.ci/run installs it)", allow_module_level=True)
 
+import strongarm  # noqa: E402
 from strongarm.cli import main  # noqa: E402
 
 WAIT_MS = 300_000
@@ -43,11 +44,17 @@ def cli_json(*argv):
     return json.loads(out.getvalue())
 
 
+#: The strongarm these tests import, for the server too (it runs in another folder, where a relative
+#: PYTHONPATH such as ``src`` would find another, installed, strongarm and its page).
+SOURCE_ROOT = str(Path(strongarm.__file__).resolve().parents[1])
+
+
 class Server:
     def __init__(self, config, cwd, *extra):
+        path = os.pathsep.join([SOURCE_ROOT] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
         self.proc = subprocess.Popen([sys.executable, "-m", "strongarm.cli", "serve", config, "--port", "0", *extra],
                                      cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                     env=dict(os.environ, PYTHONUNBUFFERED="1"))
+                                     env=dict(os.environ, PYTHONUNBUFFERED="1", PYTHONPATH=path))
         self.url = self.proc.stdout.readline().strip()
         assert self.url.startswith("http://127.0.0.1:"), self.proc.stderr.read()
         self.cwd = cwd
