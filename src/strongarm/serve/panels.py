@@ -182,7 +182,12 @@ def _bucket_extrema(n: int, b: int, arrays) -> np.ndarray:
 
 
 def _finite(a: np.ndarray) -> list:
-    return [float(v) if math.isfinite(v) else None for v in np.asarray(a, float).ravel()]
+    """The values as JSON numbers, None where not finite (JSON has no NaN or infinity)."""
+    a = np.asarray(a, float).ravel()
+    out = a.tolist()  # Python floats, in C
+    for i in np.flatnonzero(~np.isfinite(a)).tolist():
+        out[i] = None
+    return out
 
 
 def _iv(iv) -> dict | None:
