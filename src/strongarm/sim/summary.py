@@ -133,14 +133,7 @@ def growth(t: np.ndarray, s: np.ndarray, settle: float) -> tuple[float | None, f
     # least 4 samples per half period (else it may be an alias), and evenly spaced crossings
     # (several modes of similar decay beat: their crossings are irregular)
     # (a gap of several half periods is a crossing lost below the round-off floor: not counted)
-    for j in np.flatnonzero(osc):
-        gaps = np.diff(tcr[cross[:, j], j])
-        if gaps.size < 2:
-            continue
-        reg = gaps[gaps <= 1.5 * np.median(gaps)]
-        hp = float(np.mean(reg))
-        if reg.size >= max(2, gaps.size // 2) and np.std(reg) <= FREQ_REGULARITY * hp and hp >= 4 * h:
-            freqs[j] = np.pi / hp
+    _frequencies(tcr, cross, osc, count, h, freqs)
     # block length per sample: at least 1.5 periods (samples with equal lengths are done together)
     per = np.where(osc, 2 * half, 0.0)
     blk = np.maximum(np.maximum(span / 40.0, 1.5 * per), 5 * h)
@@ -168,6 +161,38 @@ def growth(t: np.ndarray, s: np.ndarray, settle: float) -> tuple[float | None, f
         return rates, freqs
     r, f = rates[0], freqs[0]
     return (None if np.isnan(r) else float(r)), (None if np.isnan(f) else float(f))
+
+
+def _frequencies(tcr, cross, osc, count, h, freqs) -> None:
+    """The oscillation frequency ``pi / mean(half period)`` of the columns ``osc`` into ``freqs``:
+    the half periods are the gaps between the crossing times ``tcr[cross[:, j], j]``, those
+    longer than 1.5 x their median left out (crossings lost below the round-off floor); reported
+    when at least half the gaps (and 2) remain, they are even (standard deviation at most
+    ``FREQ_REGULARITY`` of the mean) and at least 4 recorded steps ``h`` long.
+
+    All columns at once: the columns with the same number of gaps (then of kept gaps) form one
+    ``(columns, gaps)`` array, reduced along its rows, so each column's median, mean and standard
+    deviation are numpy's 1-D ones on that column's gaps, bit for bit."""
+    js = np.flatnonzero(osc)
+    if not js.size:
+        return
+    ng = count[js] - 1
+    for g in np.unique(ng):
+        if g < 2:
+            continue
+        sel = js[ng == g]
+        T = tcr[:, sel].T[cross[:, sel].T].reshape(sel.size, g + 1)  # each row: its crossings in time order
+        gaps = np.diff(T, axis=1)
+        keep = gaps <= 1.5 * np.median(gaps, axis=1)[:, None]
+        kept = np.count_nonzero(keep, axis=1)
+        for r in np.unique(kept):
+            if r < max(2, g // 2):
+                continue
+            rows = np.flatnonzero(kept == r)
+            reg = gaps[rows][keep[rows]].reshape(rows.size, r)
+            hp = np.mean(reg, axis=1)
+            ok = (np.std(reg, axis=1) <= FREQ_REGULARITY * hp) & (hp >= 4 * h)
+            freqs[sel[rows[ok]]] = np.pi / hp[ok]
 
 
 def _oscillates(t, v, settle) -> bool:
@@ -423,7 +448,9 @@ def _cross_check(out: dict, span: float, how: str, ref: Reference | None, no_ref
 def summarize_batch(result, bound_growth: float = 1e-3) -> dict:
     """Columns of per-sample summaries for a batch (arrays of length N); each sample is
     judged by its run exactly as a single run is before the cross-check with the rightmost
-    root (``bounded`` is 1, 0, or NaN when undecided); batches are not cross-checked."""
+    root (``bounded`` is 1, 0, or NaN when undecided); batches are not cross-checked.  The
+    verdicts of all samples are formed at once (:func:`_verdicts`, the logic of :func:`_verdict`
+    on columns)."""
     t = result.t
     cols: dict[str, np.ndarray] = {}
     N = next(iter(result.signals.values())).shape[1]
@@ -436,22 +463,102 @@ def summarize_batch(result, bound_growth: float = 1e-3) -> dict:
     for name in GROWTH_SIGNALS:
         if name in result.signals:
             per[name] = growth(t, result.signals[name], result.settle_time)
-    bounded = np.full(N, np.nan)
-    rate = np.full(N, np.nan)
-    freq = np.full(N, np.nan)
-    for j in range(N):
-        sig = {k: v[:, j] for k, v in result.signals.items()}
-        rates = {k: (None if np.isnan(per[k][0][j]) else float(per[k][0][j])) for k in per if np.any(sig[k])}
-        verdict, r, best, _, _, _ = _verdict(t, sig, result.settle_time, rates, bound_growth,
-                                             getattr(result, "input_period", None))
-        bounded[j] = np.nan if verdict is None else float(verdict)
-        if r is not None:
-            rate[j] = r
-        if best is not None:
-            freq[j] = per[best][1][j]
+    bounded, rate, freq = _verdicts(t, result.signals, result.settle_time, per, bound_growth,
+                                    getattr(result, "input_period", None))
     cols["growth_rate_per_s"] = rate
     cols["oscillation_frequency_rad_s"] = freq
     cols["bounded"] = bounded
     if "f_eh" in result.signals and "f_en" in result.signals:
         cols["steady_ratio_f_en_f_eh"] = _steady_ratio(t, result.signals["f_eh"], result.signals["f_en"])
     return cols
+
+
+def _verdicts(t, signals, settle, per, bound_growth, period=None):
+    """:func:`_verdict` of every sample of a batch at once: ``(bounded, rate, freq)`` arrays
+    (``bounded`` 1, 0 or NaN when undecided; ``rate`` and ``freq`` NaN where :func:`_verdict`
+    gives None).  ``signals``: name -> ``(T, N)``; ``per``: growth signal -> ``(rates, freqs)``
+    of :func:`growth` (NaN where undetermined).
+
+    The branches are :func:`_verdict`'s, in its order, each on a mask of the samples still
+    undecided: non-finite values, divergence (1000x) of a dynamic signal, every signal settled,
+    the forced response (the inputs still changing near the end), then the growth rate of the
+    fastest-growing signal (the first in ``GROWTH_SIGNALS`` order among equals), decided where
+    the window holds ``K_TC`` time constants.  A dynamic signal is one that is not identically
+    zero and whose rate is not ``-inf``."""
+    N = next(iter(signals.values())).shape[1]
+    bounded, rate, freq = np.full(N, np.nan), np.full(N, np.nan), np.full(N, np.nan)
+    todo = np.ones(N, bool)
+    for v in signals.values():
+        todo &= np.all(np.isfinite(v), axis=0)
+    bounded[~todo] = 0.0  # divergence: non-finite values
+    names = list(per)
+    R = {k: per[k][0] for k in names}
+    dyn = {k: np.any(signals[k], axis=0) & ~(R[k] == -math.inf) for k in names}
+    n_dyn = np.zeros(N, int)
+    div = np.zeros(N, bool)
+    for k in names:
+        n_dyn += dyn[k]
+        div |= dyn[k] & _diverges_cols(t, signals[k])
+    bounded[todo & div] = 0.0
+    todo &= ~div
+    settled = todo & (n_dyn == 0)
+    bounded[settled] = 1.0
+    todo &= ~settled
+    if not math.isfinite(settle) or settle > 0.8 * t[-1]:
+        bounded[todo] = _forced_cols(t, {k: signals[k] for k in names}, dyn, period)[todo]
+        return bounded, rate, freq
+    n_known = np.zeros(N, int)
+    best, r = np.full(N, -1), np.full(N, -math.inf)
+    for i, k in enumerate(names):
+        known = dyn[k] & np.isfinite(R[k])
+        n_known += known
+        better = known & ((best < 0) | (R[k] > r))  # strictly greater: the first of equals stays (max())
+        best[better] = i
+        r[better] = R[k][better]
+    has = todo & (n_known > 0)  # else undecided: no growth rate could be estimated
+    span = window_span(t, settle)
+    decide = has & ((r >= bound_growth) | (n_known == n_dyn)) & (np.abs(r) * span >= K_TC)
+    bounded[decide] = (r[decide] < bound_growth).astype(float)
+    rate[has] = r[has]
+    for i, k in enumerate(names):
+        m = has & (best == i)
+        freq[m] = per[k][1][m]
+    return bounded, rate, freq
+
+
+def _diverges_cols(t, V) -> np.ndarray:
+    """:func:`_diverges` of every column of ``V`` (``(T, N)``)."""
+    n = len(t)
+    q = max(1, n // 4)
+    a = np.max(np.abs(V[: n - q]), axis=0) if n - q > 0 else np.zeros(V.shape[1])
+    b = np.max(np.abs(V[n - q :]), axis=0)
+    return (a > 0) & (b > 1e3 * a)
+
+
+def _forced_cols(t, signals, dyn, period) -> np.ndarray:
+    """:func:`_forced_verdict` of every column (1, 0 or NaN): ``signals`` name -> ``(T, N)``, of
+    which each sample judges those where ``dyn[name]`` (its dynamic signals)."""
+    N = next(iter(signals.values())).shape[1]
+    out = np.full(N, np.nan)
+    n = len(t)
+    q = n // 4
+    if q < 10:
+        return out
+    grows = np.zeros(N, bool)
+    for k, v in signals.items():
+        a = np.max(np.abs(v[n - 2 * q : n - q]), axis=0)
+        b = np.max(np.abs(v[n - q :]), axis=0)
+        grows |= dyn[k] & (a > 0) & (b >= 1.5 * a)
+    out[grows] = 0.0
+    if period is None or t[-1] < 3 * period:
+        return out
+    h = t[1] - t[0]
+    m = int(round(period / h))
+    if m < 4 or 2 * m >= n:
+        return out
+    differs = np.zeros(N, bool)
+    for k, v in signals.items():
+        scale = np.max(np.abs(v[n - 2 * m :]), axis=0)
+        differs |= dyn[k] & (scale > 0) & (np.max(np.abs(v[n - m :] - v[n - 2 * m : n - m]), axis=0) > 1e-3 * scale)
+    out[~grows & ~differs] = 1.0
+    return out
