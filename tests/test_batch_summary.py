@@ -36,16 +36,33 @@ def _per_sample(result, bound_growth=1e-3):
     return bounded, rate, freq, branches
 
 
-def _frequencies_each(tcr, cross, osc, count, h, freqs):
+def _frequencies_each(tcr, start, count, osc, h, freqs):
     """The frequency of each column on its own (the previous loop of ``growth``)."""
     for j in np.flatnonzero(osc):
-        gaps = np.diff(tcr[cross[:, j], j])
+        gaps = np.diff(tcr[start[j]:start[j] + count[j]])
         if gaps.size < 2:
             continue
         reg = gaps[gaps <= 1.5 * np.median(gaps)]
         hp = float(np.mean(reg))
         if reg.size >= max(2, gaps.size // 2) and np.std(reg) <= S.FREQ_REGULARITY * hp and hp >= 4 * h:
             freqs[j] = np.pi / hp
+
+
+def _envelope_each(tw, ad, Ls, ok, thr, rates):
+    """The envelope fit of each column on its own (the previous loop of ``growth``, one column per group)."""
+    for j in np.flatnonzero(ok):
+        L = Ls[j]
+        nb = tw.size // L
+        if nb < 4:
+            continue
+        env = ad[: nb * L, j].reshape(nb, L).max(axis=1)
+        tc = tw[: nb * L].reshape(nb, L).mean(axis=1)
+        keep = env > thr[j]
+        if np.count_nonzero(keep) < 4:
+            continue
+        x, y = tc[keep], np.log(env[keep])
+        n = float(x.size)
+        rates[j] = (n * np.sum(y * x) - np.sum(x) * np.sum(y)) / (n * np.sum(x * x) - np.sum(x) ** 2)
 
 
 def _result(t, cols, settle, period=None):
@@ -92,6 +109,9 @@ def _assert_equal(res):
     cols = S.summarize_batch(res)
     for k, ref in (("bounded", b0), ("growth_rate_per_s", r0), ("oscillation_frequency_rad_s", f0)):
         assert np.array_equal(cols[k], ref, equal_nan=True), k
+    for name, v in res.signals.items():  # the peak of the finite values (the previous formula)
+        i = np.argmax(np.abs(np.nan_to_num(v, nan=0.0, posinf=0.0, neginf=0.0)), axis=0)
+        assert np.array_equal(cols[f"{name}_peak"], v[i, np.arange(v.shape[1])], equal_nan=True), name
     return branches
 
 
@@ -113,20 +133,44 @@ def test_verdicts_at_once_equal_each_samples_verdict(forced):
     _assert_equal(SimResult(res.t[:30], short, {}, res.settle_time, res.dt, "synthetic", [], res.input_period))
 
 
-def test_frequencies_at_once_equal_each_columns(monkeypatch):
+def _columns_of_every_kind():
     res = _synthetic()
     rng = np.random.default_rng(0)
     t = res.t
     extra = np.stack([np.exp(rng.uniform(-1, 0.5) * t) * np.sin(rng.uniform(1, 40) * t + rng.uniform(0, 6))
                       + rng.uniform(0, 0.3) * np.sin(rng.uniform(1, 40) * t) for _ in range(200)], axis=1)
-    for s in [res.signals[k] for k in ("f_eh", "v_e")] + [extra]:
-        rates, freqs = S.growth(t, s, res.settle_time)
+    return t, res.settle_time, [res.signals[k] for k in ("f_eh", "v_e")] + [extra]
+
+
+def test_frequencies_at_once_equal_each_columns(monkeypatch):
+    t, settle, sets = _columns_of_every_kind()
+    for s in sets:
+        rates, freqs = S.growth(t, s, settle)
         monkeypatch.setattr(S, "_frequencies", _frequencies_each)
-        rates0, freqs0 = S.growth(t, s, res.settle_time)
+        rates0, freqs0 = S.growth(t, s, settle)
         monkeypatch.undo()
         assert np.array_equal(rates, rates0, equal_nan=True)
         assert np.array_equal(freqs, freqs0, equal_nan=True)
         assert np.isfinite(freqs).sum() > 10 and np.isnan(freqs).sum() > 0  # both outcomes reached
+
+
+def test_envelope_fit_at_once_equals_each_columns_fit(monkeypatch):
+    """Every column's growth rate as fitted on its own (numpy's sums of its own blocks); the
+    sums' order differs (block after block here), so equal to round-off: 1e-12 relative, or
+    1e-12 1/s for a rate near 0 (the fit's sums cancel)."""
+    t, settle, sets = _columns_of_every_kind()
+    for s in sets:
+        rates, _ = S.growth(t, s, settle)
+        monkeypatch.setattr(S, "_envelope_fit", _envelope_each)
+        rates0, _ = S.growth(t, s, settle)
+        monkeypatch.undo()
+        assert np.array_equal(np.isnan(rates), np.isnan(rates0)) and np.array_equal(np.isinf(rates), np.isinf(rates0))
+        f = np.isfinite(rates0)
+        assert f.sum() > 50 and np.allclose(rates[f], rates0[f], rtol=1e-12, atol=1e-12)
+        # each column's rate is the same alone as in the batch
+        for j in range(0, s.shape[1], 7):
+            r1, _ = S.growth(t, s[:, j], settle)
+            assert (r1 is None and np.isnan(rates[j])) or r1 == rates[j]
 
 
 def test_real_batches_every_branch(tmp_path):

@@ -102,30 +102,36 @@ def growth(t: np.ndarray, s: np.ndarray, settle: float) -> tuple[float | None, f
         return (None, None) if not batch else (rates, freqs)
     finite = np.all(np.isfinite(S), axis=0)
     rates[~finite] = np.inf
-    Sf = np.where(finite[None, :], S, 0.0)
+    Sf = S if finite.all() else np.where(finite[None, :], S, 0.0)
     dfull = np.gradient(Sf, t, axis=0)
-    d = dfull[m]
-    scale_d = np.max(np.abs(dfull), axis=0)
+    afull = np.abs(dfull)
+    d, ad = dfull[m], afull[m]
+    scale_d = np.max(afull, axis=0)
     scale_s = np.max(np.abs(Sf), axis=0)
     # a signal whose changes are round-off of its own size is constant
     const = scale_d * (t[-1] - t[0]) <= 1e-10 * scale_s
     floor = 1e-9 * scale_d  # round-off floor, relative to the derivative's scale over the run
-    amax = np.max(np.abs(d), axis=0)
+    amax = np.max(ad, axis=0)
     dead = finite & (const | (amax <= floor))
     rates[dead] = -np.inf
     ok = finite & ~dead
-    # oscillation: sign changes of the derivative above the floor (sub-sample interpolated)
-    live = np.abs(d) > floor[None, :]
-    sg = np.sign(d)
-    cross = (sg[1:] * sg[:-1] < 0) & live[1:] & live[:-1]
+    # oscillation: sign changes of the derivative above the floor (sub-sample interpolated); a
+    # live value is nonzero, so two live neighbours of opposite signs are a sign change
+    live = ad > floor[None, :]
+    neg = d < 0
+    cross = (neg[1:] != neg[:-1]) & live[1:] & live[:-1]
+    # the crossing times, column by column in time order (only where the signal crosses)
+    jj, ii = np.nonzero(cross.T)
     with np.errstate(divide="ignore", invalid="ignore"):
-        tcr = tw[:-1, None] - d[:-1] * (tw[1:, None] - tw[:-1, None]) / (d[1:] - d[:-1])
-    count = np.count_nonzero(cross, axis=0)
-    first = np.where(cross.any(axis=0), np.argmax(cross, axis=0), 0)
-    last = np.where(cross.any(axis=0), cross.shape[0] - 1 - np.argmax(cross[::-1], axis=0), 0)
-    cols = np.arange(N)
-    with np.errstate(invalid="ignore"):  # columns without crossings hold NaN (unused)
-        half = np.where(count >= 3, (tcr[last, cols] - tcr[first, cols]) / np.maximum(count - 1, 1), np.nan)
+        tcr = tw[ii] - d[ii, jj] * (tw[ii + 1] - tw[ii]) / (d[ii + 1, jj] - d[ii, jj])
+    count = np.bincount(jj, minlength=N)
+    start = np.concatenate(([0], np.cumsum(count)[:-1]))
+    if tcr.size:  # the first and last crossing of each column (of another column where it has none: unused)
+        t_first, t_last = tcr[np.minimum(start, tcr.size - 1)], tcr[np.maximum(start + count - 1, 0)]
+    else:
+        t_first = t_last = np.zeros(N)
+    with np.errstate(invalid="ignore"):
+        half = np.where(count >= 3, (t_last - t_first) / np.maximum(count - 1, 1), np.nan)
     osc = ok & np.isfinite(half) & (half > 0)
     span = tw[-1] - tw[0]
     h = tw[1] - tw[0]
@@ -133,67 +139,95 @@ def growth(t: np.ndarray, s: np.ndarray, settle: float) -> tuple[float | None, f
     # least 4 samples per half period (else it may be an alias), and evenly spaced crossings
     # (several modes of similar decay beat: their crossings are irregular)
     # (a gap of several half periods is a crossing lost below the round-off floor: not counted)
-    _frequencies(tcr, cross, osc, count, h, freqs)
-    # block length per sample: at least 1.5 periods (samples with equal lengths are done together)
+    _frequencies(tcr, start, count, osc, h, freqs)
+    # block length per sample: at least 1.5 periods
     per = np.where(osc, 2 * half, 0.0)
     blk = np.maximum(np.maximum(span / 40.0, 1.5 * per), 5 * h)
     Ls = np.maximum(1, np.round(blk / h).astype(int))
-    for L in np.unique(Ls[ok]):
-        sel = np.flatnonzero(ok & (Ls == L))
-        nb = tw.size // L
-        if nb < 4:
-            continue
-        env = np.abs(d[: nb * L, sel]).reshape(nb, L, sel.size).max(axis=1)
-        tc = tw[: nb * L].reshape(nb, L).mean(axis=1)
-        keep = env > (np.maximum(floor[sel], 1e-12 * amax[sel]) * 10.0)[None, :]
-        w = keep.astype(float)
-        n_k = w.sum(axis=0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ly = np.where(keep, np.log(np.where(keep, env, 1.0)), 0.0)
-            sx = (w * tc[:, None]).sum(axis=0)
-            sy = ly.sum(axis=0)
-            sxx = (w * tc[:, None] ** 2).sum(axis=0)
-            sxy = (ly * tc[:, None]).sum(axis=0)
-            slope = (n_k * sxy - sx * sy) / (n_k * sxx - sx * sx)
-        fit = n_k >= 4
-        rates[sel[fit]] = slope[fit]
+    _envelope_fit(tw, ad, Ls, ok, np.maximum(floor, 1e-12 * amax) * 10.0, rates)
     if batch:
         return rates, freqs
     r, f = rates[0], freqs[0]
     return (None if np.isnan(r) else float(r)), (None if np.isnan(f) else float(f))
 
 
-def _frequencies(tcr, cross, osc, count, h, freqs) -> None:
+def _frequencies(tcr, start, count, osc, h, freqs) -> None:
     """The oscillation frequency ``pi / mean(half period)`` of the columns ``osc`` into ``freqs``:
-    the half periods are the gaps between the crossing times ``tcr[cross[:, j], j]``, those
-    longer than 1.5 x their median left out (crossings lost below the round-off floor); reported
-    when at least half the gaps (and 2) remain, they are even (standard deviation at most
+    the half periods are the gaps between the column's crossing times ``tcr[start:start + count]``,
+    those longer than 1.5 x their median left out (crossings lost below the round-off floor);
+    reported when at least half the gaps (and 2) remain, they are even (standard deviation at most
     ``FREQ_REGULARITY`` of the mean) and at least 4 recorded steps ``h`` long.
 
-    All columns at once: the columns with the same number of gaps (then of kept gaps) form one
-    ``(columns, gaps)`` array, reduced along its rows, so each column's median, mean and standard
-    deviation are numpy's 1-D ones on that column's gaps, bit for bit."""
-    js = np.flatnonzero(osc)
+    All columns at once: the medians from one sort of the columns' gaps (padded with inf), then
+    the columns with the same number of kept gaps form one ``(columns, gaps)`` array reduced along
+    its rows, so each column's mean and standard deviation are numpy's 1-D ones on its gaps, bit
+    for bit (the tests compare with each column on its own)."""
+    js = np.flatnonzero(osc & (count >= 3))
     if not js.size:
         return
     ng = count[js] - 1
-    for g in np.unique(ng):
-        if g < 2:
-            continue
-        sel = js[ng == g]
-        T = tcr[:, sel].T[cross[:, sel].T].reshape(sel.size, g + 1)  # each row: its crossings in time order
-        gaps = np.diff(T, axis=1)
-        keep = gaps <= 1.5 * np.median(gaps, axis=1)[:, None]
-        kept = np.count_nonzero(keep, axis=1)
-        for r in np.unique(kept):
-            if r < max(2, g // 2):
-                continue
-            rows = np.flatnonzero(kept == r)
-            reg = gaps[rows][keep[rows]].reshape(rows.size, r)
-            hp = np.mean(reg, axis=1)
-            ok = (np.std(reg, axis=1) <= FREQ_REGULARITY * hp) & (hp >= 4 * h)
-            freqs[sel[rows[ok]]] = np.pi / hp[ok]
+    G = int(ng.max())
+    idx = start[js][:, None] + np.minimum(np.arange(G + 1)[None, :], ng[:, None])
+    gaps = np.diff(tcr[idx], axis=1)
+    gaps[np.arange(G)[None, :] >= ng[:, None]] = np.inf  # past a column's last gap
+    srt = np.sort(gaps, axis=1)
+    rows = np.arange(js.size)
+    hi = srt[rows, ng // 2]
+    # numpy's median: the middle value, or the mean of the two middle ones ((a + b) / 2)
+    med = np.where(ng % 2 == 1, hi, (srt[rows, np.maximum(ng // 2 - 1, 0)] + hi) / 2)
+    keep = gaps <= 1.5 * med[:, None]
+    kept = np.count_nonzero(keep, axis=1)
+    enough = kept >= np.maximum(2, ng // 2)
+    for r in np.unique(kept[enough]):
+        sel = np.flatnonzero(enough & (kept == r))
+        reg = gaps[sel][keep[sel]].reshape(sel.size, r)
+        hp = np.mean(reg, axis=1)
+        ok = (np.std(reg, axis=1) <= FREQ_REGULARITY * hp) & (hp >= 4 * h)
+        freqs[js[sel[ok]]] = np.pi / hp[ok]
 
+def _envelope_fit(tw, ad, Ls, ok, thr, rates) -> None:
+    """The growth rate of the columns ``ok`` of ``|ds/dt|`` (``ad``, ``(T, N)`` on the window's
+    times ``tw``) into ``rates``: the envelope is the maximum over consecutive blocks of ``Ls[j]``
+    samples (at least 4 blocks), the blocks above ``thr[j]`` kept (at least 4), and ``log`` of the
+    envelope fitted by a straight line in the block's mean time (least squares; its slope, 1/s).
+
+    All columns at once, whatever their block lengths: the block maxima of every column by one
+    ``maximum.reduceat`` over the columns laid end to end, and the least-squares sums over a
+    ``(blocks, columns)`` array (zeros past a column's last block), accumulated block after block
+    (``cumsum``: the same order for every column, alone or in any batch)."""
+    T = tw.size
+    cols = np.flatnonzero(ok & (T // np.maximum(Ls, 1) >= 4))
+    if not cols.size:
+        return
+    L = Ls[cols]
+    nb = T // L
+    nbmax = int(nb.max())
+    A = np.empty(cols.size * T + 1)  # the columns end to end, and one spare value (a tail's start)
+    A[:-1] = ad[:, cols].T.ravel()
+    A[-1] = 0.0
+    k = np.repeat(np.arange(cols.size), nb + 1)  # each column's block starts, then its tail's start
+    b = np.arange(k.size) - np.repeat(np.cumsum(nb + 1) - (nb + 1), nb + 1)
+    red = np.maximum.reduceat(A, k * T + b * L[k])
+    inside = b < nb[k]
+    present = np.arange(nbmax)[:, None] < nb[None, :]  # (blocks, columns)
+    env = np.zeros((nbmax, cols.size))
+    env.T[present.T] = red[inside]
+    tc = np.zeros((nbmax, cols.size))
+    for Lu in np.unique(L):
+        n = T // Lu
+        tc[:n, L == Lu] = tw[: n * Lu].reshape(n, Lu).mean(axis=1)[:, None]
+    keep = present & (env > thr[cols][None, :])
+    w = keep.astype(float)
+    n_k = w.sum(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ly = np.where(keep, np.log(np.where(keep, env, 1.0)), 0.0)
+        sx = np.cumsum(w * tc, axis=0)[-1]
+        sy = np.cumsum(ly, axis=0)[-1]
+        sxx = np.cumsum(w * tc ** 2, axis=0)[-1]
+        sxy = np.cumsum(ly * tc, axis=0)[-1]
+        slope = (n_k * sxy - sx * sy) / (n_k * sxx - sx * sx)
+    fit = n_k >= 4
+    rates[cols[fit]] = slope[fit]
 
 def _oscillates(t, v, settle) -> bool:
     """The derivative of ``v`` changes sign at least three times after the inputs settle."""
@@ -455,8 +489,11 @@ def summarize_batch(result, bound_growth: float = 1e-3) -> dict:
     cols: dict[str, np.ndarray] = {}
     N = next(iter(result.signals.values())).shape[1]
     for name, v in result.signals.items():
-        with np.errstate(invalid="ignore"):
-            i = np.argmax(np.abs(np.nan_to_num(v, nan=0.0, posinf=0.0, neginf=0.0)), axis=0)
+        A = np.abs(v)  # the peak of the finite values (non-finite ones count as 0)
+        bad = ~np.isfinite(A)
+        if bad.any():
+            A[bad] = 0.0
+        i = np.argmax(A, axis=0)
         cols[f"{name}_peak"] = v[i, np.arange(N)]
         cols[f"{name}_final"] = v[-1]
     per = {}
