@@ -32,26 +32,53 @@
 /* plant matrices of a group, element-major: M[e * W + lane] */
 typedef struct {
     double *Lx, *Ld, *LrK, *Lrnl, *Lru, *Ax, *Bd, *BrK, *Brnl, *Bru;
+    /* the columns of each row that are nonzero in some lane of the group (nz_build) */
+    int *zLx, *zLd, *zLrK, *zAx, *zBd, *zBrK;
 } lane_mats;
 
+/* The nonzero pattern of a group's r x c matrix M (element-major, M[e * W + lane]): z[i] is the
+ * number of columns of row i that are nonzero (or NaN) in some lane, z[r + i * c + t] the t-th
+ * of them, ascending.  The products below visit only those: a term skipped is 0 x v, which adds
+ * +-0 to a sum, so the sums are the same numbers in the same order (at most a zero's sign differs,
+ * as for the nonlinear load's zero terms); the single-run kernel's sums visit every column. */
+static void nz_build(int *z, const double *M, int r, int c) {
+    for (int i = 0; i < r; ++i) {
+        int k = 0;
+        for (int j = 0; j < c; ++j) {
+            int any = 0;
+            LANE if (M[((long)i * c + j) * W + l] != 0.0 || isnan(M[((long)i * c + j) * W + l])) any = 1;
+            if (any) z[r + i * c + k++] = j;
+        }
+        z[i] = k;
+    }
+}
+
 /* y[i] += (sum_j M[i][j] v[j]) per lane; M per lane (r x c elements), v per lane */
-HOT void mv_ll(double *y, const double *M, const double *v, int r, int c) {
+HOT void mv_ll(double *y, const double *M, const int *z, const double *v, int r, int c) {
     for (int i = 0; i < r; ++i) {
         double acc[W];
         LANE acc[l] = 0.0;
         const double *row = M + (long)i * c * W;
-        for (int j = 0; j < c; ++j) LANE acc[l] += row[j * W + l] * v[j * W + l];
+        const int *zi = z + r + i * c;
+        for (int t = 0; t < z[i]; ++t) {
+            int j = zi[t];
+            LANE acc[l] += row[j * W + l] * v[j * W + l];
+        }
         LANE y[i * W + l] += acc[l];
     }
 }
 
 /* M per lane, v shared (the known inputs) */
-HOT void mv_ls(double *y, const double *M, const double *v, int r, int c) {
+HOT void mv_ls(double *y, const double *M, const int *z, const double *v, int r, int c) {
     for (int i = 0; i < r; ++i) {
         double acc[W];
         LANE acc[l] = 0.0;
         const double *row = M + (long)i * c * W;
-        for (int j = 0; j < c; ++j) LANE acc[l] += row[j * W + l] * v[j];
+        const int *zi = z + r + i * c;
+        for (int t = 0; t < z[i]; ++t) {
+            int j = zi[t];
+            LANE acc[l] += row[j * W + l] * v[j];
+        }
         LANE y[i * W + l] += acc[l];
     }
 }
@@ -74,20 +101,32 @@ HOT void row_v(const sk_problem *P, const lane_mats *M, int i, const double *x, 
     double a[W], v[W];
     LANE a[l] = 0.0;
     const double *lx = M->Lx + (long)i * n * W;
-    for (int j = 0; j < n; ++j) LANE a[l] += lx[j * W + l] * x[j * W + l];
+    const int *zx = M->zLx + P->nS + i * n;
+    for (int t = 0; t < M->zLx[i]; ++t) {
+        int j = zx[t];
+        LANE a[l] += lx[j * W + l] * x[j * W + l];
+    }
     LANE v[l] = 0.0 + a[l];
     if (nD) {
         double b[W];
         LANE b[l] = 0.0;
         const double *ld = M->Ld + (long)i * nD * W;
-        for (int j = 0; j < nD; ++j) LANE b[l] += ld[j * W + l] * Sd[j * W + l];
+        const int *zd = M->zLd + P->nS + i * nD;
+        for (int t = 0; t < M->zLd[i]; ++t) {
+            int j = zd[t];
+            LANE b[l] += ld[j * W + l] * Sd[j * W + l];
+        }
         LANE v[l] += b[l];
     }
     if (nK) {
         double c[W];
         LANE c[l] = 0.0;
         const double *lr = M->LrK + (long)i * nK * W;
-        for (int j = 0; j < nK; ++j) LANE c[l] += lr[j * W + l] * Rk[j];
+        const int *zr = M->zLrK + P->nS + i * nK;
+        for (int t = 0; t < M->zLrK[i]; ++t) {
+            int j = zr[t];
+            LANE c[l] += lr[j * W + l] * Rk[j];
+        }
         LANE v[l] += c[l];
     }
     LANE out[l] = v[l];
@@ -168,9 +207,9 @@ HOT void evaluate_v(const sk_problem *P, const lane_mats *M, const double *x, co
     else if (P->has_u && full == 2)
         for (int j = 0; j < P->nD; ++j) add_row(S, M->Lru, P->cidx[j], u);
     for (int i = 0; i < n * W; ++i) xd[i] = 0.0;
-    mv_ll(xd, M->Ax, x, n, n);
-    if (P->nD) mv_ll(xd, M->Bd, Sd, n, P->nD);
-    if (P->nK) mv_ls(xd, M->BrK, Rk, n, P->nK);
+    mv_ll(xd, M->Ax, M->zAx, x, n, n);
+    if (P->nD) mv_ll(xd, M->Bd, M->zBd, Sd, n, P->nD);
+    if (P->nK) mv_ls(xd, M->BrK, M->zBrK, Rk, n, P->nK);
     if (nl)
         for (int i = 0; i < n; ++i) add_row(xd, M->Brnl, i, fnl);
     if (P->has_u)
@@ -221,6 +260,9 @@ SK_CLONES int sk_run_lanes(const sk_problem *P, int i0, int i1, double dt) {
     double **dst[10] = {&M.Lx, &M.Ld, &M.LrK, &M.Lrnl, &M.Lru, &M.Ax, &M.Bd, &M.BrK, &M.Brnl, &M.Bru};
     for (int k = 0; k < 10; ++k) *dst[k] = DBL(cnt[k]);
 #undef DBL
+    int zr[6] = {nS, nS, nS, n, n, n}, zc[6] = {n, nD, nK, n, nD, nK};
+    int **zdst[6] = {&M.zLx, &M.zLd, &M.zLrK, &M.zAx, &M.zBd, &M.zBrK};
+    for (int k = 0; k < 6; ++k) *zdst[k] = (int *)lalloc((size_t)zr[k] * (1 + zc[k]), sizeof(int), mem, &nmem);
     for (int i = 0; i < nmem; ++i)
         if (!mem[i]) {
             for (int j = 0; j < nmem; ++j) free(mem[j]);
@@ -234,6 +276,10 @@ SK_CLONES int sk_run_lanes(const sk_problem *P, int i0, int i1, double dt) {
             alive[l] = g + l < i1; /* spare lanes write nothing */
         }
         for (int k = 0; k < 10; ++k) gather(*dst[k], src[k], str[k], cnt[k], sid);
+        {
+            double *zm[6] = {M.Lx, M.Ld, M.LrK, M.Ax, M.Bd, M.BrK};
+            for (int k = 0; k < 6; ++k) nz_build(*zdst[k], zm[k], zr[k], zc[k]);
+        }
         long sdel = P->s_delay;
         for (int k = 0; k < 3 * nD; ++k) LANE dsl[k * W + l] = P->dstart[(long)sid[l] * sdel * 3 * nD + k];
         for (int k = 0; k < 3 * nD * 4; ++k) LANE dwl[k * W + l] = P->dw[(long)sid[l] * sdel * 3 * nD * 4 + k];
