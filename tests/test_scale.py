@@ -9,6 +9,7 @@ import pytest
 from strongarm.config import load_example
 from strongarm.errors import ConfigError
 from strongarm.executors import Executor, PoolExecutor, SerialExecutor, make_executor
+from strongarm.sim import batch as B
 from strongarm.sim.batch import chunk_bounds, chunk_size, draw_parameters, run_batch, write_table
 from strongarm.sim.streamstats import StreamColumn
 
@@ -209,3 +210,30 @@ def test_delay_only_spread_builds_one_model_per_chunk_with_the_same_table(delaye
     calls.clear()
     B._chunk_task(job2, 0, 6, 1)
     assert len(calls) == 6
+
+
+@pytest.mark.parametrize("example, spreads", [
+    ("gadi2013", [("human.K", 2.8, 5.2), ("human.d1", 0.08, 0.12)]),
+    ("kazerooni_part2", [("human.phi", 1.2, 1.8), ("compensator.Kh", 10.0, 20.0)]),
+])
+def test_sample_config_equals_a_deep_copy_and_leaves_the_config_alone(example, spreads):
+    """The sample's config (new containers only along the spread paths) validates to the model
+    a full deep copy gives, and building its model leaves the batch's config untouched."""
+    import copy
+
+    from strongarm.config import LoadedConfig, apply_override, load_example, validate
+    from strongarm.sim.run import config_model
+
+    cfg = load_example(example)
+    before = copy.deepcopy(cfg.raw)
+    params = B.draw_parameters(3, spreads, 4, 0, 4)
+    for i in range(4):
+        c = B._sample_config(cfg, params, i)
+        raw = copy.deepcopy(cfg.raw)
+        for p in params:
+            apply_override(raw, p, float(params[p][i]))
+        assert c.raw == raw and c.model == LoadedConfig(raw, validate(raw, cfg.source), cfg.source).model
+        config_model(c, None)
+        assert cfg.raw == before
+    for p in params:
+        assert B._path_copy(cfg.raw, [p]) == cfg.raw

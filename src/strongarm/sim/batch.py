@@ -356,15 +356,41 @@ def _chunk_task(job: dict, a: int, b: int, threads):
 
 
 def _sample_config(cfg, params: dict, i: int):
-    """The config of sample ``i``: every spread parameter set at once (one copy, one validation)."""
-    import copy
+    """The config of sample ``i``: every spread parameter set at once (one copy, one validation).
 
+    The copy is new only along the spread paths (the tables and lists that hold a spread
+    parameter); the rest of the raw mapping is shared with ``cfg.raw``, which neither the
+    validation nor the model build modifies (a test checks)."""
     from ..config import LoadedConfig, apply_override, validate
 
-    raw = copy.deepcopy(cfg.raw)
+    raw = _path_copy(cfg.raw, params)
     for p in params:
         apply_override(raw, p, float(params[p][i]))
     return LoadedConfig(raw, validate(raw, cfg.source), cfg.source, cfg.variant, cfg.sets)
+
+
+def _path_copy(raw: dict, paths) -> dict:
+    """``raw`` with new containers along each of ``paths`` (``human.K``, ``extender.G_e.num[0]``),
+    the rest shared: setting those paths then leaves ``raw`` as it was.  A path that does not
+    lead through containers is left for :func:`~strongarm.config.apply_override` to refuse."""
+    from ..config import split_path
+
+    out = dict(raw)
+    for path in paths:
+        node = out
+        for p in split_path(path)[:-1]:
+            if isinstance(node, dict) and p in node:
+                child = node[p]
+            elif isinstance(node, list) and isinstance(p, int) and 0 <= p < len(node):
+                child = node[p]
+            else:
+                break
+            if not isinstance(child, (dict, list)):
+                break
+            child = dict(child) if isinstance(child, dict) else list(child)
+            node[p] = child
+            node = child
+    return out
 
 
 def _delay_only_taus(job: dict, ref, a: int, b: int):
