@@ -93,21 +93,34 @@ def growth(t: np.ndarray, s: np.ndarray, settle: float) -> tuple[float | None, f
     s = np.asarray(s, float)
     batch = s.ndim == 2
     S = s if batch else s[:, None]
+    A = np.abs(S)
+    finite = np.all(np.isfinite(A), axis=0)
+    rates, freqs = _growth_cols(t, S, settle, finite, np.max(np.where(finite[None, :], A, 0.0), axis=0))
+    if batch:
+        return rates, freqs
+    r, f = rates[0], freqs[0]
+    return (None if np.isnan(r) else float(r)), (None if np.isnan(f) else float(f))
+
+
+def _growth_cols(t, S, settle, finite, scale_s):
+    """:func:`growth` of the columns of ``S`` (``(T, N)``): ``(rates, freqs)`` arrays; ``finite``
+    per column, ``scale_s`` the peak ``|s|`` of each finite column (0 for the others)."""
     N = S.shape[1]
     m = _window(t, settle)
+    # the window is the times from its start on (t increases): a slice, so views, not copies
+    i0 = int(np.argmax(m)) if m.any() else t.size
+    m = slice(i0, None)
     tw = t[m]
     rates = np.full(N, np.nan)
     freqs = np.full(N, np.nan)
     if tw.size < 20:
-        return (None, None) if not batch else (rates, freqs)
-    finite = np.all(np.isfinite(S), axis=0)
+        return rates, freqs
     rates[~finite] = np.inf
     Sf = S if finite.all() else np.where(finite[None, :], S, 0.0)
     dfull = np.gradient(Sf, t, axis=0)
     afull = np.abs(dfull)
     d, ad = dfull[m], afull[m]
     scale_d = np.max(afull, axis=0)
-    scale_s = np.max(np.abs(Sf), axis=0)
     # a signal whose changes are round-off of its own size is constant
     const = scale_d * (t[-1] - t[0]) <= 1e-10 * scale_s
     floor = 1e-9 * scale_d  # round-off floor, relative to the derivative's scale over the run
@@ -121,7 +134,9 @@ def growth(t: np.ndarray, s: np.ndarray, settle: float) -> tuple[float | None, f
     neg = d < 0
     cross = (neg[1:] != neg[:-1]) & live[1:] & live[:-1]
     # the crossing times, column by column in time order (only where the signal crosses)
-    jj, ii = np.nonzero(cross.T)
+    ii, jj = np.nonzero(cross)
+    order = np.argsort(jj, kind="stable")
+    ii, jj = ii[order], jj[order]
     with np.errstate(divide="ignore", invalid="ignore"):
         tcr = tw[ii] - d[ii, jj] * (tw[ii + 1] - tw[ii]) / (d[ii + 1, jj] - d[ii, jj])
     count = np.bincount(jj, minlength=N)
@@ -145,10 +160,7 @@ def growth(t: np.ndarray, s: np.ndarray, settle: float) -> tuple[float | None, f
     blk = np.maximum(np.maximum(span / 40.0, 1.5 * per), 5 * h)
     Ls = np.maximum(1, np.round(blk / h).astype(int))
     _envelope_fit(tw, ad, Ls, ok, np.maximum(floor, 1e-12 * amax) * 10.0, rates)
-    if batch:
-        return rates, freqs
-    r, f = rates[0], freqs[0]
-    return (None if np.isnan(r) else float(r)), (None if np.isnan(f) else float(f))
+    return rates, freqs
 
 
 def _frequencies(tcr, start, count, osc, h, freqs) -> None:
@@ -488,20 +500,24 @@ def summarize_batch(result, bound_growth: float = 1e-3) -> dict:
     t = result.t
     cols: dict[str, np.ndarray] = {}
     N = next(iter(result.signals.values())).shape[1]
+    finite, peak, absv = {}, {}, {}
     for name, v in result.signals.items():
         A = np.abs(v)  # the peak of the finite values (non-finite ones count as 0)
         bad = ~np.isfinite(A)
-        if bad.any():
+        finite[name] = ~bad.any(axis=0)
+        if not finite[name].all():
             A[bad] = 0.0
         i = np.argmax(A, axis=0)
+        absv[name], peak[name] = A, A[i, np.arange(N)]
         cols[f"{name}_peak"] = v[i, np.arange(N)]
         cols[f"{name}_final"] = v[-1]
     per = {}
     for name in GROWTH_SIGNALS:
         if name in result.signals:
-            per[name] = growth(t, result.signals[name], result.settle_time)
+            scale = np.where(finite[name], peak[name], 0.0)
+            per[name] = _growth_cols(t, result.signals[name], result.settle_time, finite[name], scale)
     bounded, rate, freq = _verdicts(t, result.signals, result.settle_time, per, bound_growth,
-                                    getattr(result, "input_period", None))
+                                    getattr(result, "input_period", None), (finite, peak, absv))
     cols["growth_rate_per_s"] = rate
     cols["oscillation_frequency_rad_s"] = freq
     cols["bounded"] = bounded
@@ -510,7 +526,7 @@ def summarize_batch(result, bound_growth: float = 1e-3) -> dict:
     return cols
 
 
-def _verdicts(t, signals, settle, per, bound_growth, period=None):
+def _verdicts(t, signals, settle, per, bound_growth, period=None, known=None):
     """:func:`_verdict` of every sample of a batch at once: ``(bounded, rate, freq)`` arrays
     (``bounded`` 1, 0 or NaN when undecided; ``rate`` and ``freq`` NaN where :func:`_verdict`
     gives None).  ``signals``: name -> ``(T, N)``; ``per``: growth signal -> ``(rates, freqs)``
@@ -521,21 +537,32 @@ def _verdicts(t, signals, settle, per, bound_growth, period=None):
     the forced response (the inputs still changing near the end), then the growth rate of the
     fastest-growing signal (the first in ``GROWTH_SIGNALS`` order among equals), decided where
     the window holds ``K_TC`` time constants.  A dynamic signal is one that is not identically
-    zero and whose rate is not ``-inf``."""
+    zero and whose rate is not ``-inf``.  ``known``: ``(finite, peak, absv)`` of each signal
+    if already computed (finite columns, peak ``|s|`` with non-finite values as 0, ``|s|`` so)."""
     N = next(iter(signals.values())).shape[1]
     bounded, rate, freq = np.full(N, np.nan), np.full(N, np.nan), np.full(N, np.nan)
+    if known is None:
+        known = ({}, {}, {})
+        for k, v in signals.items():
+            A = np.abs(v)
+            bad = ~np.isfinite(A)
+            known[0][k] = ~bad.any(axis=0)
+            A[bad] = 0.0
+            known[1][k], known[2][k] = np.max(A, axis=0), A
+    fin, peak, absv = known
     todo = np.ones(N, bool)
-    for v in signals.values():
-        todo &= np.all(np.isfinite(v), axis=0)
+    for k in signals:
+        todo &= fin[k]
     bounded[~todo] = 0.0  # divergence: non-finite values
     names = list(per)
     R = {k: per[k][0] for k in names}
-    dyn = {k: np.any(signals[k], axis=0) & ~(R[k] == -math.inf) for k in names}
+    # (np.any(v) of a finite column: its peak |v| > 0; non-finite columns are decided above)
+    dyn = {k: (peak[k] > 0) & ~(R[k] == -math.inf) for k in names}
     n_dyn = np.zeros(N, int)
     div = np.zeros(N, bool)
     for k in names:
         n_dyn += dyn[k]
-        div |= dyn[k] & _diverges_cols(t, signals[k])
+        div |= dyn[k] & _diverges_cols(t, absv[k])
     bounded[todo & div] = 0.0
     todo &= ~div
     settled = todo & (n_dyn == 0)
@@ -563,12 +590,12 @@ def _verdicts(t, signals, settle, per, bound_growth, period=None):
     return bounded, rate, freq
 
 
-def _diverges_cols(t, V) -> np.ndarray:
-    """:func:`_diverges` of every column of ``V`` (``(T, N)``)."""
+def _diverges_cols(t, A) -> np.ndarray:
+    """:func:`_diverges` of every column of ``|v|`` (``A``, ``(T, N)``)."""
     n = len(t)
     q = max(1, n // 4)
-    a = np.max(np.abs(V[: n - q]), axis=0) if n - q > 0 else np.zeros(V.shape[1])
-    b = np.max(np.abs(V[n - q :]), axis=0)
+    a = np.max(A[: n - q], axis=0) if n - q > 0 else np.zeros(A.shape[1])
+    b = np.max(A[n - q :], axis=0)
     return (a > 0) & (b > 1e3 * a)
 
 
