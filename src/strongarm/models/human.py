@@ -142,6 +142,22 @@ def flesh_muscle(I_m1: float, gamma: float, phi: float, kappa: float = 0.0) -> H
     )
 
 
+_REFLEX: dict = {}
+
+
+def _reflex_terms(Gp, Gv) -> tuple:
+    """The terms of eq. 4, ``(1 + Gp + Gv s, -Gp e^{-s d1} - Gv s e^{-s d2})``: they depend on
+    the gains only (the delays are named, their values set later), so the arms of a batch that
+    differ elsewhere (K, B, the delays' values) share them (transfer functions are immutable)."""
+    key = (float(Gp), float(Gv))
+    terms = _REFLEX.get(key)
+    if terms is None:
+        if len(_REFLEX) > 256:
+            _REFLEX.clear()
+        terms = _REFLEX[key] = (TF([Gv, 1.0 + Gp]), TF([-Gp], delay="d1") + TF([-Gv, 0.0], delay="d2"))
+    return terms
+
+
 def servo_reflex_equations(J, B, K, Gp, Gv, E, la=None) -> dict:
     """Signal equations of the servo-reflex arm (Gadi et al. eqs 3-7).
 
@@ -157,12 +173,10 @@ def servo_reflex_equations(J, B, K, Gp, Gv, E, la=None) -> dict:
     # rotary: the flesh is a torsional spring between the arm's and the device's angles,
     # tau_e = E (theta_h - y_e) and tau_h = -tau_e: eqs 5-7 with the lever la replaced by the identity.
     lever = 1.0 if la is None else la
+    intent, reflex = _reflex_terms(Gp, Gv)
     return {
         "theta_h": {"tau_h": TF([1.0], den), "theta_v": TF([K], den)},
-        "theta_v": {
-            "theta_vd": TF([Gv, 1.0 + Gp]),
-            "theta_h": TF([-Gp], delay="d1") + TF([-Gv, 0.0], delay="d2"),
-        },
+        "theta_v": {"theta_vd": intent, "theta_h": reflex},
         "F_e": {"theta_h": E * lever, "y_e": -E},
         "tau_h": {"F_e": -lever},
     }
