@@ -109,7 +109,6 @@ def _chunk_cpu(N, duration, chunk):
 
 def kernel_speed(a):
     """The batch kernel against the previous per-sample path (the named baseline), same batch."""
-    from strongarm.executors import PoolExecutor
     from strongarm.sim.batch import chunk_size
 
     tmp = Path(tempfile.mkdtemp(prefix="strongarm-kernel-"))
@@ -133,18 +132,42 @@ def kernel_speed(a):
     if a.cpu_only:
         print(f"  after: {_load()}")
         return
-    with PoolExecutor() as ex:
-        t_new, _ = _batch(ex, N, a.duration, tmp / "lanes.csv", chunk=chunk)
-        t_old, _ = _batch(ex, nb, a.duration, tmp / "single.csv", chunk=chunk, kernel="single")
+    load_new = _load()
+    t_new, cpu_new = _pool_batch(N, a.duration, tmp / "lanes.csv", chunk, "lanes")
+    load_old = _load()
+    t_old, cpu_old = _pool_batch(nb, a.duration, tmp / "single.csv", chunk, "single")
     t_old_n = t_old * N / nb
     how = "measured" if nb == N else f"{nb} samples measured ({t_old:.2f} s), extrapolated x {N / nb:g}"
-    print(f"  {'path':<58} {'wall s':>8} {'ms/sample':>10}")
-    print(f"  {'lane kernel (8 samples per pass)':<58} {t_new:8.2f} {1e3 * t_new / N:10.3f}")
+    print("  the whole batch on the local pool: wall time, and the CPU time of every process (the workers' and this "
+          "one's: building, kernel, summary and all overheads) per sample, with its 2-core projection")
+    print(f"  {'path':<58} {'wall s':>8} {'ms/sample':>10} {'CPU ms/sample':>14} {'2-core proj.':>13}")
+    print(f"  {'lane kernel (8 samples per pass)':<58} {t_new:8.2f} {1e3 * t_new / N:10.3f} {1e3 * cpu_new / N:14.3f}"
+          f" {cpu_new / 2:11.1f} s   ({load_new} before)")
     print(f"  {'baseline: one sample at a time (the previous path), ' + ('measured' if nb == N else 'extrap.'):<58} "
-          f"{t_old_n:8.2f} {1e3 * t_old / nb:10.3f}   ({how})")
+          f"{t_old_n:8.2f} {1e3 * t_old / nb:10.3f} {1e3 * cpu_old / nb:14.3f} {cpu_old * N / nb / 2:11.1f} s   ({how}; "
+          f"{load_old} before)")
     print(f"  {'target (issue 11, 2 cores)':<58} {TARGET_S:8.2f}")
-    print(f"  speed-up {t_old_n / t_new:.2f}x; {'meets' if t_new < TARGET_S else 'misses'} the target")
+    print(f"  speed-up {t_old_n / t_new:.2f}x wall, {cpu_old * N / nb / cpu_new:.2f}x CPU; the wall time "
+          f"{'meets' if t_new < TARGET_S else 'misses'} the target, the CPU's 2-core projection "
+          f"{'meets' if cpu_new / 2 < TARGET_S else 'misses'} it")
     print(f"  after: {_load()}")
+
+
+def _pool_batch(n, duration, out, chunk, kernel):
+    """``(wall s, CPU s)`` of a batch on a fresh local pool: the CPU time of this process and of the
+    pool's workers (counted when the pool has joined them: ``RUSAGE_CHILDREN``)."""
+    import resource
+
+    from strongarm.executors import PoolExecutor
+
+    def cpu():
+        c = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return time.process_time() + c.ru_utime + c.ru_stime
+
+    c0 = cpu()
+    with PoolExecutor() as ex:
+        t, _ = _batch(ex, n, duration, out, chunk=chunk, kernel=kernel)
+    return t, cpu() - c0
 
 
 def _warm(ex):

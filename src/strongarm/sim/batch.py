@@ -135,14 +135,20 @@ def chunk_size(samples: int, duration: float, dt: float, record_every: int = 5) 
     """Samples per task: a function of the batch only (never of the executor or the number of
     workers), so every executor runs the same chunks and gives the same table.
 
-    Why this size: a sample costs 2-40 ms (building its model, about 1-4 ms, the C kernel for
-    10 s at 1 kHz, 1-4 ms, its summary, about 1 ms), a Dask task costs about 1-5 ms (scheduling, pickling a chunk's ~12 summary
-    columns); at ``CHUNK_MAX = 250`` samples (seconds of work) the per-task overhead is under
-    0.1 %.  Aiming at ``CHUNK_TASKS = 64`` tasks keeps both cores of a laptop and 50 workers busy
-    to the end and bounds what a dead worker costs (its chunks are rerun).  A chunk also holds
-    its time series, ``records x 16 signals x 8 B`` per sample: the size is capped so that a
-    chunk's series stay under ``CHUNK_BYTES`` (64 MiB), e.g. 250 samples of 10 s at 1 kHz
-    recorded every 5th step take 2001 x 16 x 8 x 250 B = 61 MiB.
+    Why this size.  A sample of the Gadi batch (10 s at 1 kHz) costs about 2 ms of CPU (its
+    model's equations and their share of the stacked assembly about 0.6 ms, the lane kernel
+    about 1.2 ms, its summary about 0.4 ms); a chunk adds about 13 ms once (the first sample's
+    model built in full as the stacked build's check, the input table, the kernel's set-up,
+    pickling the ~12 summary columns back; measured as the intercept of the chunk's CPU time
+    against its size, 16 to 250 samples), and a Dask task about 1-5 ms more.  Aiming at
+    ``CHUNK_TASKS = 64`` tasks (157 samples for 10,000) keeps that fixed cost near 3 % of the
+    batch (64 x 13 ms of 20 s of CPU), keeps both cores of a laptop and 50 workers busy to the
+    end (the last task on a 2-process pool idles the other core for at most one task, about
+    0.3 s, where 40 tasks of ``CHUNK_MAX`` would idle it 0.5 s for 1 % less fixed cost), and
+    bounds what a dead worker costs (its chunks are rerun).  A chunk also holds its time series,
+    ``records x 16 signals x 8 B`` per sample: the size is capped so that a chunk's series stay
+    under ``CHUNK_BYTES`` (64 MiB), e.g. 250 samples of 10 s at 1 kHz recorded every 5th step take
+    2001 x 16 x 8 x 250 B = 61 MiB.
     """
     records = int(round(duration / dt)) // max(1, record_every) + 1
     cap = max(1, int(CHUNK_BYTES // (records * 16 * 8)))
