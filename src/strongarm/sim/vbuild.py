@@ -57,10 +57,29 @@ class _NotBatchable(Exception):
     pass
 
 
-def _rows(equations: dict, names: tuple) -> dict:
-    """The realised rows of one sample (the first loop of :func:`assemble`, its row cache)."""
+def _same_terms(terms: dict, ref: dict) -> bool:
+    """Are a row's terms those of the reference sample's row: the same objects (blocks the
+    builds share) or equal plain numbers?  Then its realised row is the reference's."""
+    if terms.keys() != ref.keys():
+        return False
+    for src, g in terms.items():
+        r = ref[src]
+        if g is r:
+            continue
+        if type(g) is not type(r) or not isinstance(g, (int, float)) or g != r:
+            return False
+    return True
+
+
+def _rows(equations: dict, names: tuple, ref: tuple | None = None) -> dict:
+    """The realised rows of one sample (the first loop of :func:`assemble`, its row cache);
+    ``ref``: ``(equations, rows)`` of the chunk's first sample, whose realised row a row with
+    the same terms (:func:`_same_terms`) takes without looking its terms up again."""
     rows = {}
     for name, terms in equations.items():
+        if ref is not None and name in ref[0] and _same_terms(terms, ref[0][name]):
+            rows[name] = ref[1][name]
+            continue
         tfs = {}
         for src, g in terms.items():
             t = as_tf(g)
@@ -100,7 +119,8 @@ def assemble_stacked(equations: list, external: list, delay_names: tuple = ()):
     structure or a sample's loop is singular (the per-sample build then says why)."""
     names = tuple(sorted(delay_names))
     N = len(equations)
-    per = [_rows(eq, names) for eq in equations]
+    per = [_rows(equations[0], names)] if equations else []
+    per += [_rows(eq, names, (equations[0], per[0])) for eq in equations[1:]]
     if not _same_rows(per):
         return None
     rows = per[0]
