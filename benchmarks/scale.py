@@ -84,7 +84,9 @@ def _chunk_cpu(N, duration, chunk):
     job = B._plan(cfg, N, SPREADS, 1, duration, None, None, None, chunk, 5)["job"]
     out = {}
     run, summ = native.run_native, B.summarize_batch
-    for key in ("single", "lanes", "single", "lanes"):  # each path twice: the second, warm, is kept
+    # each path four times, alternating: the first (cold) is dropped, of the warm ones the run with
+    # the least total CPU is kept (on a shared host, other processes only ever add to it)
+    for n, key in enumerate(("single", "lanes") * 4):
         T = {"kernel": 0.0, "summary": 0.0}
 
         def timed(f, k):
@@ -103,7 +105,9 @@ def _chunk_cpu(N, duration, chunk):
             tot = time.process_time() - t
         finally:
             native.run_native, B.summarize_batch = run, summ
-        out[key] = {k: 1e3 * v / chunk for k, v in dict(T, build=tot - T["kernel"] - T["summary"], total=tot).items()}
+        run_ms = {k: 1e3 * v / chunk for k, v in dict(T, build=tot - T["kernel"] - T["summary"], total=tot).items()}
+        if n >= 2 and (key not in out or run_ms["total"] < out[key]["total"]):
+            out[key] = run_ms
     return out
 
 
@@ -118,8 +122,8 @@ def kernel_speed(a):
           f"d1 in [0.08, 0.12] s), local process pool, chunks of {chunk}")
     print(f"  before: {_load()}")
     cpu = _chunk_cpu(N, a.duration, chunk)
-    print(f"  CPU time per sample, one chunk of {chunk} in this process (time.process_time: the figure a shared "
-          "host disturbs least)")
+    print(f"  CPU time per sample, one chunk of {chunk} in this process (time.process_time, the least of 3 warm runs: "
+          "the figure a shared host disturbs least)")
     print(f"  {'path':<58} {'build':>7} {'kernel':>7} {'summary':>8} {'total':>7}  ms/sample   2-core projection")
     for name, key in (("lane kernel, models built together", "lanes"),
                       ("baseline: one sample at a time (the previous path)", "single")):
