@@ -84,7 +84,9 @@ def _chunk_cpu(N, duration, chunk):
     job = B._plan(cfg, N, SPREADS, 1, duration, None, None, None, chunk, 5)["job"]
     out = {}
     run, summ = native.run_native, B.summarize_batch
-    for key in ("single", "lanes", "single", "lanes"):  # each path twice: the second, warm, is kept
+    # each path four times, alternating: the first (cold) is dropped, of the warm ones the run with
+    # the least total CPU is kept (on a shared host, other processes only ever add to it)
+    for n, key in enumerate(("single", "lanes") * 4):
         T = {"kernel": 0.0, "summary": 0.0}
 
         def timed(f, k):
@@ -103,13 +105,14 @@ def _chunk_cpu(N, duration, chunk):
             tot = time.process_time() - t
         finally:
             native.run_native, B.summarize_batch = run, summ
-        out[key] = {k: 1e3 * v / chunk for k, v in dict(T, build=tot - T["kernel"] - T["summary"], total=tot).items()}
+        run_ms = {k: 1e3 * v / chunk for k, v in dict(T, build=tot - T["kernel"] - T["summary"], total=tot).items()}
+        if n >= 2 and (key not in out or run_ms["total"] < out[key]["total"]):
+            out[key] = run_ms
     return out
 
 
 def kernel_speed(a):
     """The batch kernel against the previous per-sample path (the named baseline), same batch."""
-    from strongarm.executors import PoolExecutor
     from strongarm.sim.batch import chunk_size
 
     tmp = Path(tempfile.mkdtemp(prefix="strongarm-kernel-"))
@@ -119,8 +122,8 @@ def kernel_speed(a):
           f"d1 in [0.08, 0.12] s), local process pool, chunks of {chunk}")
     print(f"  before: {_load()}")
     cpu = _chunk_cpu(N, a.duration, chunk)
-    print(f"  CPU time per sample, one chunk of {chunk} in this process (time.process_time: the figure a shared "
-          "host disturbs least)")
+    print(f"  CPU time per sample, one chunk of {chunk} in this process (time.process_time, the least of 3 warm runs: "
+          "the figure a shared host disturbs least)")
     print(f"  {'path':<58} {'build':>7} {'kernel':>7} {'summary':>8} {'total':>7}  ms/sample   2-core projection")
     for name, key in (("lane kernel, models built together", "lanes"),
                       ("baseline: one sample at a time (the previous path)", "single")):
@@ -133,18 +136,42 @@ def kernel_speed(a):
     if a.cpu_only:
         print(f"  after: {_load()}")
         return
-    with PoolExecutor() as ex:
-        t_new, _ = _batch(ex, N, a.duration, tmp / "lanes.csv", chunk=chunk)
-        t_old, _ = _batch(ex, nb, a.duration, tmp / "single.csv", chunk=chunk, kernel="single")
+    load_new = _load()
+    t_new, cpu_new = _pool_batch(N, a.duration, tmp / "lanes.csv", chunk, "lanes")
+    load_old = _load()
+    t_old, cpu_old = _pool_batch(nb, a.duration, tmp / "single.csv", chunk, "single")
     t_old_n = t_old * N / nb
     how = "measured" if nb == N else f"{nb} samples measured ({t_old:.2f} s), extrapolated x {N / nb:g}"
-    print(f"  {'path':<58} {'wall s':>8} {'ms/sample':>10}")
-    print(f"  {'lane kernel (8 samples per pass)':<58} {t_new:8.2f} {1e3 * t_new / N:10.3f}")
+    print("  the whole batch on the local pool: wall time, and the CPU time of every process (the workers' and this "
+          "one's: building, kernel, summary and all overheads) per sample, with its 2-core projection")
+    print(f"  {'path':<58} {'wall s':>8} {'ms/sample':>10} {'CPU ms/sample':>14} {'2-core proj.':>13}")
+    print(f"  {'lane kernel (8 samples per pass)':<58} {t_new:8.2f} {1e3 * t_new / N:10.3f} {1e3 * cpu_new / N:14.3f}"
+          f" {cpu_new / 2:11.1f} s   ({load_new} before)")
     print(f"  {'baseline: one sample at a time (the previous path), ' + ('measured' if nb == N else 'extrap.'):<58} "
-          f"{t_old_n:8.2f} {1e3 * t_old / nb:10.3f}   ({how})")
+          f"{t_old_n:8.2f} {1e3 * t_old / nb:10.3f} {1e3 * cpu_old / nb:14.3f} {cpu_old * N / nb / 2:11.1f} s   ({how}; "
+          f"{load_old} before)")
     print(f"  {'target (issue 11, 2 cores)':<58} {TARGET_S:8.2f}")
-    print(f"  speed-up {t_old_n / t_new:.2f}x; {'meets' if t_new < TARGET_S else 'misses'} the target")
+    print(f"  speed-up {t_old_n / t_new:.2f}x wall, {cpu_old * N / nb / cpu_new:.2f}x CPU; the wall time "
+          f"{'meets' if t_new < TARGET_S else 'misses'} the target, the CPU's 2-core projection "
+          f"{'meets' if cpu_new / 2 < TARGET_S else 'misses'} it")
     print(f"  after: {_load()}")
+
+
+def _pool_batch(n, duration, out, chunk, kernel):
+    """``(wall s, CPU s)`` of a batch on a fresh local pool: the CPU time of this process and of the
+    pool's workers (counted when the pool has joined them: ``RUSAGE_CHILDREN``)."""
+    import resource
+
+    from strongarm.executors import PoolExecutor
+
+    def cpu():
+        c = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return time.process_time() + c.ru_utime + c.ru_stime
+
+    c0 = cpu()
+    with PoolExecutor() as ex:
+        t, _ = _batch(ex, n, duration, out, chunk=chunk, kernel=kernel)
+    return t, cpu() - c0
 
 
 def _warm(ex):

@@ -93,39 +93,60 @@ def growth(t: np.ndarray, s: np.ndarray, settle: float) -> tuple[float | None, f
     s = np.asarray(s, float)
     batch = s.ndim == 2
     S = s if batch else s[:, None]
+    A = np.abs(S)
+    finite = np.all(np.isfinite(A), axis=0)
+    rates, freqs = _growth_cols(t, S, settle, finite, np.max(np.where(finite[None, :], A, 0.0), axis=0))
+    if batch:
+        return rates, freqs
+    r, f = rates[0], freqs[0]
+    return (None if np.isnan(r) else float(r)), (None if np.isnan(f) else float(f))
+
+
+def _growth_cols(t, S, settle, finite, scale_s):
+    """:func:`growth` of the columns of ``S`` (``(T, N)``): ``(rates, freqs)`` arrays; ``finite``
+    per column, ``scale_s`` the peak ``|s|`` of each finite column (0 for the others)."""
     N = S.shape[1]
     m = _window(t, settle)
+    # the window is the times from its start on (t increases): a slice, so views, not copies
+    i0 = int(np.argmax(m)) if m.any() else t.size
+    m = slice(i0, None)
     tw = t[m]
     rates = np.full(N, np.nan)
     freqs = np.full(N, np.nan)
     if tw.size < 20:
-        return (None, None) if not batch else (rates, freqs)
-    finite = np.all(np.isfinite(S), axis=0)
+        return rates, freqs
     rates[~finite] = np.inf
-    Sf = np.where(finite[None, :], S, 0.0)
+    Sf = S if finite.all() else np.where(finite[None, :], S, 0.0)
     dfull = np.gradient(Sf, t, axis=0)
-    d = dfull[m]
-    scale_d = np.max(np.abs(dfull), axis=0)
-    scale_s = np.max(np.abs(Sf), axis=0)
+    afull = np.abs(dfull)
+    d, ad = dfull[m], afull[m]
+    scale_d = np.max(afull, axis=0)
     # a signal whose changes are round-off of its own size is constant
     const = scale_d * (t[-1] - t[0]) <= 1e-10 * scale_s
     floor = 1e-9 * scale_d  # round-off floor, relative to the derivative's scale over the run
-    amax = np.max(np.abs(d), axis=0)
+    amax = np.max(ad, axis=0)
     dead = finite & (const | (amax <= floor))
     rates[dead] = -np.inf
     ok = finite & ~dead
-    # oscillation: sign changes of the derivative above the floor (sub-sample interpolated)
-    live = np.abs(d) > floor[None, :]
-    sg = np.sign(d)
-    cross = (sg[1:] * sg[:-1] < 0) & live[1:] & live[:-1]
+    # oscillation: sign changes of the derivative above the floor (sub-sample interpolated); a
+    # live value is nonzero, so two live neighbours of opposite signs are a sign change
+    live = ad > floor[None, :]
+    neg = d < 0
+    cross = (neg[1:] != neg[:-1]) & live[1:] & live[:-1]
+    # the crossing times, column by column in time order (only where the signal crosses)
+    ii, jj = np.nonzero(cross)
+    order = np.argsort(jj, kind="stable")
+    ii, jj = ii[order], jj[order]
     with np.errstate(divide="ignore", invalid="ignore"):
-        tcr = tw[:-1, None] - d[:-1] * (tw[1:, None] - tw[:-1, None]) / (d[1:] - d[:-1])
-    count = np.count_nonzero(cross, axis=0)
-    first = np.where(cross.any(axis=0), np.argmax(cross, axis=0), 0)
-    last = np.where(cross.any(axis=0), cross.shape[0] - 1 - np.argmax(cross[::-1], axis=0), 0)
-    cols = np.arange(N)
-    with np.errstate(invalid="ignore"):  # columns without crossings hold NaN (unused)
-        half = np.where(count >= 3, (tcr[last, cols] - tcr[first, cols]) / np.maximum(count - 1, 1), np.nan)
+        tcr = tw[ii] - d[ii, jj] * (tw[ii + 1] - tw[ii]) / (d[ii + 1, jj] - d[ii, jj])
+    count = np.bincount(jj, minlength=N)
+    start = np.concatenate(([0], np.cumsum(count)[:-1]))
+    if tcr.size:  # the first and last crossing of each column (of another column where it has none: unused)
+        t_first, t_last = tcr[np.minimum(start, tcr.size - 1)], tcr[np.maximum(start + count - 1, 0)]
+    else:
+        t_first = t_last = np.zeros(N)
+    with np.errstate(invalid="ignore"):
+        half = np.where(count >= 3, (t_last - t_first) / np.maximum(count - 1, 1), np.nan)
     osc = ok & np.isfinite(half) & (half > 0)
     span = tw[-1] - tw[0]
     h = tw[1] - tw[0]
@@ -133,42 +154,92 @@ def growth(t: np.ndarray, s: np.ndarray, settle: float) -> tuple[float | None, f
     # least 4 samples per half period (else it may be an alias), and evenly spaced crossings
     # (several modes of similar decay beat: their crossings are irregular)
     # (a gap of several half periods is a crossing lost below the round-off floor: not counted)
-    for j in np.flatnonzero(osc):
-        gaps = np.diff(tcr[cross[:, j], j])
-        if gaps.size < 2:
-            continue
-        reg = gaps[gaps <= 1.5 * np.median(gaps)]
-        hp = float(np.mean(reg))
-        if reg.size >= max(2, gaps.size // 2) and np.std(reg) <= FREQ_REGULARITY * hp and hp >= 4 * h:
-            freqs[j] = np.pi / hp
-    # block length per sample: at least 1.5 periods (samples with equal lengths are done together)
+    _frequencies(tcr, start, count, osc, h, freqs)
+    # block length per sample: at least 1.5 periods
     per = np.where(osc, 2 * half, 0.0)
     blk = np.maximum(np.maximum(span / 40.0, 1.5 * per), 5 * h)
     Ls = np.maximum(1, np.round(blk / h).astype(int))
-    for L in np.unique(Ls[ok]):
-        sel = np.flatnonzero(ok & (Ls == L))
-        nb = tw.size // L
-        if nb < 4:
-            continue
-        env = np.abs(d[: nb * L, sel]).reshape(nb, L, sel.size).max(axis=1)
-        tc = tw[: nb * L].reshape(nb, L).mean(axis=1)
-        keep = env > (np.maximum(floor[sel], 1e-12 * amax[sel]) * 10.0)[None, :]
-        w = keep.astype(float)
-        n_k = w.sum(axis=0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ly = np.where(keep, np.log(np.where(keep, env, 1.0)), 0.0)
-            sx = (w * tc[:, None]).sum(axis=0)
-            sy = ly.sum(axis=0)
-            sxx = (w * tc[:, None] ** 2).sum(axis=0)
-            sxy = (ly * tc[:, None]).sum(axis=0)
-            slope = (n_k * sxy - sx * sy) / (n_k * sxx - sx * sx)
-        fit = n_k >= 4
-        rates[sel[fit]] = slope[fit]
-    if batch:
-        return rates, freqs
-    r, f = rates[0], freqs[0]
-    return (None if np.isnan(r) else float(r)), (None if np.isnan(f) else float(f))
+    _envelope_fit(tw, ad, Ls, ok, np.maximum(floor, 1e-12 * amax) * 10.0, rates)
+    return rates, freqs
 
+
+def _frequencies(tcr, start, count, osc, h, freqs) -> None:
+    """The oscillation frequency ``pi / mean(half period)`` of the columns ``osc`` into ``freqs``:
+    the half periods are the gaps between the column's crossing times ``tcr[start:start + count]``,
+    those longer than 1.5 x their median left out (crossings lost below the round-off floor);
+    reported when at least half the gaps (and 2) remain, they are even (standard deviation at most
+    ``FREQ_REGULARITY`` of the mean) and at least 4 recorded steps ``h`` long.
+
+    All columns at once: the medians from one sort of the columns' gaps (padded with inf), then
+    the columns with the same number of kept gaps form one ``(columns, gaps)`` array reduced along
+    its rows, so each column's mean and standard deviation are numpy's 1-D ones on its gaps, bit
+    for bit (the tests compare with each column on its own)."""
+    js = np.flatnonzero(osc & (count >= 3))
+    if not js.size:
+        return
+    ng = count[js] - 1
+    G = int(ng.max())
+    idx = start[js][:, None] + np.minimum(np.arange(G + 1)[None, :], ng[:, None])
+    gaps = np.diff(tcr[idx], axis=1)
+    gaps[np.arange(G)[None, :] >= ng[:, None]] = np.inf  # past a column's last gap
+    srt = np.sort(gaps, axis=1)
+    rows = np.arange(js.size)
+    hi = srt[rows, ng // 2]
+    # numpy's median: the middle value, or the mean of the two middle ones ((a + b) / 2)
+    med = np.where(ng % 2 == 1, hi, (srt[rows, np.maximum(ng // 2 - 1, 0)] + hi) / 2)
+    keep = gaps <= 1.5 * med[:, None]
+    kept = np.count_nonzero(keep, axis=1)
+    enough = kept >= np.maximum(2, ng // 2)
+    for r in np.unique(kept[enough]):
+        sel = np.flatnonzero(enough & (kept == r))
+        reg = gaps[sel][keep[sel]].reshape(sel.size, r)
+        hp = np.mean(reg, axis=1)
+        ok = (np.std(reg, axis=1) <= FREQ_REGULARITY * hp) & (hp >= 4 * h)
+        freqs[js[sel[ok]]] = np.pi / hp[ok]
+
+def _envelope_fit(tw, ad, Ls, ok, thr, rates) -> None:
+    """The growth rate of the columns ``ok`` of ``|ds/dt|`` (``ad``, ``(T, N)`` on the window's
+    times ``tw``) into ``rates``: the envelope is the maximum over consecutive blocks of ``Ls[j]``
+    samples (at least 4 blocks), the blocks above ``thr[j]`` kept (at least 4), and ``log`` of the
+    envelope fitted by a straight line in the block's mean time (least squares; its slope, 1/s).
+
+    All columns at once, whatever their block lengths: the block maxima of every column by one
+    ``maximum.reduceat`` over the columns laid end to end, and the least-squares sums over a
+    ``(blocks, columns)`` array (zeros past a column's last block), accumulated block after block
+    (``cumsum``: the same order for every column, alone or in any batch)."""
+    T = tw.size
+    cols = np.flatnonzero(ok & (T // np.maximum(Ls, 1) >= 4))
+    if not cols.size:
+        return
+    L = Ls[cols]
+    nb = T // L
+    nbmax = int(nb.max())
+    A = np.empty(cols.size * T + 1)  # the columns end to end, and one spare value (a tail's start)
+    A[:-1] = ad[:, cols].T.ravel()
+    A[-1] = 0.0
+    k = np.repeat(np.arange(cols.size), nb + 1)  # each column's block starts, then its tail's start
+    b = np.arange(k.size) - np.repeat(np.cumsum(nb + 1) - (nb + 1), nb + 1)
+    red = np.maximum.reduceat(A, k * T + b * L[k])
+    inside = b < nb[k]
+    present = np.arange(nbmax)[:, None] < nb[None, :]  # (blocks, columns)
+    env = np.zeros((nbmax, cols.size))
+    env.T[present.T] = red[inside]
+    tc = np.zeros((nbmax, cols.size))
+    for Lu in np.unique(L):
+        n = T // Lu
+        tc[:n, L == Lu] = tw[: n * Lu].reshape(n, Lu).mean(axis=1)[:, None]
+    keep = present & (env > thr[cols][None, :])
+    w = keep.astype(float)
+    n_k = w.sum(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ly = np.where(keep, np.log(np.where(keep, env, 1.0)), 0.0)
+        sx = np.cumsum(w * tc, axis=0)[-1]
+        sy = np.cumsum(ly, axis=0)[-1]
+        sxx = np.cumsum(w * tc ** 2, axis=0)[-1]
+        sxy = np.cumsum(ly * tc, axis=0)[-1]
+        slope = (n_k * sxy - sx * sy) / (n_k * sxx - sx * sx)
+    fit = n_k >= 4
+    rates[cols[fit]] = slope[fit]
 
 def _oscillates(t, v, settle) -> bool:
     """The derivative of ``v`` changes sign at least three times after the inputs settle."""
@@ -423,35 +494,135 @@ def _cross_check(out: dict, span: float, how: str, ref: Reference | None, no_ref
 def summarize_batch(result, bound_growth: float = 1e-3) -> dict:
     """Columns of per-sample summaries for a batch (arrays of length N); each sample is
     judged by its run exactly as a single run is before the cross-check with the rightmost
-    root (``bounded`` is 1, 0, or NaN when undecided); batches are not cross-checked."""
+    root (``bounded`` is 1, 0, or NaN when undecided); batches are not cross-checked.  The
+    verdicts of all samples are formed at once (:func:`_verdicts`, the logic of :func:`_verdict`
+    on columns)."""
     t = result.t
     cols: dict[str, np.ndarray] = {}
     N = next(iter(result.signals.values())).shape[1]
+    finite, peak, absv = {}, {}, {}
     for name, v in result.signals.items():
-        with np.errstate(invalid="ignore"):
-            i = np.argmax(np.abs(np.nan_to_num(v, nan=0.0, posinf=0.0, neginf=0.0)), axis=0)
+        A = np.abs(v)  # the peak of the finite values (non-finite ones count as 0)
+        bad = ~np.isfinite(A)
+        finite[name] = ~bad.any(axis=0)
+        if not finite[name].all():
+            A[bad] = 0.0
+        i = np.argmax(A, axis=0)
+        absv[name], peak[name] = A, A[i, np.arange(N)]
         cols[f"{name}_peak"] = v[i, np.arange(N)]
         cols[f"{name}_final"] = v[-1]
     per = {}
     for name in GROWTH_SIGNALS:
         if name in result.signals:
-            per[name] = growth(t, result.signals[name], result.settle_time)
-    bounded = np.full(N, np.nan)
-    rate = np.full(N, np.nan)
-    freq = np.full(N, np.nan)
-    for j in range(N):
-        sig = {k: v[:, j] for k, v in result.signals.items()}
-        rates = {k: (None if np.isnan(per[k][0][j]) else float(per[k][0][j])) for k in per if np.any(sig[k])}
-        verdict, r, best, _, _, _ = _verdict(t, sig, result.settle_time, rates, bound_growth,
-                                             getattr(result, "input_period", None))
-        bounded[j] = np.nan if verdict is None else float(verdict)
-        if r is not None:
-            rate[j] = r
-        if best is not None:
-            freq[j] = per[best][1][j]
+            scale = np.where(finite[name], peak[name], 0.0)
+            per[name] = _growth_cols(t, result.signals[name], result.settle_time, finite[name], scale)
+    bounded, rate, freq = _verdicts(t, result.signals, result.settle_time, per, bound_growth,
+                                    getattr(result, "input_period", None), (finite, peak, absv))
     cols["growth_rate_per_s"] = rate
     cols["oscillation_frequency_rad_s"] = freq
     cols["bounded"] = bounded
     if "f_eh" in result.signals and "f_en" in result.signals:
         cols["steady_ratio_f_en_f_eh"] = _steady_ratio(t, result.signals["f_eh"], result.signals["f_en"])
     return cols
+
+
+def _verdicts(t, signals, settle, per, bound_growth, period=None, known=None):
+    """:func:`_verdict` of every sample of a batch at once: ``(bounded, rate, freq)`` arrays
+    (``bounded`` 1, 0 or NaN when undecided; ``rate`` and ``freq`` NaN where :func:`_verdict`
+    gives None).  ``signals``: name -> ``(T, N)``; ``per``: growth signal -> ``(rates, freqs)``
+    of :func:`growth` (NaN where undetermined).
+
+    The branches are :func:`_verdict`'s, in its order, each on a mask of the samples still
+    undecided: non-finite values, divergence (1000x) of a dynamic signal, every signal settled,
+    the forced response (the inputs still changing near the end), then the growth rate of the
+    fastest-growing signal (the first in ``GROWTH_SIGNALS`` order among equals), decided where
+    the window holds ``K_TC`` time constants.  A dynamic signal is one that is not identically
+    zero and whose rate is not ``-inf``.  ``known``: ``(finite, peak, absv)`` of each signal
+    if already computed (finite columns, peak ``|s|`` with non-finite values as 0, ``|s|`` so)."""
+    N = next(iter(signals.values())).shape[1]
+    bounded, rate, freq = np.full(N, np.nan), np.full(N, np.nan), np.full(N, np.nan)
+    if known is None:
+        known = ({}, {}, {})
+        for k, v in signals.items():
+            A = np.abs(v)
+            bad = ~np.isfinite(A)
+            known[0][k] = ~bad.any(axis=0)
+            A[bad] = 0.0
+            known[1][k], known[2][k] = np.max(A, axis=0), A
+    fin, peak, absv = known
+    todo = np.ones(N, bool)
+    for k in signals:
+        todo &= fin[k]
+    bounded[~todo] = 0.0  # divergence: non-finite values
+    names = list(per)
+    R = {k: per[k][0] for k in names}
+    # (np.any(v) of a finite column: its peak |v| > 0; non-finite columns are decided above)
+    dyn = {k: (peak[k] > 0) & ~(R[k] == -math.inf) for k in names}
+    n_dyn = np.zeros(N, int)
+    div = np.zeros(N, bool)
+    for k in names:
+        n_dyn += dyn[k]
+        div |= dyn[k] & _diverges_cols(t, absv[k])
+    bounded[todo & div] = 0.0
+    todo &= ~div
+    settled = todo & (n_dyn == 0)
+    bounded[settled] = 1.0
+    todo &= ~settled
+    if not math.isfinite(settle) or settle > 0.8 * t[-1]:
+        bounded[todo] = _forced_cols(t, {k: signals[k] for k in names}, dyn, period)[todo]
+        return bounded, rate, freq
+    n_known = np.zeros(N, int)
+    best, r = np.full(N, -1), np.full(N, -math.inf)
+    for i, k in enumerate(names):
+        known = dyn[k] & np.isfinite(R[k])
+        n_known += known
+        better = known & ((best < 0) | (R[k] > r))  # strictly greater: the first of equals stays (max())
+        best[better] = i
+        r[better] = R[k][better]
+    has = todo & (n_known > 0)  # else undecided: no growth rate could be estimated
+    span = window_span(t, settle)
+    decide = has & ((r >= bound_growth) | (n_known == n_dyn)) & (np.abs(r) * span >= K_TC)
+    bounded[decide] = (r[decide] < bound_growth).astype(float)
+    rate[has] = r[has]
+    for i, k in enumerate(names):
+        m = has & (best == i)
+        freq[m] = per[k][1][m]
+    return bounded, rate, freq
+
+
+def _diverges_cols(t, A) -> np.ndarray:
+    """:func:`_diverges` of every column of ``|v|`` (``A``, ``(T, N)``)."""
+    n = len(t)
+    q = max(1, n // 4)
+    a = np.max(A[: n - q], axis=0) if n - q > 0 else np.zeros(A.shape[1])
+    b = np.max(A[n - q :], axis=0)
+    return (a > 0) & (b > 1e3 * a)
+
+
+def _forced_cols(t, signals, dyn, period) -> np.ndarray:
+    """:func:`_forced_verdict` of every column (1, 0 or NaN): ``signals`` name -> ``(T, N)``, of
+    which each sample judges those where ``dyn[name]`` (its dynamic signals)."""
+    N = next(iter(signals.values())).shape[1]
+    out = np.full(N, np.nan)
+    n = len(t)
+    q = n // 4
+    if q < 10:
+        return out
+    grows = np.zeros(N, bool)
+    for k, v in signals.items():
+        a = np.max(np.abs(v[n - 2 * q : n - q]), axis=0)
+        b = np.max(np.abs(v[n - q :]), axis=0)
+        grows |= dyn[k] & (a > 0) & (b >= 1.5 * a)
+    out[grows] = 0.0
+    if period is None or t[-1] < 3 * period:
+        return out
+    h = t[1] - t[0]
+    m = int(round(period / h))
+    if m < 4 or 2 * m >= n:
+        return out
+    differs = np.zeros(N, bool)
+    for k, v in signals.items():
+        scale = np.max(np.abs(v[n - 2 * m :]), axis=0)
+        differs |= dyn[k] & (scale > 0) & (np.max(np.abs(v[n - m :] - v[n - 2 * m : n - m]), axis=0) > 1e-3 * scale)
+    out[~grows & ~differs] = 1.0
+    return out
