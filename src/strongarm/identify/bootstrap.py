@@ -70,7 +70,7 @@ def bootstrap(result: FitResult, n: int = 100, seed: int = 0) -> BootstrapResult
         d = FrequencyData(w=data.w[good], H=H[good], coherence=coh[good], std=std[good], source=data.source,
                           n_avg=ns, segments=seg.subset(good))
         try:
-            r = fit(model, d, fixed=fixed, n_starts=1, starts=start, residual=result.residual)
+            r = fit(model, d, fixed=fixed, n_starts=1, starts=start, residual=result.residual, profile="never")
         except InputError:
             continue
         ok += 1
@@ -93,6 +93,8 @@ def apply_bootstrap(result: FitResult, boot: BootstrapResult) -> FitResult:
                                   p.fixed, p.at_bound, "bootstrap")
         else:
             params[k] = p
-    notes = list(result.notes) + [f"intervals: bootstrap over segments ({boot.replicates} refits of "
+    # the Jacobian / profile interval notes describe the intervals replaced here
+    notes = [n for n in result.notes if not n.startswith(("intervals: ", "one-sided interval: "))]
+    notes += [f"intervals: bootstrap over segments ({boot.replicates} refits of "
                                   f"{boot.segments} resampled segments, percentile method)"]
-    return replace(result, parameters=params, notes=notes)
+    return replace(result, parameters=params, notes=notes, profile=None)

@@ -61,6 +61,10 @@ def add_parser(subparsers):
     p.add_argument("--bootstrap", default="auto", metavar="N|auto|0",
                    help="intervals by resampling segments (time series): N refits; auto = 100 when parameters "
                         "correlate beyond 0.95; 0 = never")
+    p.add_argument("--profile", default="auto", choices=["auto", "always", "never"],
+                   help="profile-likelihood intervals: auto (default) checks every linearised interval and "
+                        "profiles the doubtful ones; always profiles every free parameter; never keeps the "
+                        "Jacobian ones")
     p.add_argument("--select-order", action="store_true",
                    help="tf:NZ/NP: fit every order up to NP poles and choose by BIC (reports the table)")
     p.add_argument("--time-domain", action="store_true",
@@ -189,8 +193,10 @@ def identify_one(path, args, cfg=None, fixed=None):
         extras["selection"] = sel
         name = f"tf:{sel.chosen[0]}/{sel.chosen[1]}"
     model = make_model(name, freq, delay=args.delay, delay_max=args.delay_max, cfg=cfg)
+    # --time-domain replaces the spectral fit's intervals by its own: no profile of the spectral fit then
+    prof_mode = "never" if getattr(args, "time_domain", False) else getattr(args, "profile", "auto")
     result = fit(model, freq, fixed=fixed, n_starts=args.starts, seed=args.seed, residual=args.residual,
-                 n_samples=n_samples)
+                 n_samples=n_samples, profile=prof_mode)
     if args.model.startswith("tf:"):
         from .order import select_order as _sel
 
@@ -271,6 +277,13 @@ def result_to_json(result, extras=None) -> dict:
     params = {k: {"value": p.value, "ci95": [p.ci95[0], p.ci95[1]], "unit": p.unit, "std": p.std,
                   "fixed": p.fixed, "at_bound": p.at_bound, "interval": p.interval}
               for k, p in result.parameters.items()}
+    prof = getattr(result, "profile", None)
+    if prof is not None:
+        for k, iv in prof.intervals.items():
+            params[k]["profile"] = {"end_kind": [iv.lo.kind, iv.hi.kind],
+                                    "linearised_ci95": [iv.lo.linear, iv.hi.linear],
+                                    "dchi2_at_linearised_ends": [iv.lo.dchi2_linear, iv.hi.dchi2_linear],
+                                    "refits": iv.refits}
     time_domain = result.time_vaf_pct is not None
     d = {
         "model": result.model,
@@ -293,6 +306,9 @@ def result_to_json(result, extras=None) -> dict:
         "whiteness": {"lags": result.whiteness.lags, "ljung_box_q": result.whiteness.statistic,
                       "p_value": result.whiteness.p_value, "white": result.whiteness.white},
         "correlation": {"parameters": result.free, "matrix": result.correlation.tolist()},
+        "ci_method": {k: result.parameters[k].interval for k in result.free},
+        "profile": None if prof is None else {"mode": prof.mode, "threshold_dchi2": prof.q2, "noise_variance": prof.s2,
+                                              "refits": prof.refits, "nfev": prof.nfev},
         "starts": result.starts,
         "starts_at_best": result.starts_at_best,
         "notes": list(result.notes),
@@ -312,10 +328,10 @@ def _text(result, extras) -> str:
     lines = [f"strongarm identify: {result.model} ({result.block or 'black box'}) from {result.data.source}",
              f"  {result.n_bins} bins" + (f" from {result.n_samples} samples" if result.n_samples else "")
              + f"; {result.starts} starts, {result.starts_at_best} at the best fit",
-             f"  {'parameter':<12} {'value':>12} {'95 % interval':>29}  unit"]
+             f"  {'parameter':<12} {'value':>12} {'95 % interval':>29}  unit  (interval)"]
     for k, p in result.parameters.items():
         ci = "fixed" if p.fixed else f"[{p.ci95[0]:.6g}, {p.ci95[1]:.6g}]"
-        lines.append(f"  {k:<12} {p.value:>12.6g} {ci:>29}  {p.unit}" + ("  (bootstrap)" if p.interval == "bootstrap" else ""))
+        lines.append(f"  {k:<12} {p.value:>12.6g} {ci:>29}  {p.unit}" + ("" if p.fixed else f"  ({p.interval})"))
     lines.append(f"  frequency response: VAF {result.vaf_pct:.2f} %, NRMSE {result.nrmse:.4g}, whiteness p = "
                  f"{result.whiteness.p_value:.3g}")
     cmp = extras.get("comparison")

@@ -21,9 +21,15 @@ Covariance: ``C = s^2 (J^T J)^-1`` from the Jacobian ``J`` at the solution (in
 the fitted coordinates), with ``s^2 = 1`` when the std of each bin is known
 (``sigma = "absolute"``) and ``s^2 = RSS / (2N - p)`` otherwise
 (``"scaled"``; then the interval uses Student's t with ``2N - p`` degrees of
-freedom).  The intervals are only as good as the linearisation: where
-parameters correlate strongly (a gain against a delay) the bootstrap over
-segments (:mod:`strongarm.identify.bootstrap`) gives intervals that do not rely on it.
+freedom).  These intervals are only as good as the linearisation: where
+parameters correlate strongly (a gain against a delay) it fails, and :func:`fit`
+checks it by the profile likelihood (:mod:`strongarm.identify.profile`,
+``profile="auto"``): the re-optimised residual at both linearised ends of every
+free parameter, and the profile interval (found by root-finding) for each
+parameter whose correlation exceeds 0.95 or whose linearised ends are off the
+chi^2 threshold.  The bootstrap over segments
+(:mod:`strongarm.identify.bootstrap`) is the other interval that does not rely on
+the linearisation.
 """
 
 from __future__ import annotations
@@ -63,7 +69,10 @@ class Parameter:
     at_bound : bool
         The estimate sits on a bound of its domain (the interval is then one-sided at best).
     interval : str
-        How ``ci95`` was obtained: ``"jacobian"``, ``"jacobian (log)"``, ``"bootstrap"`` or ``"fixed"``.
+        How ``ci95`` was obtained: ``"jacobian"``, ``"jacobian (log)"``, ``"one-sided"`` (Jacobian, on a
+        bound), ``"not identified"``, ``"profile"``, ``"profile (one-sided)"``,
+        ``"jacobian (profile-checked)"`` (:mod:`strongarm.identify.profile`), ``"bootstrap"`` or
+        ``"fixed"``.
     """
 
     name: str
@@ -110,6 +119,8 @@ class FitResult:
     starts, starts_at_best : int
         Starts run, and how many ended at the best cost.
     notes : list of str
+    profile : ProfileResult or None
+        The profile-likelihood check of the intervals (:mod:`strongarm.identify.profile`), when run.
     """
 
     model: str
@@ -139,6 +150,7 @@ class FitResult:
     weights: np.ndarray | None = None
     time_vaf_pct: float | None = None
     time_nrmse: float | None = None
+    profile: object | None = None
 
     def values(self) -> dict:
         """``{name: value}`` of every parameter."""
@@ -316,7 +328,7 @@ def _perturb(rng, model, tr, theta0):
 
 def fit(model: Model, data: FrequencyData, fixed: dict | None = None, n_starts: int = 4, seed: int = 0,
         residual: str = "complex", starts: list | None = None, absolute: bool | None = None,
-        n_samples: int | None = None, method: str = "dogbox") -> FitResult:
+        n_samples: int | None = None, method: str = "dogbox", profile: str = "auto") -> FitResult:
     """Fit ``model`` to ``data`` (see the module docstring).
 
     Parameters
@@ -341,7 +353,44 @@ def fit(model: Model, data: FrequencyData, fixed: dict | None = None, n_starts: 
         :func:`scipy.optimize.least_squares` method with bounds: ``"dogbox"`` (default: it
         converges in far fewer evaluations than ``"trf"`` on the ill-conditioned valleys of
         the delay models) or ``"trf"``.
+    profile : str
+        ``"auto"`` (default): check every linearised interval by the profile likelihood and
+        replace the doubtful ones by profile intervals; ``"always"``: profile intervals for
+        every free parameter; ``"never"``: the Jacobian intervals only (see
+        :mod:`strongarm.identify.profile`).  Skipped when the data are reproduced to rounding
+        error.  A re-optimisation of the profile that ends below the fit's minimum by more
+        than the interval threshold restarts the fit from there (once).
     """
+    if profile not in ("auto", "always", "never"):
+        raise InputError(f"must be auto, always or never, got {profile!r}", "--profile")
+    r = _fit(model, data, fixed, n_starts, seed, residual, starts, absolute, n_samples, method)
+    if profile == "never" or r.dof <= 0 or r.cost <= 1e-20 * max(float(np.sum(np.abs(r.weights * data.H) ** 2)),
+                                                                  1e-300):
+        return r
+    from .profile import apply_profile, profile as _profile
+
+    prof = _profile(r, mode=profile)
+    if prof.lower_p is not None and prof.lower_by <= prof.threshold:
+        # a lower point inside the interval's threshold: the estimate is within the confidence region of
+        # that minimum, and the intervals (relative to the higher minimum) are wider, not narrower
+        prof.notes.append(f"the profile found a residual {prof.lower_by:.4g} below the fit's minimum (less than the "
+                          f"interval threshold {prof.threshold:.4g}): the minimum is not unique at this noise; the "
+                          "intervals are relative to the reported fit, so they are conservative")
+    elif prof.lower_p is not None:
+        note = (f"the profile found a residual {prof.lower_by:.4g} below the first fit's minimum: refitted from "
+                "there (the first fit was in a local minimum)")
+        free_fixed = {k: v.value for k, v in r.parameters.items() if v.fixed}
+        r = _fit(model, data, free_fixed, 1, seed, residual, [prof.lower_p], absolute, n_samples, method)
+        r.notes.append(note)
+        prof = _profile(r, mode=profile)
+        if prof.lower_p is not None and prof.lower_by > prof.threshold:
+            prof.notes.append(f"the profile again found a residual {prof.lower_by:.4g} below the refitted minimum: the "
+                              "fit is not at its global minimum and the intervals are not reliable")
+    return apply_profile(r, prof)
+
+
+def _fit(model, data, fixed, n_starts, seed, residual, starts, absolute, n_samples, method) -> FitResult:
+    """The fit with Jacobian intervals (:func:`fit` without the profile)."""
     if residual not in ("complex", "log"):
         raise InputError(f"must be complex or log, got {residual!r}", "--residual")
     if not (isinstance(n_starts, int) and n_starts >= 1):
@@ -448,8 +497,9 @@ def fit(model: Model, data: FrequencyData, fixed: dict | None = None, n_starts: 
     big = np.argwhere(np.triu(np.abs(np.nan_to_num(corr)) > 0.95, 1))
     if big.size:
         pairs = ", ".join(f"{free_names[a]}~{free_names[b]} ({corr[a, b]:+.3f})" for a, b in big[:4])
-        notes.append(f"strongly correlated parameters: {pairs}; the Jacobian intervals rest on a linearisation "
-                     "(use --bootstrap N on time-series data for intervals that do not)")
+        notes.append(f"strongly correlated parameters: {pairs}; a linearised (Jacobian) interval is not reliable "
+                     "there (the profile likelihood or, on time-series data, --bootstrap N gives intervals that do "
+                     "not rest on the linearisation)")
     if abs_w and dof > 0 and cost / dof > 4.0:
         notes.append(f"chi^2/dof = {cost / dof:.3g} with the given std: the model does not explain the data to "
                      "within its noise (or the std is too small); the intervals are too narrow")

@@ -122,7 +122,7 @@ def select_order(data: FrequencyData, max_np: int, delay: bool = False, delay_ma
             if k >= m:
                 continue
             model = make_model(f"tf:{nz}/{npl}", est, delay=delay, delay_max=delay_max)
-            r = fit(model, est, n_starts=2, seed=seed)
+            r = fit(model, est, n_starts=2, seed=seed, profile="never")  # criteria only: no intervals needed
             z, p = tf_roots(r)
             aic, bic = _criteria(r.cost, m, k)
             rows.append(OrderRow(nz, npl, k, r.cost, aic, bic, _holdout(r, val), bool(np.all(p.real < 0))))
