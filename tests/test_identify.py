@@ -193,7 +193,9 @@ def test_reflex_delays_of_25_and_50_ms_are_told_apart():
     0.1-100 rad/s: the two fitted velocity-reflex delays d2 are within 10 % of their truth and have
     disjoint 95 % intervals.  (The position-reflex delay d1 is not resolved at this noise: the fit
     puts Gp on its bound 0, where K Gp e^{-s d1} vanishes and K takes its part; it says so in its
-    notes, and the intervals of that biased basin need not cover the truth.)"""
+    notes, and the intervals of that biased basin need not cover the truth.)  The intervals here are
+    the Jacobian ones (profile="never"): the profile of this 8-parameter, many-minima fit costs about
+    a minute (its d2 intervals are disjoint too); the profile is tested in test_identify_profile.py."""
     w = np.logspace(-1, 2, 200)
     rng = np.random.default_rng(11)
     cis = []
@@ -202,7 +204,7 @@ def test_reflex_delays_of_25_and_50_ms_are_told_apart():
         H0 = servo_reflex_response(p, w)
         std = 0.01 * np.abs(H0)
         r = fit(make_model("human.servo_reflex"), FrequencyData(w, H0 + _noise(rng, std, w.size), std=std),
-                fixed={"la": 0.35})
+                fixed={"la": 0.35}, profile="never")
         lo, hi = r.parameters["d2"].ci95
         assert r.parameters["d2"].value == pytest.approx(d, rel=0.1)
         assert any("bound" in n for n in r.notes) or lo <= d <= hi

@@ -238,3 +238,33 @@ def test_time_domain_refinement_from_the_cli(tmp_path, capsys):
     np.testing.assert_allclose(got, truth, rtol=1e-6)
     assert main(["identify", person(tmp_path), "--model", "human.flesh_muscle", "--time-domain"]) == 2
     assert "--time-domain" in capsys.readouterr().err
+
+
+def test_json_and_report_carry_the_profile_intervals(tmp_path, capsys):
+    """A strongly correlated servo-reflex recording (the chain test's first person): `--json` keeps
+    `ci95` as [lo, hi] and says per parameter which kind each interval is (`ci_method`, `interval`),
+    with the profile's end kinds and the Delta chi^2 at the linearised ends; `--profile never` gives
+    the Jacobian intervals; the text report names each interval's kind."""
+    from recordings import servo_frf_csv
+
+    f = tmp_path / "arm.csv"
+    servo_frf_csv(f, [0.1, 0.89, 4.0, 2.0, 0.3, 920.0, 0.35, 0.050, 0.040], np.random.default_rng(7))
+    fix = ["--fix", "la=0.35", "--fix", "J=0.1", "--fix", "Gv=0.3"]
+    assert main(["identify", str(f), "--model", "human.servo_reflex", *fix, "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert set(d["ci_method"]) == {"B", "K", "Gp", "E", "d1", "d2"}
+    K = d["parameters"]["K"]
+    assert d["ci_method"]["K"] == K["interval"] == "profile" and len(K["ci95"]) == 2
+    assert K["ci95"][0] <= 4.0 <= K["ci95"][1]
+    assert K["profile"]["end_kind"] == ["root", "root"]
+    thr = d["profile"]["threshold_dchi2"]  # the linearisation fails: its ends are far off the threshold
+    assert any(abs(x / thr - 1) > 0.5 for x in K["profile"]["dchi2_at_linearised_ends"]), K["profile"]
+    assert d["profile"]["mode"] == "auto" and d["profile"]["refits"] > 0
+    assert any(n.startswith("intervals: profile likelihood for") for n in d["notes"])
+    assert main(["identify", str(f), "--model", "human.servo_reflex", *fix, "--json", "--profile", "never"]) == 0
+    d0 = json.loads(capsys.readouterr().out)
+    assert d0["ci_method"]["K"] == "jacobian" and d0["profile"] is None
+    assert not d0["parameters"]["K"]["ci95"][0] <= 4.0 <= d0["parameters"]["K"]["ci95"][1]
+    assert main(["identify", str(f), "--model", "human.servo_reflex", *fix]) == 0
+    out = capsys.readouterr().out
+    assert any(line.split()[0] == "K" and line.endswith("(profile)") for line in out.splitlines() if line.strip())
