@@ -59,7 +59,10 @@ XTOL_REL = 1e-4
 MAX_WIDEN = 10
 #: evaluation budget of each re-optimisation, per re-optimised parameter (one that stops there is
 #: counted and said: its residual is too high, the interval may be too narrow)
-MAX_NFEV = 100
+MAX_NFEV = 50
+#: tolerances of each re-optimisation (least_squares ftol, xtol, gtol): the cost to ~1e-9 of itself,
+#: far below the threshold's XTOL_REL share when the residual is at its noise level
+INNER_TOL = 1e-9
 #: brentq iterations per end (at XTOL_REL it needs about 10)
 MAX_ROOT_ITER = 40
 #: ``auto``: profile a parameter whose correlation with another exceeds this ...
@@ -227,7 +230,7 @@ class _Profiler:
                     th0 = np.clip(th_near, tr2.lb, tr2.ub)
                 try:
                     sol = least_squares(fun, th0, jac=jac, bounds=(tr2.lb, tr2.ub), method="dogbox", x_scale="jac",
-                                        ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=MAX_NFEV * (self.others.size + 1))
+                                        ftol=INNER_TOL, xtol=INNER_TOL, gtol=INNER_TOL, max_nfev=MAX_NFEV * (self.others.size + 1))
                 except (np.linalg.LinAlgError, ModelError):
                     self.cache[u] = math.inf
                     return math.inf
