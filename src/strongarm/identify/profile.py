@@ -230,7 +230,8 @@ class _Profiler:
                     th0 = np.clip(th_near, tr2.lb, tr2.ub)
                 try:
                     sol = least_squares(fun, th0, jac=jac, bounds=(tr2.lb, tr2.ub), method="dogbox", x_scale="jac",
-                                        ftol=INNER_TOL, xtol=INNER_TOL, gtol=INNER_TOL, max_nfev=MAX_NFEV * (self.others.size + 1))
+                                        ftol=INNER_TOL, xtol=INNER_TOL, gtol=INNER_TOL,
+                                        max_nfev=MAX_NFEV * (self.others.size + 1))
                 except (np.linalg.LinAlgError, ModelError):
                     self.cache[u] = math.inf
                     return math.inf
@@ -408,8 +409,9 @@ def apply_profile(result: FitResult, prof: ProfileResult) -> FitResult:
         P = params[name]
         kind = iv.method
         if kind == "jacobian (profile-checked)":  # the Jacobian interval is kept: say it was checked
-            kind_p = P.interval[:-1] + ", profile-checked)" if P.interval.endswith(")") else P.interval + " (profile-checked)"
-            params[name] = replace(P, interval=kind_p)
+            checked = P.interval[:-1] + ", profile-checked)" if P.interval.endswith(")") \
+                else P.interval + " (profile-checked)"
+            params[name] = replace(P, interval=checked)
         else:
             params[name] = Parameter(P.name, P.value, iv.ci95, P.std, P.unit, P.fixed, P.at_bound, kind)
         d = ", ".join(f"{e.dchi2_linear:.3g}" for e in (iv.lo, iv.hi) if math.isfinite(e.dchi2_linear))
