@@ -333,3 +333,31 @@ def test_still_forced_stable_run_is_not_called_unbounded():
     assert s["bounded"] is not False
     # periodic forcing with three periods: a periodic steady state is recognised
     assert simulate_config(load_example("kazerooni1990"), duration=10.0).summary["bounded"] is True
+
+
+@pytest.mark.parametrize("engine_name", ["python", "native-single", "native"])
+def test_delays_of_one_to_three_steps_read_only_stored_history(engine_name):
+    """A reflex delay of 1.5 and 2.5 steps: the interpolation stencil once reached the step being
+    computed and read its history slot before it was stored (about 10 % off at d = 1.5 dt).  Every
+    engine, and the lane kernel in a batch, must agree with a run at an eighth of the step (whose
+    taps all lie in the past) to the RK4 accuracy at these rates (halving dt divides the error by 16)."""
+    from strongarm.sim.batch import run_batch
+
+    sets = ["human.d1=0.0015", "human.d2=0.0025"]
+    cfg = load_example("gadi2013", sets=sets)
+    m = build_sim_model(build_system(cfg))
+    h = parse_spec("smooth:to=0.5,t0=0.2,t1=1")
+    ref = simulate(m, h, duration=2.0, dt=1.25e-4, engine="python")
+    run = simulate(m, h, duration=2.0, dt=1e-3, engine=engine_name)
+    for k in ref.signals:
+        assert _maxrel(run.signals[k], ref.signals[k][::8]) < 1e-7, k  # 9e-9 measured; 5.5e-4 before
+    if engine_name == "native":
+        # eight lanes of one group, the delays spread over 1..3 steps
+        res = run_batch(cfg, 8, ["human.d1=0.001:0.003", "human.d2=0.001:0.003"], seed=2, duration=2.0, dt=1e-3,
+                        record_every=1)
+        for i in (0, 7):
+            c = cfg.with_value("human.d1", float(res.parameters["human.d1"][i])).with_value(
+                "human.d2", float(res.parameters["human.d2"][i]))
+            fine = simulate_config(c, duration=2.0, dt=1.25e-4).summary
+            assert res.columns["f_eh_final"][i] == pytest.approx(fine["signals"]["f_eh"]["final"], rel=1e-5)
+            assert res.columns["y_e_peak"][i] == pytest.approx(fine["signals"]["y_e"]["peak"], rel=1e-5)

@@ -132,6 +132,35 @@ static double *zalloc(int count, void **list, int *nlist) {
     return p;
 }
 
+/* The delayed values of stages st0 .. st1-1 at this step (offsets 0, dt/2, dt): cubic Lagrange on
+ * the four stored samples dstart.. of each delayed signal, clamped to [0, step].  The engine's taps
+ * for stage 0 end a step back; those of stages 1 and 2 may end at this step, so they are read after
+ * this step's signal is stored. */
+static void sk_delayed(const double *hist, const int *dstart, const double *dw, int nD, long step, long row,
+                       int ring, long Lbuf, int st0, int st1, double *const *Sds) {
+    for (int st = st0; st < st1; ++st) {
+        for (int j = 0; j < nD; ++j) {
+            int start = dstart[st * nD + j];
+            const double *w = dw + (st * nD + j) * 4;
+            double acc = 0.0;
+            for (int q = 0; q < 4; ++q) {
+                long idx = step + start + q;
+                if (idx < 0) idx = 0;
+                if (idx > step) idx = step;
+                long r;
+                if (ring) {
+                    r = row - (step - idx);
+                    if (r < 0) r += Lbuf;
+                } else {
+                    r = idx % Lbuf;
+                }
+                acc += hist[r * nD + j] * w[q];
+            }
+            Sds[st][j] = acc;
+        }
+    }
+}
+
 int sk_run(const sk_problem *P, int i0, int i1, double dt) {
     int n = P->n, nS = P->nS, nD = P->nD, nc = P->nc, nd = P->nd, nm = P->nm;
     void *mem[32];
@@ -183,29 +212,10 @@ int sk_run(const sk_problem *P, int i0, int i1, double dt) {
         int row = 0; /* step % Lbuf */
         for (int step = 0; step <= P->steps; ++step, row = (row + 1 == P->Lbuf) ? 0 : row + 1) {
             const double *Rk0 = P->R + (long)(2 * step) * nK;
-            /* delayed values at the three stage offsets */
+            /* delayed values at the three stage offsets: stage 0 now (its taps end a step
+             * back), stages 1 and 2 once this step's signal is stored (theirs may end at it) */
             double *Sds[3] = {Sd1, Sd2, Sd3};
-            for (int st = 0; st < 3; ++st) {
-                for (int j = 0; j < nD; ++j) {
-                    int start = dstart[st * nD + j];
-                    const double *w = dw + (st * nD + j) * 4;
-                    double acc = 0.0;
-                    for (int q = 0; q < 4; ++q) {
-                        long idx = (long)step + start + q;
-                        if (idx < 0) idx = 0;
-                        if (idx > step) idx = step;
-                        long r;
-                        if (ring) {
-                            r = row - (step - idx);
-                            if (r < 0) r += P->Lbuf;
-                        } else {
-                            r = idx % P->Lbuf;
-                        }
-                        acc += hist[r * nD + j] * w[q];
-                    }
-                    Sds[st][j] = acc;
-                }
-            }
+            sk_delayed(hist, dstart, dw, nD, step, row, ring, P->Lbuf, 0, 1, Sds);
             if (P->digital && step % P->ratio == 0) {
                 double uu;
                 evaluate(P, &M, x, xc, Sd1, Rk0, u, u_prev, have_prev, dt, St, k1, kc1, &uu, meas, 1);
@@ -237,6 +247,7 @@ int sk_run(const sk_problem *P, int i0, int i1, double dt) {
                 have_prev = 1;
             }
             for (int j = 0; j < nD; ++j) hist[(long)row * nD + j] = S[P->cidx[j]];
+            sk_delayed(hist, dstart, dw, nD, step, row, ring, P->Lbuf, 1, 3, Sds);
             if (step % P->record_every == 0 && k_out < P->T_out) {
                 double *o = P->out + ((long)k_out * P->N + s) * P->nrec;
                 for (int j = 0; j < P->nrec; ++j) o[j] = P->rec_cmd[j] ? ucur : S[P->rec_idx[j]];

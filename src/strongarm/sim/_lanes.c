@@ -217,6 +217,54 @@ HOT void evaluate_v(const sk_problem *P, const lane_mats *M, const double *x, co
     LANE u_out[l] = u[l];
 }
 
+/* The delayed values of stages st0 .. st1-1 of every lane at this step, as sk_delayed: with
+ * `fast` (every tap in the past, no clamping) from rows base .. base + 3 of the doubled ring,
+ * base = row + start wrapped once (the rows sk_run reads, the same sums) */
+HOT void lanes_delayed(const double *hist, const int *dsl, const double *dwl, int nD, long step, long row,
+                       long Lbuf, long hstride, int fast, const int *ring, double *const *Sds, int st0, int st1) {
+    if (fast) {
+        for (int st = st0; st < st1; ++st)
+            for (int j = 0; j < nD; ++j) {
+                const int *start = dsl + (st * nD + j) * W;
+                const double *w = dwl + (long)(st * nD + j) * 4 * W;
+                LANE {
+                    long base = row + start[l];
+                    if (base < 0) base += Lbuf;
+                    const double *h = hist + (base * nD + j) * W + l;
+                    double acc = 0.0;
+                    acc += h[0] * w[l];
+                    acc += h[hstride] * w[W + l];
+                    acc += h[2 * hstride] * w[2 * W + l];
+                    acc += h[3 * hstride] * w[3 * W + l];
+                    Sds[st][j * W + l] = acc;
+                }
+            }
+    } else {
+        for (int st = st0; st < st1; ++st)
+            for (int j = 0; j < nD; ++j) {
+                const int *start = dsl + (st * nD + j) * W;
+                const double *w = dwl + (long)(st * nD + j) * 4 * W;
+                LANE {
+                    double acc = 0.0;
+                    for (int q = 0; q < 4; ++q) {
+                        long idx = step + start[l] + q;
+                        if (idx < 0) idx = 0;
+                        if (idx > step) idx = step;
+                        long r;
+                        if (ring[l]) {
+                            r = row - (step - idx);
+                            if (r < 0) r += Lbuf;
+                        } else {
+                            r = idx % Lbuf;
+                        }
+                        acc += hist[(r * nD + j) * W + l] * w[q * W + l];
+                    }
+                    Sds[st][j * W + l] = acc;
+                }
+            }
+    }
+}
+
 static void *lalloc(size_t count, size_t size, void **list, int *nlist) {
     void *p = calloc(count > 0 ? count : 1, size);
     list[(*nlist)++] = p;
@@ -307,49 +355,10 @@ SK_CLONES int sk_run_lanes(const sk_problem *P, int i0, int i1, double dt) {
         double *Sds[3] = {Sd1, Sd2, Sd3};
         for (int step = 0; step <= P->steps; ++step, row = (row + 1 == Lbuf) ? 0 : row + 1) {
             const double *Rk0 = P->R + (long)(2 * step) * nK;
-            if (fast && step + minstart >= 0) {
-                /* every tap lies in the past (no clamping): rows base .. base + 3 of the doubled
-                 * ring, base = row + start wrapped once (the rows sk_run reads, the same sums) */
-                for (int st = 0; st < 3; ++st)
-                    for (int j = 0; j < nD; ++j) {
-                        const int *start = dsl + (st * nD + j) * W;
-                        const double *w = dwl + (long)(st * nD + j) * 4 * W;
-                        LANE {
-                            long base = row + start[l];
-                            if (base < 0) base += Lbuf;
-                            const double *h = hist + (base * nD + j) * W + l;
-                            double acc = 0.0;
-                            acc += h[0] * w[l];
-                            acc += h[hstride] * w[W + l];
-                            acc += h[2 * hstride] * w[2 * W + l];
-                            acc += h[3 * hstride] * w[3 * W + l];
-                            Sds[st][j * W + l] = acc;
-                        }
-                    }
-            } else {
-                for (int st = 0; st < 3; ++st)
-                    for (int j = 0; j < nD; ++j) {
-                        const int *start = dsl + (st * nD + j) * W;
-                        const double *w = dwl + (long)(st * nD + j) * 4 * W;
-                        LANE {
-                            double acc = 0.0;
-                            for (int q = 0; q < 4; ++q) {
-                                long idx = (long)step + start[l] + q;
-                                if (idx < 0) idx = 0;
-                                if (idx > step) idx = step;
-                                long r;
-                                if (ring[l]) {
-                                    r = row - (step - idx);
-                                    if (r < 0) r += Lbuf;
-                                } else {
-                                    r = idx % Lbuf;
-                                }
-                                acc += hist[(r * nD + j) * W + l] * w[q * W + l];
-                            }
-                            Sds[st][j * W + l] = acc;
-                        }
-                    }
-            }
+            /* stage 0 now (its taps end a step back); stages 1 and 2 once this step's signal is
+             * stored (theirs may end at it), as sk_run */
+            int fastnow = fast && step + minstart >= 0;
+            lanes_delayed(hist, dsl, dwl, nD, step, row, Lbuf, hstride, fastnow, ring, Sds, 0, 1);
             if (P->digital && step % P->ratio == 0) {
                 evaluate_v(P, &M, x, xc, Sd1, Rk0, u, u_prev, have_prev, dt, St, k1, kc1, uu, meas, 1);
                 for (int j = 0; j < nm; ++j) LANE dm[j * W + l] = St[P->meas_idx[j] * W + l];
@@ -383,6 +392,7 @@ SK_CLONES int sk_run_lanes(const sk_problem *P, int i0, int i1, double dt) {
             }
             for (int j = 0; j < nD; ++j)
                 LANE hist[(row * nD + j) * W + l] = hist[((row + Lbuf) * nD + j) * W + l] = S[P->cidx[j] * W + l];
+            lanes_delayed(hist, dsl, dwl, nD, step, row, Lbuf, hstride, fastnow, ring, Sds, 1, 3);
             if (step % P->record_every == 0 && k_out < P->T_out) {
                 LANE if (alive[l]) {
                     double *o = P->out + ((long)k_out * P->N + g + l) * P->nrec;

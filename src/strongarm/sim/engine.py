@@ -4,9 +4,12 @@ Integration (``method = "rk4"``): classical fourth-order Runge-Kutta with
 step ``dt``.  Within a step the controller command is held (a digital
 controller updates at multiples of ``Ts``, which must be a multiple of
 ``dt``); external inputs are evaluated at the stage times; delayed signals
-are read from the stored history by cubic Lagrange interpolation on the four
-nearest stored points (fourth-order accurate), which requires every positive
-delay to be at least ``dt``.  Stated accuracy: halving ``dt`` changes every
+are read from the stored history by cubic Lagrange interpolation on four
+stored points around ``t - tau`` (fourth-order accurate), which requires every
+positive delay to be at least ``dt``: the delayed values of a step's first
+stage come from earlier steps only, those of its later stages (``t + dt/2``,
+``t + dt``) are read once the step's own signal is stored, so a delay between
+``dt`` and ``3 dt`` interpolates and never reads a slot not yet written.  Stated accuracy: halving ``dt`` changes every
 recorded signal by less than ``(dt |lambda|max)^4 / 50`` of its peak, where
 ``|lambda|max`` is the largest eigenvalue magnitude of the delay-free part
 (RK4 is fourth order; the constant is tested on the example configs, whose
@@ -447,7 +450,9 @@ def _prepare(pl, model, human, load, taus, steps, dt, ratio, record_every, x, xc
         for st, c in enumerate((0.0, 0.5, 1.0)):
             p = c - lag
             base = np.floor(p).astype(int)
-            start = np.minimum(base - 1, -3)
+            # stage 0 is read before this step's signal is computed: its taps end a step back;
+            # stages 1 and 2 are read after it is stored, so their taps may end at this step
+            start = np.minimum(base - 1, -4 if st == 0 else -3)
             frac = p - start
             w = np.ones(frac.shape + (4,))
             for j in range(4):
@@ -539,7 +544,7 @@ def _loop_python(prob: dict, pl: _Plant, dt: float) -> None:
     nK = R.shape[1]
     for step in range(steps + 1):
         Rk0 = R[2 * step][None, :] if nK else None
-        Sd1, Sd2, Sd3 = delayed(step, 0), delayed(step, 1), delayed(step, 2)
+        Sd1 = delayed(step, 0)
         if dig is not None and step % ratio == 0:
             S_now, _, _, _ = pl.evaluate(x, xc, Sd1, Rk0, u, u_prev, dt)
             meas = S_now[:, pl.meas_idx]
@@ -556,6 +561,7 @@ def _loop_python(prob: dict, pl: _Plant, dt: float) -> None:
             u_prev = ucur
         if nD:
             hist[step % Lbuf] = S1[:, pl.cidx]
+        Sd2, Sd3 = delayed(step, 1), delayed(step, 2)  # their taps may include this step's signal
         if step % rec_every == 0 and k_out < prob["T_out"]:
             out[k_out] = S1[:, pl.rec]
             for j in pl.rec_cmd:
