@@ -59,7 +59,7 @@ from .fit import FitResult, intervals
 from .models import Model
 from .quality import nrmse, vaf_pct, whiteness
 
-__all__ = ["LtiPredictor", "ConfigPredictor", "refine", "foh_delay_response"]
+__all__ = ["LtiPredictor", "ConfigPredictor", "refine", "foh_delay_response", "foh_delay_sensitivities"]
 
 
 # ------------------------------------------------------------------ exact discretisation
@@ -84,6 +84,17 @@ def _piece(lam: complex, h: float) -> tuple[complex, complex, complex]:
     x = complex(lam) * h
     p1, p2 = _phi12(x)
     return np.exp(x), h * (p1 - p2), h * p2
+
+
+def _modes(lam: np.ndarray):
+    """``(lam_i, weight)`` of the modes to filter: a real pole once (weight 1, as a real number), one of each
+    complex-conjugate pair (weight 2: the other's contribution is the conjugate); every pole (weight 1)
+    when the roots do not come in exact conjugate pairs."""
+    up, low = lam[lam.imag > 0], lam[lam.imag < 0]
+    real = lam[lam.imag == 0]
+    if up.size != low.size or not np.array_equal(np.sort_complex(up.conj()), np.sort_complex(low)):
+        return [(complex(v), 1.0) for v in lam]
+    return [(float(v.real), 1.0) for v in real] + [(complex(v), 2.0) for v in up]
 
 
 def foh_delay_response(num, den, delay: float, u, dt: float, hold: str = "foh") -> np.ndarray:
@@ -139,8 +150,7 @@ def foh_delay_response(num, den, delay: float, u, dt: float, hold: str = "foh") 
             raise ModelError("repeated poles: the modal discretisation is singular", "--model")
     # partial fractions: r(s)/den(s) = sum c_i / (s - lam_i)
     dden = np.polyder(den)
-    c = np.polyval(r, lam) / np.polyval(dden, lam)
-    for lam_i, c_i in zip(lam, c):
+    for (lam_i, wgt), c_i in zip(_modes(lam), (np.polyval(r, lm) / np.polyval(dden, lm) for lm, _ in _modes(lam))):
         if hold == "foh":
             p1, a1, b1 = _piece(lam_i, f * dt)
             p2, a2, b2 = _piece(lam_i, (1 - f) * dt)
@@ -152,9 +162,116 @@ def foh_delay_response(num, den, delay: float, u, dt: float, hold: str = "foh") 
             p2, a2, b2 = _piece(lam_i, (1 - f) * dt)
             phi = p1 * p2
             w = p2 * (a1 + b1) * (u0 if f > 0 else u1) + (a2 + b2) * u1
+        if isinstance(lam_i, float):  # a real pole: real coefficients, a real filter
+            phi, w, c_i = phi.real, w.real, c_i.real
         z = lfilter([0.0, 1.0], [1.0, -phi], w)  # z[k+1] = phi z[k] + w[k], z[0] = 0
-        y = y + (c_i * z).real if np.iscomplexobj(z) else y + c_i.real * z
+        y = y + wgt * (c_i * z).real
     return y
+
+
+def _dpieces(lam: complex, f: float, dt: float, hold: str):
+    """The step's coefficients of one mode and their derivatives in ``lam``: ``(phi, gv0, gu1, gv2)``
+    (``z[k+1] = phi z[k] + gv0 v0 + gu1 u1 + gv2 v2``; for ``zoh``, ``gv0`` multiplies the input held on
+    ``[0, f dt]`` and ``gv2 = 0``), as an array of 4, and its derivative (a five-point central difference in
+    ``lam dt`` with step 1e-3: the coefficients are entire functions of ``lam``, so its error is about
+    1e-13 relative)."""
+    def g(lm):
+        p1, a1, b1 = _piece(lm, f * dt)
+        p2, a2, b2 = _piece(lm, (1 - f) * dt)
+        if hold == "foh":
+            return np.array([p1 * p2, p2 * a1, p2 * b1 + a2, b2])
+        return np.array([p1 * p2, p2 * (a1 + b1), a2 + b2, 0.0])
+
+    h = 1e-3 / dt
+    lam = complex(lam)
+    dg = (g(lam - 2 * h) - 8 * g(lam - h) + 8 * g(lam + h) - g(lam + 2 * h)) / (12 * h)
+    return g(lam), dg
+
+
+def foh_delay_sensitivities(num, den, delay: float, u, dt: float, hold: str = "foh"):
+    """``(y, J)``: the samples of :func:`foh_delay_response` and their derivatives, ``J`` with one column per
+    ``num`` coefficient, per ``den[1:]`` coefficient (``den`` monic, ``den[0] = 1``) and for ``delay``.
+
+    Sensitivity filtering in the modal form ``y = d0 v0 + sum_i c_i z_i`` (``c_i = N(lam_i)/D'(lam_i)``,
+    ``z_i`` the exact mode states): ``dy/db_l = sum_i lam_i^(nz-l)/D'(lam_i) z_i`` (+ ``v0`` for ``b_0`` of a
+    biproper model); ``dy/da_j`` through ``dlam_i/da_j = -lam_i^(np-j)/D'(lam_i)`` and ``dc_i/da_j``, with
+    ``dz_i/dlam_i`` the state of the same recursion driven by the derivatives of its coefficients (one more
+    filter per pole); ``dy/d(delay) = -dy/dt``, exact because the held input is shifted as a whole
+    (``-sum_i c_i (lam_i z_i + v0) - d0 u'``).  Exact to rounding for the hold, like the response; ``None``
+    for ``J`` when the delay derivative does not exist (a biproper model under a zero-order hold, whose
+    output jumps with the delay).  Raises :class:`ModelError` like :func:`foh_delay_response`.
+    """
+    num = np.atleast_1d(np.asarray(num, float))
+    den = np.atleast_1d(np.asarray(den, float))
+    if den.size == 0 or den[0] != 1.0 or num.size > den.size:
+        raise ModelError("needs a proper transfer function (NZ <= NP) with a monic denominator", "--model")
+    if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den)) and math.isfinite(delay) and delay >= 0):
+        raise ModelError("non-finite coefficients or delay", "--model")
+    if hold not in ("foh", "zoh"):
+        raise InputError(f"must be foh or zoh, got {hold!r}", "hold")
+    u = np.asarray(u, float)
+    n = u.size
+    nb, npl = num.size, den.size - 1
+    biproper = nb == den.size
+    d0 = num[0] if biproper else 0.0
+    m_int = int(math.floor(delay / dt + 1e-12))
+    f = float(delay / dt - m_int)
+    if f < 1e-12:
+        f = 0.0
+
+    def shifted(k):
+        out = np.zeros(n)
+        if k < n:
+            if k >= 0:
+                out[k:] = u[: n - k]
+            else:
+                out[: n + k] = u[-k:]
+        return out
+
+    u0, u1 = shifted(m_int + 1), shifted(m_int)
+    if hold == "foh":
+        um = shifted(m_int - 1)
+        v0 = f * u0 + (1 - f) * u1
+        v2 = f * u1 + (1 - f) * um
+        slope = (u1 - u0) / dt  # of the held input at t_k - delay, on the side of a larger delay
+    else:
+        if biproper:
+            return foh_delay_response(num, den, delay, u, dt, hold), None
+        v0, v2 = (u0 if f > 0 else u1), np.zeros(n)
+        slope = np.zeros(n)
+    J = np.zeros((n, nb + npl + 1))
+    y = d0 * v0
+    if biproper:
+        J[:, 0] = v0
+    J[:, -1] = -d0 * slope
+    lam = np.roots(den) if npl else np.zeros(0)
+    if lam.size > 1:
+        sep = np.where(np.eye(lam.size, dtype=bool), np.inf, np.abs(lam[:, None] - lam[None, :]))
+        if sep.min() <= 1e-9 * max(float(np.abs(lam).max()), 1e-300):
+            raise ModelError("repeated poles: the modal discretisation is singular", "--model")
+    dden, ddden, dnum = np.polyder(den), np.polyder(den, 2), np.polyder(num) if nb > 1 else np.zeros(1)
+    uz = u0 if hold == "zoh" else v0  # the delayed input at t_k seen by d/d(delay) (its value after the shift)
+    for lam_i, wgt in _modes(lam):
+        (phi, ga, gb, gc), (dphi, dga, dgb, dgc) = _dpieces(lam_i, f, dt, hold)
+        if isinstance(lam_i, float):  # a real pole: real coefficients, real filters
+            phi, ga, gb, gc, dphi, dga, dgb, dgc = (float(v.real) for v in (phi, ga, gb, gc, dphi, dga, dgb, dgc))
+        w = ga * v0 + gb * u1 + gc * v2
+        z = lfilter([0.0, 1.0], [1.0, -phi], w)
+        dz = lfilter([0.0, 1.0], [1.0, -phi], dphi * z + dga * v0 + dgb * u1 + dgc * v2)
+        Dp = np.polyval(dden, lam_i)
+        Nl = np.polyval(num, lam_i)
+        c = Nl / Dp
+        y = y + wgt * (c * z).real
+        for l in range(nb):  # numerator coefficients, b_l of s^(nb-1-l)
+            J[:, l] += wgt * (lam_i ** (nb - 1 - l) / Dp * z).real
+        Npl, Dpp = np.polyval(dnum, lam_i), np.polyval(ddden, lam_i) if npl > 1 else 0.0
+        for j in range(1, npl + 1):  # den[j], of s^(np-j)
+            dl = -lam_i ** (npl - j) / Dp
+            dDp = (npl - j) * lam_i ** (npl - j - 1) if npl > j else 0.0
+            dc = Npl * dl / Dp - Nl / Dp**2 * (Dpp * dl + dDp)
+            J[:, nb + j - 1] += wgt * (dc * z + c * dl * dz).real
+        J[:, -1] -= wgt * (c * (lam_i * z + uz)).real
+    return y, J
 
 
 # ------------------------------------------------------------------ predictors
@@ -174,6 +291,8 @@ class LtiPredictor:
         if hold not in ("foh", "zoh"):
             raise InputError(f"must be foh or zoh, got {hold!r}", "--hold")
         self.model, self.hold = model, hold
+        # dy/d(delay) of a biproper model under a zero-order hold does not exist (its output jumps)
+        self.has_sensitivities = not (hold == "zoh" and o["nz"] == o["np"])
         self.u = data.column(input_col, "input")
         self.y = {output_col: data.column(output_col, "output")}
         self.dt = data.dt
@@ -191,6 +310,25 @@ class LtiPredictor:
         d = float(q[-1]) if o["delay"] else 0.0
         (name,) = self.y
         return {name: foh_delay_response(num, den, d, self.u, self.dt, self.hold)}
+
+    def sensitivities(self, p):
+        """``({output: y}, {output: dy/dp})`` at ``p`` (the model's parameters, before its scale), by
+        :func:`foh_delay_sensitivities`; ``None`` for the derivatives where they do not exist (then
+        :func:`refine` uses finite differences)."""
+        o = self.model.options
+        sc = self.model.scale
+        q = np.asarray(p, float) * sc
+        nb = o["nz"] + 1
+        num = q[:nb]
+        den = np.r_[1.0, q[nb:nb + o["np"]]]
+        d = float(q[-1]) if o["delay"] else 0.0
+        y, J = foh_delay_sensitivities(num, den, d, self.u, self.dt, self.hold)
+        (name,) = self.y
+        if J is None:
+            return {name: y}, None
+        if not o["delay"]:
+            J = J[:, :-1]
+        return {name: y}, {name: J * sc[None, :]}
 
 
 class _Values:
@@ -278,6 +416,21 @@ class ConfigPredictor:
             return raw
         return fitted_raw(_Values(self.model, p), self.cfg.raw)
 
+    #: most RK4 sub-steps per recorded step a candidate may need (its fastest mode ``<= 0.5 MAX_SUBSTEPS / dt``)
+    MAX_SUBSTEPS = 64
+
+    def _refuse_stiff(self, sm) -> None:
+        """Refuse (:class:`ModelError`) a candidate whose fastest delay-free mode would make the simulator
+        sub-step more than :attr:`MAX_SUBSTEPS` times per sample: far from any fit of a recording at this
+        step, and the simulator would allocate its whole sub-stepped grid (a 1e6 rad/s mode at 1 ms asks
+        for terabytes before its own step limit is checked)."""
+        from ..sim.engine import _fastest_mode, _Plant
+
+        lam = _fastest_mode(_Plant(sm, self.human, self.load, None))
+        if lam * self.dt > 0.5 * self.MAX_SUBSTEPS:
+            raise ModelError(f"candidate's fastest mode {lam:.3g} rad/s needs more than {self.MAX_SUBSTEPS} RK4 "
+                             f"sub-steps per sample of {self.dt:g} s", "--time-domain")
+
     def predict(self, p) -> dict:
         from ..config import LoadedConfig, validate
         from ..sim.engine import simulate
@@ -286,6 +439,7 @@ class ConfigPredictor:
         raw = self.raw(p)
         cfg = LoadedConfig(raw, validate(raw, self.cfg.source), self.cfg.source)
         sm = config_model(cfg, self.Ts)
+        self._refuse_stiff(sm)
         res = simulate(sm, self.human, self.load, duration=self.duration, dt=self.dt, initial=self.initial)
         out = {}
         for c in self.y:
@@ -345,6 +499,29 @@ def refine(result: FitResult, predictor, n_starts: int = 1, max_nfev: int | None
             return (v - Y) / wv
         return fun
 
+    # the Jacobian: the predictor's own sensitivities where it has them (one simulation and one filter
+    # per pole instead of one simulation per parameter), else forward differences
+    analytic = bool(getattr(predictor, "has_sensitivities", False))
+
+    def make_jac(wv):
+        if not analytic:
+            return "2-point"
+
+        def jac(theta):
+            p = tr.to_p(theta)
+            try:
+                with np.errstate(all="ignore"):
+                    _, Jp = predictor.sensitivities(p)
+            except StrongarmError:
+                Jp = None
+            if Jp is None:  # refused: the residual is the constant of a refused candidate there
+                return np.zeros((Y.size, tr.free.size))
+            Jt = np.concatenate([Jp[c] for c in names])[:, tr.free] * tr.dp_dtheta(theta)[None, :]
+            if not np.all(np.isfinite(Jt)):
+                raise ValueError("non-finite Jacobian")
+            return Jt / wv[:, None]
+        return jac
+
     floor = float(getattr(predictor, "delay_floor", 0.0))
     if floor > 0:  # the simulator needs every positive delay >= its step: fit those in [dt, hi]
         tr = copy.copy(tr)
@@ -354,7 +531,7 @@ def refine(result: FitResult, predictor, n_starts: int = 1, max_nfev: int | None
                 tr.lb[k] = floor
     theta0 = np.clip(result.theta, tr.lb, tr.ub)
     wv = expand(sig)
-    fun = make_fun(wv)
+    fun, jac = make_fun(wv), make_jac(wv)
     start_note = None
     if sim(theta0) is None:  # e.g. an unstable spectral fit: the model's initial estimate that simulates best
         try:
@@ -386,7 +563,7 @@ def refine(result: FitResult, predictor, n_starts: int = 1, max_nfev: int | None
     def solve(th, nfev):
         try:
             with np.errstate(all="ignore"):
-                return least_squares(fun, th, max_nfev=nfev, **kw)
+                return least_squares(fun, th, jac=jac, max_nfev=nfev, **kw)
         except (ValueError, np.linalg.LinAlgError):  # a non-finite Jacobian along the way
             return None
 
@@ -429,9 +606,9 @@ def refine(result: FitResult, predictor, n_starts: int = 1, max_nfev: int | None
     if len(names) > 1 and not exact:
         sig = np.maximum(res_rms, 1e-12 * rms)
         wv = expand(sig)
-        fun = make_fun(wv)
+        fun, jac = make_fun(wv), make_jac(wv)
         with np.errstate(all="ignore"):
-            best = solve(best.x, budget) or least_squares(fun, best.x, max_nfev=1, **kw)
+            best = solve(best.x, budget) or least_squares(fun, best.x, jac=jac, max_nfev=1, **kw)
     notes = [f"time-domain output-error fit on {Y.size} samples ({', '.join(names)}) from the spectral fit: "
              + predictor.description + f" ({n_runs} start{'s' if n_runs > 1 else ''})"]
     if start_note:
