@@ -15,7 +15,8 @@ from strongarm.identify.data import FrequencyData, TimeData
 from strongarm.identify.fit import fit
 from strongarm.identify.models import make_model
 from strongarm.identify.spectra import frf_from_time
-from strongarm.identify.timefit import ConfigPredictor, LtiPredictor, _piece, foh_delay_response, refine
+from strongarm.identify.timefit import (ConfigPredictor, LtiPredictor, _piece, foh_delay_response,
+                                       foh_delay_sensitivities, refine)
 
 
 def values(r):
@@ -62,6 +63,52 @@ def test_zoh_matches_the_zoh_discretisation():
     _, want = dlsim((nd.ravel(), dd, dt), np.r_[np.zeros(k), u[:-k]])
     got = foh_delay_response(num, den, k * dt, u, dt, hold="zoh")
     assert np.max(np.abs(got - want.ravel())) < 1e-8 * np.max(np.abs(want))
+
+
+@pytest.mark.parametrize("num, den, delay, hold", [
+    ([4e4, 8e5], np.polymul([1, 4, 100], [1, 30, 900]), 0.0203, "foh"),  # complex pairs, fractional delay
+    ([2.0, 3.0, 30.0], [1.0, 3.0, 50.0], 0.0105, "foh"),                 # biproper
+    ([0.0, 20.0], [1.0, 8.0], 0.0237, "foh"),                            # a zero leading coefficient, real pole
+    ([2.0, 30.0], np.polymul([1.0, 3.0, 50.0], [1.0, 7.0]), 0.0207, "zoh"),
+])
+def test_sensitivities_match_central_differences_of_the_response(num, den, delay, hold):
+    """The analytic Jacobian of the exact discretisation (the time-domain fit's) against central
+    differences of foh_delay_response itself, column by column (numerator, den[1:], delay)."""
+    dt = 1e-3
+    u = np.random.default_rng(0).standard_normal(3000)
+    y, J = foh_delay_sensitivities(num, den, delay, u, dt, hold)
+    np.testing.assert_allclose(y, foh_delay_response(num, den, delay, u, dt, hold), rtol=0, atol=1e-12 * np.abs(y).max())
+    q = np.r_[num, np.asarray(den, float)[1:], delay]
+    nb = len(num)
+    assert J.shape == (u.size, q.size)
+    for k in range(q.size):
+        h = 1e-6 * max(abs(q[k]), 1e-3) if k < q.size - 1 else 1e-7
+        cols = []
+        for sgn in (1, -1):
+            qq = q.copy()
+            qq[k] += sgn * h
+            cols.append(foh_delay_response(qq[:nb], np.r_[1.0, qq[nb:-1]], qq[-1], u, dt, hold))
+        fd = (cols[0] - cols[1]) / (2 * h)
+        assert np.max(np.abs(fd - J[:, k])) < 1e-6 * np.max(np.abs(J[:, k])), k
+
+
+def test_tf_time_fit_uses_the_sensitivities_not_differences(monkeypatch):
+    """The tf: refinement simulates about once per evaluation: each Jacobian is one call of the
+    sensitivities, not one simulation per parameter (7 here)."""
+    data, truth = _tf_record(0.0237, 0.0, np.random.default_rng(3))
+    f = frf_from_time(data, "u", "y", nperseg=1024)
+    f = f.subset(f.w < 2 * np.pi * 50)
+    r = fit(make_model("tf:1/3", f, delay=True), f)
+    calls = {"predict": 0, "sens": 0}
+    pred = LtiPredictor(r.model_obj, data, "u", "y")
+    p0, s0 = pred.predict, pred.sensitivities
+    monkeypatch.setattr(pred, "predict", lambda p: calls.__setitem__("predict", calls["predict"] + 1) or p0(p))
+    monkeypatch.setattr(pred, "sensitivities", lambda p: calls.__setitem__("sens", calls["sens"] + 1) or s0(p))
+    rr = refine(r, pred, n_starts=4)
+    np.testing.assert_allclose(values(rr), truth, rtol=1e-6)
+    assert calls["sens"] >= 1
+    # the evaluations of each run (at most about two per Jacobian) and 12 candidate starts' costs
+    assert calls["predict"] <= 2 * calls["sens"] + 12 + 4, calls
 
 
 # ----------------------------------------------------------------- open loop, tf: with delay
@@ -146,6 +193,24 @@ def test_impedance_from_the_simulator_round_trips_to_1e6():
     assert np.max(np.abs(values(r) / truth - 1)) > 1e-3
     rr = refine(r, ConfigPredictor(r.model_obj, cfg, data, load="r"))
     np.testing.assert_allclose(values(rr), truth, rtol=1e-6)
+
+
+def test_a_stiff_candidate_is_refused_before_the_simulator_allocates_it():
+    """A candidate arm with a tiny inertia (fastest mode about 1e11 rad/s) would make the simulator
+    sub-step 2e8 times per 1 ms sample and allocate terabytes (a MemoryError, or the process killed,
+    in the middle of a fit): the predictor refuses it with a ModelError, which the fit treats as a
+    refused candidate."""
+    from strongarm.config import load_example
+    from strongarm.errors import ModelError
+
+    cfg = load_example("gadi2013", sets=["human.d1=0.025", "human.d2=0.05"])
+    data = _sim_record(cfg, 1.0, 5.0, 20.0)
+    pred = ConfigPredictor(make_model("human.servo_reflex"), cfg, data, load="r")
+    p = np.array([0.1, 0.89, 4.0, 2.0, 0.3, 920.0, 0.35, 0.025, 0.05])
+    np.testing.assert_allclose(pred.predict(p)["f_eh"], data.column("f_eh", "f_eh"), rtol=0, atol=1e-12)
+    p[0] = 1e-20
+    with pytest.raises(ModelError, match="sub-steps"):
+        pred.predict(p)
 
 
 # ----------------------------------------------------------------- G_d (Part II App. A)
