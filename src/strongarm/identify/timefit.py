@@ -34,6 +34,15 @@ as the spectral fit, from its solution).  Two simulators:
     recording it assumes the config's device model is right (its error goes
     into the fitted block).
 
+Jacobian: the ``lti`` predictor's own sensitivities (:func:`foh_delay_sensitivities`, exact for the
+hold: one simulation and one extra filter per pole per Jacobian); for the ``config`` predictor central
+differences (``3-point``: two simulations per parameter).  Forward differences are not enough there:
+with steps of ``sqrt(eps)`` their error (about 1e-6 of each column, the simulator's rounding over the
+step) swamps the weakest direction of an ill-conditioned fit such as the servo-reflex arm's, whose
+position reflex ``K Gp e^{-s d1}`` is nearly absorbed by ``J, B, K`` (the smallest singular value is
+about 1e-7 of the largest): the fit then crawls and stops near the truth (1e-6 relative at best after
+~700 evaluations from 2 % off) where central differences (error ~1e-9) reach it to 1e-9 in ~300.
+
 Weights: ``sigma_c`` is first the RMS of channel ``c``, then, once converged,
 the RMS of its residual (unless that is at rounding level), and the fit is
 repeated from there; the covariance is ``s^2 (J^T J)^-1`` with the Jacobian of
@@ -505,7 +514,7 @@ def refine(result: FitResult, predictor, n_starts: int = 1, max_nfev: int | None
 
     def make_jac(wv):
         if not analytic:
-            return "2-point"
+            return "3-point"
 
         def jac(theta):
             p = tr.to_p(theta)
