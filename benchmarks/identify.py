@@ -10,8 +10,11 @@
    5 % output noise): strongarm's Welch H1 estimate + ``tf:1/4 --delay`` fit (target < 1 s)
    against ``curve_fit`` on the same H1 data with the same model in raw coefficients, started from
    a generic guess (unit coefficients, 10 ms); and the spectral fit followed by the time-domain
-   output-error refinement (:mod:`strongarm.identify.timefit`, exact first-order-hold discretisation)
-   on the 60 000 samples, which removes the Welch estimate's leakage bias.
+   output-error refinement (:mod:`strongarm.identify.timefit`, exact first-order-hold discretisation,
+   Jacobian by sensitivity filtering: one simulation and one filter per pole per iteration) on the
+   60 000 samples, which removes the Welch estimate's leakage bias.  Its trust-region steps take an SVD
+   of the 60 000 x 7 Jacobian, which multi-threaded BLAS slows 4x on a loaded 2-core machine: quote
+   the figure with ``OPENBLAS_NUM_THREADS=1`` there too.
 
 For each: the median wall time of ``--repeat`` runs and the largest relative parameter error
 (for the transfer function: of its poles), ours and the baseline's.
