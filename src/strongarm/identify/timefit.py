@@ -408,7 +408,10 @@ class ConfigPredictor:
             raise InputError("no output columns to compare", "--columns")
         self.y = {c: data.column(c, "output") for c in outputs}
         self.Ts = settings(cfg)["Ts"]
-        self.delay_floor = self.dt  # RK4 reads delayed signals from its history: delays >= dt
+        # RK4 reads delayed signals from its history by cubic interpolation on four stored points; below
+        # three steps the stencil of a stage reaches the current step's slot before it is stored (the
+        # simulator's error is then ~1e-3 where it is ~1e-8 from three steps on), so delays are fitted >= 3 dt
+        self.delay_floor = 3.0 * self.dt
         self.description = (f"{model.name} in the config {cfg.source}, simulated by strongarm's simulator (RK4, "
                             f"dt = {self.dt:g} s, from {initial}) driven by the recorded "
                             f"{load or 'no load'}{' and ' + human if human else ' (person passive)'}")
@@ -623,7 +626,7 @@ def refine(result: FitResult, predictor, n_starts: int = 1, max_nfev: int | None
     if start_note:
         notes.append(start_note)
     if floor > 0 and any(model.params[i].domain == "delay" for i in tr.free):
-        notes.append(f"delays fitted in [{floor:g} s, their bound]: the simulator needs a delay of at least its step")
+        notes.append(f"delays fitted in [{floor:g} s, their bound]: the simulator is accurate for delays of at least three of its steps")
     if best.status == 0:
         notes.append(f"the time-domain fit stopped at its evaluation limit ({best.nfev}): it may not be converged")
     J = best.jac if not hasattr(best.jac, "toarray") else best.jac.toarray()
