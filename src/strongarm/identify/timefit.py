@@ -626,7 +626,8 @@ def refine(result: FitResult, predictor, n_starts: int = 1, max_nfev: int | None
     if start_note:
         notes.append(start_note)
     if floor > 0 and any(model.params[i].domain == "delay" for i in tr.free):
-        notes.append(f"delays fitted in [{floor:g} s, their bound]: the simulator is accurate for delays of at least three of its steps")
+        notes.append(f"delays fitted in [{floor:g} s, their bound]: the simulator is accurate for delays of at least "
+                     "three of its steps")
     if best.status == 0:
         notes.append(f"the time-domain fit stopped at its evaluation limit ({best.nfev}): it may not be converged")
     J = best.jac if not hasattr(best.jac, "toarray") else best.jac.toarray()
