@@ -195,6 +195,52 @@ def test_impedance_from_the_simulator_round_trips_to_1e6():
     np.testing.assert_allclose(values(rr), truth, rtol=1e-6)
 
 
+def _multisine_record(cfg, period, n_periods, n_lines, amp=5.0, seed=0):
+    """The simulator's y_e, f_eh (from equilibrium, a passive person) under a periodic multisine load r:
+    lines 1..n_lines of the period (``period`` samples of 1 ms), random phases, RMS ``amp``."""
+    from strongarm.sim.engine import simulate
+    from strongarm.sim.inputs import Signal
+    from strongarm.sim.run import config_model
+
+    dt = 1e-3
+    T = period * n_periods * dt
+    t = np.arange(period * n_periods + 1) * dt
+    k = np.arange(1, n_lines + 1)
+    ph = np.random.default_rng(seed).uniform(0, 2 * np.pi, n_lines)
+    r = np.cos(2 * np.pi * k[:, None] * t[None, :] / (period * dt) + ph[:, None]).sum(axis=0)
+    r *= amp / np.std(r)
+    res = simulate(config_model(cfg, None), Signal("csv", {}, (t, 0 * t)), Signal("csv", {}, (t, r)),
+                   duration=T, dt=dt, initial="equilibrium")
+    return TimeData(res.t, {"r": r, "y_e": res.signals["y_e"], "f_eh": res.signals["f_eh"]}, "sim")
+
+
+def test_servo_reflex_arm_from_the_simulator_round_trips_to_1e6():
+    """Gadi et al.'s servo-reflex arm (their parameters, d1 = 25.3 ms, d2 = 49.7 ms) on the device of
+    gadi2013.toml, pushed by a periodic multisine (60 lines of a 2.048 s period, 6 periods): the
+    spectral fit to the leakage-free estimate of the last 3 periods (one period per segment, no window)
+    is off by about 1 % (the RK4 recording is not the continuous model), and the time-domain fit
+    returns every parameter, both delays included, to 1e-6.  The position reflex K Gp e^{-s d1} is
+    nearly absorbed by J, B, K here (a weak direction about 1e-7 of the strongest): the fit needs the
+    central-difference Jacobian and the dogbox steps (the reflective trust region crawled)."""
+    from strongarm.config import load_example
+
+    d1, d2 = 0.0253, 0.0497
+    cfg = load_example("gadi2013", sets=[f"human.d1={d1}", f"human.d2={d2}"])
+    P = 2048
+    data = _multisine_record(cfg, P, 6, 60)
+    tail = TimeData(data.t[3 * P:], {c: data.column(c, c)[3 * P:] for c in ("r", "y_e", "f_eh")}, "sim")
+    f = frf_from_time(tail, "y_e", "f_eh", nperseg=P, noverlap=0, window="boxcar", sign=-1)
+    line = f.w / (2 * np.pi / (P * data.dt))
+    f = f.subset((np.abs(line - np.round(line)) < 1e-6) & (np.round(line) >= 1) & (np.round(line) <= 60))
+    assert f.n_bins == 60
+    r = fit(make_model("human.servo_reflex", f), f, fixed={"la": 0.35})
+    truth = np.array([0.1, 0.89, 4.0, 2.0, 0.3, 920.0, 0.35, d1, d2])
+    assert np.max(np.abs(values(r) / truth - 1)) > 1e-3
+    rr = refine(r, ConfigPredictor(r.model_obj, cfg, data, load="r", initial="equilibrium"))
+    np.testing.assert_allclose(values(rr), truth, rtol=1e-6)
+    assert any("rounding error" in n for n in rr.notes)
+
+
 def test_a_stiff_candidate_is_refused_before_the_simulator_allocates_it():
     """A candidate arm with a tiny inertia (fastest mode about 1e11 rad/s) would make the simulator
     sub-step 2e8 times per 1 ms sample and allocate terabytes (a MemoryError, or the process killed,

@@ -466,7 +466,7 @@ class ConfigPredictor:
 
 
 # ------------------------------------------------------------------ the refinement
-def refine(result: FitResult, predictor, n_starts: int = 1, max_nfev: int | None = None, method: str = "trf",
+def refine(result: FitResult, predictor, n_starts: int = 1, max_nfev: int | None = None, method: str = "dogbox",
            verbose: int = 0) -> FitResult:
     """The output-error fit of ``predictor``'s recording from ``result`` (the spectral fit); a new
     :class:`FitResult` with ``residual = "time"`` (see the module docstring).
