@@ -34,14 +34,16 @@ as the spectral fit, from its solution).  Two simulators:
     recording it assumes the config's device model is right (its error goes
     into the fitted block).
 
-Jacobian: the ``lti`` predictor's own sensitivities (:func:`foh_delay_sensitivities`, exact for the
-hold: one simulation and one extra filter per pole per Jacobian); for the ``config`` predictor central
-differences (``3-point``: two simulations per parameter).  Forward differences are not enough there:
-with steps of ``sqrt(eps)`` their error (about 1e-6 of each column, the simulator's rounding over the
-step) swamps the weakest direction of an ill-conditioned fit such as the servo-reflex arm's, whose
-position reflex ``K Gp e^{-s d1}`` is nearly absorbed by ``J, B, K`` (the smallest singular value is
-about 1e-7 of the largest): the fit then crawls and stops near the truth (1e-6 relative at best after
-~700 evaluations from 2 % off) where central differences (error ~1e-9) reach it to 1e-9 in ~300.
+Jacobian and steps: the ``lti`` predictor's own sensitivities (:func:`foh_delay_sensitivities`, exact
+for the hold: one simulation and one extra filter per pole per Jacobian); for the ``config`` predictor
+central differences (``3-point``: two simulations per parameter).  The steps are scipy's ``dogbox``
+trust region.  Both matter for ill-conditioned fits such as the servo-reflex arm's, whose position
+reflex ``K Gp e^{-s d1}`` is nearly absorbed by ``J, B, K`` (a weak direction about 1e-7 of the
+strongest): forward differences (error about 1e-6 of each column: the simulator's rounding, 3e-14 of
+its peaks, over a ``sqrt(eps)`` step) swamp that direction, and the reflective ``trf`` steps, even with
+central differences, crawl along it (steps of 7e-5, hundreds of iterations, stopped short of the
+truth); with both, a noise-free recording made by the simulator returns every parameter to about 1e-9
+in some 15 evaluations (tests/test_identify_time.py).
 
 Weights: ``sigma_c`` is first the RMS of channel ``c``, then, once converged,
 the RMS of its residual (unless that is at rounding level), and the fit is
