@@ -236,9 +236,16 @@ def test_servo_reflex_arm_from_the_simulator_round_trips_to_1e6():
     r = fit(make_model("human.servo_reflex", f), f, fixed={"la": 0.35})
     truth = np.array([0.1, 0.89, 4.0, 2.0, 0.3, 920.0, 0.35, d1, d2])
     assert np.max(np.abs(values(r) / truth - 1)) > 1e-3
-    rr = refine(r, ConfigPredictor(r.model_obj, cfg, data, load="r", initial="equilibrium"))
+    pred = ConfigPredictor(r.model_obj, cfg, data, load="r", initial="equilibrium")
+    sims = []
+    predict = pred.predict
+    pred.predict = lambda p: sims.append(1) or predict(p)
+    rr = refine(r, pred)
     np.testing.assert_allclose(values(rr), truth, rtol=1e-6)
     assert any("rounding error" in n for n in rr.notes)
+    # a converging fit, not a crawl: a few dozen steps of 8 parameters (forward differences and
+    # reflective steps took about 6000 simulations to get there)
+    assert len(sims) < 1000, len(sims)
 
 
 def test_a_stiff_candidate_is_refused_before_the_simulator_allocates_it():
