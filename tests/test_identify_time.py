@@ -15,7 +15,8 @@ from strongarm.identify.data import FrequencyData, TimeData
 from strongarm.identify.fit import fit
 from strongarm.identify.models import make_model
 from strongarm.identify.spectra import frf_from_time
-from strongarm.identify.timefit import ConfigPredictor, LtiPredictor, _piece, foh_delay_response, refine
+from strongarm.identify.timefit import (ConfigPredictor, LtiPredictor, _piece, foh_delay_response,
+                                       foh_delay_sensitivities, refine)
 
 
 def values(r):
@@ -62,6 +63,52 @@ def test_zoh_matches_the_zoh_discretisation():
     _, want = dlsim((nd.ravel(), dd, dt), np.r_[np.zeros(k), u[:-k]])
     got = foh_delay_response(num, den, k * dt, u, dt, hold="zoh")
     assert np.max(np.abs(got - want.ravel())) < 1e-8 * np.max(np.abs(want))
+
+
+@pytest.mark.parametrize("num, den, delay, hold", [
+    ([4e4, 8e5], np.polymul([1, 4, 100], [1, 30, 900]), 0.0203, "foh"),  # complex pairs, fractional delay
+    ([2.0, 3.0, 30.0], [1.0, 3.0, 50.0], 0.0105, "foh"),                 # biproper
+    ([0.0, 20.0], [1.0, 8.0], 0.0237, "foh"),                            # a zero leading coefficient, real pole
+    ([2.0, 30.0], np.polymul([1.0, 3.0, 50.0], [1.0, 7.0]), 0.0207, "zoh"),
+])
+def test_sensitivities_match_central_differences_of_the_response(num, den, delay, hold):
+    """The analytic Jacobian of the exact discretisation (the time-domain fit's) against central
+    differences of foh_delay_response itself, column by column (numerator, den[1:], delay)."""
+    dt = 1e-3
+    u = np.random.default_rng(0).standard_normal(3000)
+    y, J = foh_delay_sensitivities(num, den, delay, u, dt, hold)
+    np.testing.assert_allclose(y, foh_delay_response(num, den, delay, u, dt, hold), rtol=0, atol=1e-12 * np.abs(y).max())
+    q = np.r_[num, np.asarray(den, float)[1:], delay]
+    nb = len(num)
+    assert J.shape == (u.size, q.size)
+    for k in range(q.size):
+        h = 1e-6 * max(abs(q[k]), 1e-3) if k < q.size - 1 else 1e-7
+        cols = []
+        for sgn in (1, -1):
+            qq = q.copy()
+            qq[k] += sgn * h
+            cols.append(foh_delay_response(qq[:nb], np.r_[1.0, qq[nb:-1]], qq[-1], u, dt, hold))
+        fd = (cols[0] - cols[1]) / (2 * h)
+        assert np.max(np.abs(fd - J[:, k])) < 1e-6 * np.max(np.abs(J[:, k])), k
+
+
+def test_tf_time_fit_uses_the_sensitivities_not_differences(monkeypatch):
+    """The tf: refinement simulates about once per evaluation: each Jacobian is one call of the
+    sensitivities, not one simulation per parameter (7 here)."""
+    data, truth = _tf_record(0.0237, 0.0, np.random.default_rng(3))
+    f = frf_from_time(data, "u", "y", nperseg=1024)
+    f = f.subset(f.w < 2 * np.pi * 50)
+    r = fit(make_model("tf:1/3", f, delay=True), f)
+    calls = {"predict": 0, "sens": 0}
+    pred = LtiPredictor(r.model_obj, data, "u", "y")
+    p0, s0 = pred.predict, pred.sensitivities
+    monkeypatch.setattr(pred, "predict", lambda p: calls.__setitem__("predict", calls["predict"] + 1) or p0(p))
+    monkeypatch.setattr(pred, "sensitivities", lambda p: calls.__setitem__("sens", calls["sens"] + 1) or s0(p))
+    rr = refine(r, pred, n_starts=4)
+    np.testing.assert_allclose(values(rr), truth, rtol=1e-6)
+    assert calls["sens"] >= 1
+    # the evaluations of each run (at most about two per Jacobian) and 12 candidate starts' costs
+    assert calls["predict"] <= 2 * calls["sens"] + 12 + 4, calls
 
 
 # ----------------------------------------------------------------- open loop, tf: with delay
@@ -146,6 +193,101 @@ def test_impedance_from_the_simulator_round_trips_to_1e6():
     assert np.max(np.abs(values(r) / truth - 1)) > 1e-3
     rr = refine(r, ConfigPredictor(r.model_obj, cfg, data, load="r"))
     np.testing.assert_allclose(values(rr), truth, rtol=1e-6)
+
+
+def _multisine_record(cfg, period, n_periods, n_lines, amp=5.0, seed=0):
+    """The simulator's y_e, f_eh (from equilibrium, a passive person) under a periodic multisine load r:
+    lines 1..n_lines of the period (``period`` samples of 1 ms), random phases, RMS ``amp``."""
+    from strongarm.sim.engine import simulate
+    from strongarm.sim.inputs import Signal
+    from strongarm.sim.run import config_model
+
+    dt = 1e-3
+    T = period * n_periods * dt
+    t = np.arange(period * n_periods + 1) * dt
+    k = np.arange(1, n_lines + 1)
+    ph = np.random.default_rng(seed).uniform(0, 2 * np.pi, n_lines)
+    r = np.cos(2 * np.pi * k[:, None] * t[None, :] / (period * dt) + ph[:, None]).sum(axis=0)
+    r *= amp / np.std(r)
+    res = simulate(config_model(cfg, None), Signal("csv", {}, (t, 0 * t)), Signal("csv", {}, (t, r)),
+                   duration=T, dt=dt, initial="equilibrium")
+    return TimeData(res.t, {"r": r, "y_e": res.signals["y_e"], "f_eh": res.signals["f_eh"]}, "sim")
+
+
+def test_servo_reflex_arm_from_the_simulator_round_trips_to_1e6():
+    """Gadi et al.'s servo-reflex arm (their parameters, d1 = 25.3 ms, d2 = 49.7 ms) on the device of
+    gadi2013.toml, pushed by a periodic multisine (60 lines of a 2.048 s period, 6 periods): the
+    spectral fit to the leakage-free estimate of the last 3 periods (one period per segment, no window)
+    is off by about 1 % (the RK4 recording is not the continuous model), and the time-domain fit
+    returns every parameter, both delays included, to 1e-6.  The position reflex K Gp e^{-s d1} is
+    nearly absorbed by J, B, K here (a weak direction about 1e-7 of the strongest): the fit needs the
+    central-difference Jacobian and the dogbox steps (the reflective trust region crawled)."""
+    from strongarm.config import load_example
+
+    d1, d2 = 0.0253, 0.0497
+    cfg = load_example("gadi2013", sets=[f"human.d1={d1}", f"human.d2={d2}"])
+    P = 2048
+    data = _multisine_record(cfg, P, 6, 60)
+    tail = TimeData(data.t[3 * P:], {c: data.column(c, c)[3 * P:] for c in ("r", "y_e", "f_eh")}, "sim")
+    f = frf_from_time(tail, "y_e", "f_eh", nperseg=P, noverlap=0, window="boxcar", sign=-1)
+    line = f.w / (2 * np.pi / (P * data.dt))
+    f = f.subset((np.abs(line - np.round(line)) < 1e-6) & (np.round(line) >= 1) & (np.round(line) <= 60))
+    assert f.n_bins == 60
+    r = fit(make_model("human.servo_reflex", f), f, fixed={"la": 0.35})
+    truth = np.array([0.1, 0.89, 4.0, 2.0, 0.3, 920.0, 0.35, d1, d2])
+    assert np.max(np.abs(values(r) / truth - 1)) > 1e-3
+    pred = ConfigPredictor(r.model_obj, cfg, data, load="r", initial="equilibrium")
+    sims = []
+    predict = pred.predict
+    pred.predict = lambda p: sims.append(1) or predict(p)
+    rr = refine(r, pred)
+    np.testing.assert_allclose(values(rr), truth, rtol=1e-6)
+    assert any("rounding error" in n for n in rr.notes)
+    # a converging fit, not a crawl: a few dozen steps of 8 parameters (forward differences and
+    # reflective steps took about 6000 simulations to get there)
+    assert len(sims) < 1000, len(sims)
+
+
+def test_a_stiff_candidate_is_refused_before_the_simulator_allocates_it():
+    """A candidate arm with a tiny inertia (fastest mode about 1e11 rad/s) would make the simulator
+    sub-step 2e8 times per 1 ms sample and allocate terabytes (a MemoryError, or the process killed,
+    in the middle of a fit): the predictor refuses it with a ModelError, which the fit treats as a
+    refused candidate."""
+    from strongarm.config import load_example
+    from strongarm.errors import ModelError
+
+    cfg = load_example("gadi2013", sets=["human.d1=0.025", "human.d2=0.05"])
+    data = _sim_record(cfg, 1.0, 5.0, 20.0)
+    pred = ConfigPredictor(make_model("human.servo_reflex"), cfg, data, load="r")
+    p = np.array([0.1, 0.89, 4.0, 2.0, 0.3, 920.0, 0.35, 0.025, 0.05])
+    np.testing.assert_allclose(pred.predict(p)["f_eh"], data.column("f_eh", "f_eh"), rtol=0, atol=1e-12)
+    p[0] = 1e-20
+    with pytest.raises(ModelError, match="sub-steps"):
+        pred.predict(p)
+
+
+def test_the_delays_the_config_fit_may_take_are_simulated_accurately():
+    """Every delay the config predictor lets the fit take (>= its floor) is simulated at the recording's
+    step as accurately as a longer one: against the same run at a quarter of the step, the position reflex
+    delay at the floor is within 1e-6 of the peak (at 2.5 ms with a 1 ms step the simulator is 3e-3 off,
+    from 3 ms on about 1e-8)."""
+    from strongarm.config import load_example
+    from strongarm.sim.engine import simulate
+    from strongarm.sim.inputs import Signal
+    from strongarm.sim.run import config_model
+
+    cfg0 = load_example("gadi2013")
+    data = _sim_record(cfg0, 1.0, 5.0, 5.0)
+    floor = ConfigPredictor(make_model("human.servo_reflex"), cfg0, data, load="r").delay_floor
+    assert floor >= data.dt
+    for d1 in (floor, floor + 0.4 * data.dt):
+        cfg = load_example("gadi2013", sets=[f"human.d1={d1!r}", "human.d2=0.05"])
+        t = np.arange(0, 3.0 + 1e-5, 1e-4)
+        r = 5.0 * sosfilt(butter(4, 2 * 5 * 1e-4, output="sos"), np.random.default_rng(0).standard_normal(t.size))
+        runs = [simulate(config_model(cfg, None), Signal("csv", {}, (t, 0 * t)), Signal("csv", {}, (t, r)),
+                         duration=3.0, dt=dt, initial="equilibrium").signals["f_eh"][::k]
+                for dt, k in ((1e-3, 1), (2.5e-4, 4))]
+        assert np.max(np.abs(runs[0] - runs[1])) < 1e-6 * np.max(np.abs(runs[1])), d1
 
 
 # ----------------------------------------------------------------- G_d (Part II App. A)
