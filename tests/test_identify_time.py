@@ -269,8 +269,8 @@ def test_a_stiff_candidate_is_refused_before_the_simulator_allocates_it():
 def test_the_delays_the_config_fit_may_take_are_simulated_accurately():
     """Every delay the config predictor lets the fit take (>= its floor) is simulated at the recording's
     step as accurately as a longer one: against the same run at a quarter of the step, the position reflex
-    delay at the floor is within 1e-6 of the peak (at 2.5 ms with a 1 ms step the simulator is 3e-3 off,
-    from 3 ms on about 1e-8)."""
+    delay at the floor (one step) and between steps is within 1e-6 of the peak (before the simulator's
+    fix of short delays it was 10 % off at 1 ms and 3e-3 at 2.5 ms with a 1 ms step)."""
     from strongarm.config import load_example
     from strongarm.sim.engine import simulate
     from strongarm.sim.inputs import Signal
@@ -280,7 +280,8 @@ def test_the_delays_the_config_fit_may_take_are_simulated_accurately():
     data = _sim_record(cfg0, 1.0, 5.0, 5.0)
     floor = ConfigPredictor(make_model("human.servo_reflex"), cfg0, data, load="r").delay_floor
     assert floor >= data.dt
-    for d1 in (floor, floor + 0.4 * data.dt):
+    assert floor == data.dt
+    for d1 in (floor, floor + 0.4 * data.dt, 2.5 * data.dt):
         cfg = load_example("gadi2013", sets=[f"human.d1={d1!r}", "human.d2=0.05"])
         t = np.arange(0, 3.0 + 1e-5, 1e-4)
         r = 5.0 * sosfilt(butter(4, 2 * 5 * 1e-4, output="sos"), np.random.default_rng(0).standard_normal(t.size))

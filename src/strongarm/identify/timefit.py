@@ -410,10 +410,9 @@ class ConfigPredictor:
             raise InputError("no output columns to compare", "--columns")
         self.y = {c: data.column(c, "output") for c in outputs}
         self.Ts = settings(cfg)["Ts"]
-        # RK4 reads delayed signals from its history by cubic interpolation on four stored points; below
-        # three steps the stencil of a stage reaches the current step's slot before it is stored (the
-        # simulator's error is then ~1e-3 where it is ~1e-8 from three steps on), so delays are fitted >= 3 dt
-        self.delay_floor = 3.0 * self.dt
+        # the simulator needs every positive delay >= its step (it interpolates the stored history,
+        # fourth-order accurate from one step on), so delays are fitted in [dt, hi]
+        self.delay_floor = self.dt
         self.description = (f"{model.name} in the config {cfg.source}, simulated by strongarm's simulator (RK4, "
                             f"dt = {self.dt:g} s, from {initial}) driven by the recorded "
                             f"{load or 'no load'}{' and ' + human if human else ' (person passive)'}")
