@@ -98,7 +98,7 @@ def test_tf_time_fit_uses_the_sensitivities_not_differences(monkeypatch):
     data, truth = _tf_record(0.0237, 0.0, np.random.default_rng(3))
     f = frf_from_time(data, "u", "y", nperseg=1024)
     f = f.subset(f.w < 2 * np.pi * 50)
-    r = fit(make_model("tf:1/3", f, delay=True), f)
+    r = fit(make_model("tf:1/3", f, delay=True), f, profile="never")  # refine replaces its intervals
     calls = {"predict": 0, "sens": 0}
     pred = LtiPredictor(r.model_obj, data, "u", "y")
     p0, s0 = pred.predict, pred.sensitivities
@@ -124,12 +124,32 @@ def test_tf_with_delay_from_a_time_series_round_trips_noise_free():
     data, truth = _tf_record(0.0237, 0.0, np.random.default_rng(3))
     f = frf_from_time(data, "u", "y", nperseg=1024)
     f = f.subset(f.w < 2 * np.pi * 50)
-    r = fit(make_model("tf:1/3", f, delay=True), f)
+    r = fit(make_model("tf:1/3", f, delay=True), f, profile="never")
     assert np.max(np.abs(values(r) / truth - 1)) > 1e-4  # the Welch estimate alone: leakage
     rr = refine(r, LtiPredictor(r.model_obj, data, "u", "y"), n_starts=4)
     np.testing.assert_allclose(values(rr), truth, rtol=1e-6)
     assert rr.residual == "time" and rr.n_samples == data.n_samples
     assert any("rounding error" in n for n in rr.notes)
+
+
+def test_the_time_fit_drops_the_spectral_fits_interval_notes():
+    """The time-domain fit replaces the spectral fit's intervals: the notes that described those
+    (profile likelihood, one-sided ends, the profile's own) and its profile go with them."""
+    rng = np.random.default_rng(4)
+    dt = 1e-3
+    u = rng.standard_normal(4000)
+    y = lsim_foh_delayed([20.0], [1.0, 10.0], 0.015, u, dt)
+    y = y + 0.05 * np.std(y) * rng.standard_normal(y.size)
+    data = TimeData(np.arange(u.size) * dt, {"u": u, "y": y}, "lsim")
+    f = frf_from_time(data, "u", "y", nperseg=512)
+    f = f.subset(f.w < 2 * np.pi * 50)
+    r = fit(make_model("tf:0/1", f, delay=True), f, profile="always")
+    assert r.profile is not None and any(n.startswith("intervals: profile likelihood") for n in r.notes)
+    rr = refine(r, LtiPredictor(r.model_obj, data, "u", "y"))
+    assert rr.profile is None
+    assert not any(n.startswith(("intervals: profile", "one-sided interval: ")) or n in r.profile.notes
+                   for n in rr.notes), rr.notes
+    assert any(n.startswith("time-domain output-error fit") for n in rr.notes)
 
 
 def test_time_domain_intervals_cover_the_truth():
@@ -149,7 +169,7 @@ def test_time_domain_intervals_cover_the_truth():
         data = TimeData(np.arange(u.size) * dt, {"u": u, "y": y}, "lsim")
         f = frf_from_time(data, "u", "y", nperseg=256)
         f = f.subset(f.w < 2 * np.pi * 50)
-        r = fit(make_model("tf:0/1", f, delay=True), f, n_starts=1)
+        r = fit(make_model("tf:0/1", f, delay=True), f, n_starts=1, profile="never")
         rr = refine(r, LtiPredictor(r.model_obj, data, "u", "y"))
         hits += [lo <= t <= hi for (lo, hi), t in zip((p.ci95 for p in rr.parameters.values()), truth)]
     cover = hits / n
@@ -188,7 +208,7 @@ def test_impedance_from_the_simulator_round_trips_to_1e6():
     data = _sim_record(cfg, 10.0, 5.0, 30.0)
     f = frf_from_time(data, "y_e", "f_eh", nperseg=2048, sign=-1)
     f = f.subset((f.coherence > 0.5) & (f.w < 2 * np.pi * 15))
-    r = fit(make_model("human.impedance", f), f)
+    r = fit(make_model("human.impedance", f), f, profile="never")
     truth = np.array([0.143, 1.0, 3.0])
     assert np.max(np.abs(values(r) / truth - 1)) > 1e-3
     rr = refine(r, ConfigPredictor(r.model_obj, cfg, data, load="r"))
@@ -233,7 +253,7 @@ def test_servo_reflex_arm_from_the_simulator_round_trips_to_1e6():
     line = f.w / (2 * np.pi / (P * data.dt))
     f = f.subset((np.abs(line - np.round(line)) < 1e-6) & (np.round(line) >= 1) & (np.round(line) <= 60))
     assert f.n_bins == 60
-    r = fit(make_model("human.servo_reflex", f), f, fixed={"la": 0.35})
+    r = fit(make_model("human.servo_reflex", f), f, fixed={"la": 0.35}, profile="never")
     truth = np.array([0.1, 0.89, 4.0, 2.0, 0.3, 920.0, 0.35, d1, d2])
     assert np.max(np.abs(values(r) / truth - 1)) > 1e-3
     pred = ConfigPredictor(r.model_obj, cfg, data, load="r", initial="equilibrium")

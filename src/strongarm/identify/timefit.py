@@ -627,8 +627,8 @@ def refine(result: FitResult, predictor, n_starts: int = 1, max_nfev: int | None
     if start_note:
         notes.append(start_note)
     if floor > 0 and any(model.params[i].domain == "delay" for i in tr.free):
-        notes.append(f"delays fitted in [{floor:g} s, their bound]: the simulator is accurate for delays of at least "
-                     "three of its steps")
+        notes.append(f"delays fitted in [{floor:g} s, their bound]: the simulator takes delays of at least one of "
+                     "its steps")
     if best.status == 0:
         notes.append(f"the time-domain fit stopped at its evaluation limit ({best.nfev}): it may not be converged")
     J = best.jac if not hasattr(best.jac, "toarray") else best.jac.toarray()
@@ -653,6 +653,14 @@ def refine(result: FitResult, predictor, n_starts: int = 1, max_nfev: int | None
         sigma="scaled", residual="time", whiteness=wh,
         vaf_pct=vaf_pct(data.H, H_fit, result.weights) if data is not None else result.vaf_pct,
         nrmse=nrmse(data.H, H_fit, result.weights) if data is not None else result.nrmse,
-        n_samples=int(sizes[0]), notes=list(result.notes) + notes, H_fit=H_fit, p=p, theta=best.x, cov_theta=cov,
+        n_samples=int(sizes[0]), notes=_spectral_notes(result) + notes, profile=None, H_fit=H_fit, p=p,
+        theta=best.x, cov_theta=cov,
         time_vaf_pct=vaf_pct(Y, yh), time_nrmse=nrmse(Y, yh),
     )
+
+
+def _spectral_notes(result) -> list:
+    """The spectral fit's notes without those describing its intervals (the Jacobian's or the
+    profile's), which the time-domain intervals replace."""
+    prof = set(result.profile.notes) if getattr(result, "profile", None) is not None else set()
+    return [n for n in result.notes if not n.startswith(("intervals: ", "one-sided interval: ")) and n not in prof]
