@@ -56,7 +56,10 @@ def servo_case(repeat):
     H = H0 + std / np.sqrt(2) * (rng.standard_normal(w.size) + 1j * rng.standard_normal(w.size))
     data = FrequencyData(w, H, std=std)
     model = make_model("human.servo_reflex")
-    t_ours, r = median_time(lambda: fit(model, data, fixed={"la": 0.35}), repeat)
+    # the fit with Jacobian intervals (like for like: curve_fit checks no interval), and the default,
+    # which also checks each interval by the profile likelihood (identify/profile.py)
+    t_ours, r = median_time(lambda: fit(model, data, fixed={"la": 0.35}, profile="never"), repeat)
+    t_prof, _ = median_time(lambda: fit(model, data, fixed={"la": 0.35}), repeat)
     ours = np.array([r.parameters[k].value for k in ("J", "B", "K", "Gp", "Gv", "E", "d1", "d2")])
 
     def user_model(ww, J, B, K, Gp, Gv, E, d1, d2):  # as a user writes it from Gadi et al. eqs 3-7
@@ -82,6 +85,7 @@ def servo_case(repeat):
     print("1. servo-reflex arm, both delays, 200 bins")
     print(f"   strongarm fit:   {t_ours:8.3f} s  chi2 {cost(ours):9.4g}  d1 {ours[6]*1e3:6.2f} ms  d2 {ours[7]*1e3:6.2f} ms"
           f"  max rel err {np.max(np.abs(ours / truth - 1)):.3g}")
+    print(f"   + profile check: {t_prof:8.3f} s  (the default, profile='auto': the same fit, its intervals checked)")
     print(f"   curve_fit (user): {t_base:8.3f} s  chi2 {cost(popt):9.4g}  d1 {popt[6]*1e3:6.2f} ms  d2 {popt[7]*1e3:6.2f} ms"
           f"  max rel err {np.max(np.abs(popt / truth - 1)):.3g}")
     print(f"   ratio baseline/ours: {t_base / t_ours:.2f}  (chi2 of the truth: {cost(truth):.4g})")
@@ -110,10 +114,10 @@ def tf_case(repeat):
     data = TimeData(t, {"u": u, "y": y}, "bench")
     true_poles = np.sort_complex(np.roots(den))
 
-    def ours():
+    def ours(profile="never"):  # Jacobian intervals; the time-domain fit replaces them (as the CLI does)
         f = frf_from_time(data, "u", "y", nperseg=4096)
         f = f.subset((f.coherence > 0.5) & (f.w < 2 * np.pi * 100))
-        return fit(make_model("tf:1/4", f, delay=True), f), f
+        return fit(make_model("tf:1/4", f, delay=True), f, profile=profile), f
 
     t_ours, (r, f) = median_time(ours, repeat)
     _, poles = tf_roots(r)
@@ -126,6 +130,7 @@ def tf_case(repeat):
         return refine(r0, LtiPredictor(r0.model_obj, data, "u", "y"))
 
     t_time, rt = median_time(ours_time, repeat)
+    t_sprof, _ = median_time(lambda: ours("auto"), repeat)
     _, poles_t = tf_roots(rt)
     err_time = np.max(np.abs(np.sort_complex(poles_t) - true_poles) / np.abs(true_poles))
 
@@ -150,6 +155,7 @@ def tf_case(repeat):
     print("2. 60 s at 1 kHz -> tf:1/4 with delay (Welch H1 + fit)")
     print(f"   strongarm:       {t_ours:8.3f} s  delay {r.parameters['delay'].value*1e3:6.2f} ms  max pole rel err "
           f"{err_ours:.3g}  ({f.n_bins} bins)")
+    print(f"   + profile check: {t_sprof:8.3f} s  (the spectral fit with the default profile='auto')")
     print(f"   + time domain:   {t_time:8.3f} s  delay {rt.parameters['delay'].value*1e3:6.2f} ms  max pole rel err "
           f"{err_time:.3g}  (output-error on {rt.n_samples} samples, from the spectral fit)")
     print(f"   curve_fit (user): {t_base:8.3f} s  delay {popt[6]*1e3:6.2f} ms  max pole rel err {err_base:.3g}")
