@@ -62,6 +62,8 @@ def run(args, default_example: str) -> int:
         import webbrowser
 
         webbrowser.open(url)
-    config = uvicorn.Config(app, log_level="warning", ws="auto", lifespan="on")
+    # no per-message deflate: on a local socket compressing each reply (~100 kB of JSON per slider
+    # event) only costs the event loop time, under the GIL the panels need
+    config = uvicorn.Config(app, log_level="warning", ws="auto", lifespan="on", ws_per_message_deflate=False)
     uvicorn.Server(config).run(sockets=[sock])
     return 0
