@@ -47,7 +47,7 @@ from scipy.optimize import brentq, least_squares
 from scipy.stats import chi2 as chi2_dist, t as student_t
 
 from ..errors import InputError, ModelError
-from .fit import _LOG_BOUND, FitResult, Parameter, Transform, _residuals
+from .fitcore import _LOG_BOUND, FitResult, Parameter, Transform, _residuals
 
 __all__ = ["ProfileEnd", "ProfileInterval", "ProfileResult", "profile", "apply_profile", "doubtful",
            "XTOL_REL", "CORR_DOUBT", "DCHI2_DOUBT", "MODES"]
