@@ -108,26 +108,12 @@ def _modes(lam: np.ndarray):
     return [(float(v.real), 1.0) for v in real] + [(complex(v), 2.0) for v in up]
 
 
-def foh_delay_response(num, den, delay: float, u, dt: float, hold: str = "foh") -> np.ndarray:
-    """Samples of ``y = num(s)/den(s) e^{-s delay} u`` (exact for the hold; see the module docstring).
-
-    ``num``, ``den``: highest power first, ``len(num) <= len(den)``; ``u``: input samples at
-    step ``dt`` (s), zero before the first; ``hold``: ``"foh"`` (piecewise linear) or ``"zoh"``.
-    Raises :class:`ModelError` when ``den`` has repeated poles (the modal form is then singular).
-    """
-    num = np.trim_zeros(np.atleast_1d(np.asarray(num, float)), "f")
-    den = np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f")
-    if den.size == 0 or num.size > den.size:
-        raise ModelError("needs a proper transfer function (NZ <= NP)", "--model")
-    if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den)) and math.isfinite(delay) and delay >= 0):
-        raise ModelError("non-finite coefficients or delay", "--model")
-    u = np.asarray(u, float)
+def _held_input(u, delay: float, dt: float, hold: str):
+    """The recorded input ``u`` (samples ``dt`` apart) delayed by ``delay`` and held between
+    samples: ``(f, u0, u1, v0, v2)`` with ``delay = (m + f) dt``, ``u0 = u[k-m-1]``, ``u1 = u[k-m]``
+    (zero before the record), ``v0`` the held input at ``t_k`` and, for ``foh``, ``v2`` at
+    ``t_k + dt`` (None for ``zoh``)."""
     n = u.size
-    num, den = num / den[0], den / den[0]
-    d0 = num[0] if num.size == den.size else 0.0
-    r = np.polysub(num, d0 * den) if num.size == den.size else num
-    r = np.trim_zeros(r, "f") if np.any(r) else np.zeros(1)
-    lam = np.roots(den)
     m_int = int(math.floor(delay / dt + 1e-12))
     f = float(delay / dt - m_int)
     if f < 1e-12:
@@ -142,23 +128,47 @@ def foh_delay_response(num, den, delay: float, u, dt: float, hold: str = "foh") 
                 out[: n + k] = u[-k:]
         return out
 
-    u0, u1 = shifted(m_int + 1), shifted(m_int)  # u[k-m-1], u[k-m]
+    u0, u1 = shifted(m_int + 1), shifted(m_int)
     if hold == "foh":
         um = shifted(m_int - 1)  # u[k-m+1]
-        v0 = f * u0 + (1 - f) * u1  # delayed input at t_k
-        v2 = f * u1 + (1 - f) * um  # at t_k + dt
-    elif hold == "zoh":
-        v0 = u0 if f > 0 else u1
-        v2 = None
-    else:
-        raise InputError(f"must be foh or zoh, got {hold!r}", "hold")
-    y = d0 * v0
-    if lam.size == 0:
-        return y
+        return f, u0, u1, f * u0 + (1 - f) * u1, f * u1 + (1 - f) * um
+    if hold == "zoh":
+        return f, u0, u1, (u0 if f > 0 else u1), None
+    raise InputError(f"must be foh or zoh, got {hold!r}", "hold")
+
+
+def _check_distinct(lam) -> None:
+    """Refuse repeated poles, for which the modal discretisation is singular."""
     if lam.size > 1:
         sep = np.where(np.eye(lam.size, dtype=bool), np.inf, np.abs(lam[:, None] - lam[None, :]))
         if sep.min() <= 1e-9 * max(float(np.abs(lam).max()), 1e-300):
             raise ModelError("repeated poles: the modal discretisation is singular", "--model")
+
+
+def foh_delay_response(num, den, delay: float, u, dt: float, hold: str = "foh") -> np.ndarray:
+    """Samples of ``y = num(s)/den(s) e^{-s delay} u`` (exact for the hold; see the module docstring).
+
+    ``num``, ``den``: highest power first, ``len(num) <= len(den)``; ``u``: input samples at
+    step ``dt`` (s), zero before the first; ``hold``: ``"foh"`` (piecewise linear) or ``"zoh"``.
+    Raises :class:`ModelError` when ``den`` has repeated poles (the modal form is then singular).
+    """
+    num = np.trim_zeros(np.atleast_1d(np.asarray(num, float)), "f")
+    den = np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f")
+    if den.size == 0 or num.size > den.size:
+        raise ModelError("needs a proper transfer function (NZ <= NP)", "--model")
+    if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den)) and math.isfinite(delay) and delay >= 0):
+        raise ModelError("non-finite coefficients or delay", "--model")
+    u = np.asarray(u, float)
+    num, den = num / den[0], den / den[0]
+    d0 = num[0] if num.size == den.size else 0.0
+    r = np.polysub(num, d0 * den) if num.size == den.size else num
+    r = np.trim_zeros(r, "f") if np.any(r) else np.zeros(1)
+    lam = np.roots(den)
+    f, u0, u1, v0, v2 = _held_input(u, delay, dt, hold)
+    y = d0 * v0
+    if lam.size == 0:
+        return y
+    _check_distinct(lam)
     # partial fractions: r(s)/den(s) = sum c_i / (s - lam_i)
     dden = np.polyder(den)
     for (lam_i, wgt), c_i in zip(_modes(lam), (np.polyval(r, lm) / np.polyval(dden, lm) for lm, _ in _modes(lam))):
@@ -225,30 +235,13 @@ def foh_delay_sensitivities(num, den, delay: float, u, dt: float, hold: str = "f
     nb, npl = num.size, den.size - 1
     biproper = nb == den.size
     d0 = num[0] if biproper else 0.0
-    m_int = int(math.floor(delay / dt + 1e-12))
-    f = float(delay / dt - m_int)
-    if f < 1e-12:
-        f = 0.0
-
-    def shifted(k):
-        out = np.zeros(n)
-        if k < n:
-            if k >= 0:
-                out[k:] = u[: n - k]
-            else:
-                out[: n + k] = u[-k:]
-        return out
-
-    u0, u1 = shifted(m_int + 1), shifted(m_int)
+    f, u0, u1, v0, v2 = _held_input(u, delay, dt, hold)
     if hold == "foh":
-        um = shifted(m_int - 1)
-        v0 = f * u0 + (1 - f) * u1
-        v2 = f * u1 + (1 - f) * um
         slope = (u1 - u0) / dt  # of the held input at t_k - delay, on the side of a larger delay
     else:
         if biproper:
             return foh_delay_response(num, den, delay, u, dt, hold), None
-        v0, v2 = (u0 if f > 0 else u1), np.zeros(n)
+        v2 = np.zeros(n)
         slope = np.zeros(n)
     J = np.zeros((n, nb + npl + 1))
     y = d0 * v0
@@ -256,10 +249,7 @@ def foh_delay_sensitivities(num, den, delay: float, u, dt: float, hold: str = "f
         J[:, 0] = v0
     J[:, -1] = -d0 * slope
     lam = np.roots(den) if npl else np.zeros(0)
-    if lam.size > 1:
-        sep = np.where(np.eye(lam.size, dtype=bool), np.inf, np.abs(lam[:, None] - lam[None, :]))
-        if sep.min() <= 1e-9 * max(float(np.abs(lam).max()), 1e-300):
-            raise ModelError("repeated poles: the modal discretisation is singular", "--model")
+    _check_distinct(lam)
     dden, ddden, dnum = np.polyder(den), np.polyder(den, 2), np.polyder(num) if nb > 1 else np.zeros(1)
     uz = u0 if hold == "zoh" else v0  # the delayed input at t_k seen by d/d(delay) (its value after the shift)
     for lam_i, wgt in _modes(lam):
