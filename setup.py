@@ -13,7 +13,9 @@ native = Extension(
     include_dirs=["runtime/include", "runtime/src", "src/strongarm/sim"],
     depends=["src/strongarm/sim/_kernel.h"],
     define_macros=[("SA_BUILD_SHARED", "1")],
-    extra_compile_args=["-std=c99", "-O2", "-ffp-contract=off", "-fno-strict-aliasing"],
+    extra_compile_args=["-std=c99", "-O2", "-ffp-contract=off", "-fno-strict-aliasing", "-fno-wrapv", "-Wno-psabi"],
+    # -fno-wrapv: Python's own CFLAGS carry -fwrapv, under which GCC could not treat a lane index
+    # (int arithmetic) as contiguous; the kernels rely on no signed overflow
     libraries=["m"],
     py_limited_api=False,
 )

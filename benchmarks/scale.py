@@ -12,7 +12,7 @@ Figures printed side by side with their baseline (the local process pool, today'
 2. Throughput per worker with 1 and 2 workers on the separate scheduler (scaling efficiency).
 3. From those figures, the projected time of 1,000,000 people on 50 workers -- a projection from
    this host's per-worker throughput and efficiency, not a measurement.
-4. ``--kernel``: the batch kernel (8 samples per pass through the step loop) against the previous
+4. ``--kernel``: the batch kernel (SK_LANES = 16 samples per pass through the step loop) against the previous
    per-sample path (the baseline: every sample through the one-sample C kernel; run on
    ``--baseline-samples`` of the batch and extrapolated, labelled so) and the issue's target; first
    the CPU time per sample of one chunk on each path (building, kernel, summary), the figure a
@@ -145,7 +145,9 @@ def kernel_speed(a):
     print("  the whole batch on the local pool: wall time, and the CPU time of every process (the workers' and this "
           "one's: building, kernel, summary and all overheads) per sample, with its 2-core projection")
     print(f"  {'path':<58} {'wall s':>8} {'ms/sample':>10} {'CPU ms/sample':>14} {'2-core proj.':>13}")
-    print(f"  {'lane kernel (8 samples per pass)':<58} {t_new:8.2f} {1e3 * t_new / N:10.3f} {1e3 * cpu_new / N:14.3f}"
+    from strongarm.sim.batch import _lanes
+
+    print(f"  {f'lane kernel ({_lanes()} samples per pass)':<58} {t_new:8.2f} {1e3 * t_new / N:10.3f} {1e3 * cpu_new / N:14.3f}"
           f" {cpu_new / 2:11.1f} s   ({load_new} before)")
     print(f"  {'baseline: one sample at a time (the previous path), ' + ('measured' if nb == N else 'extrap.'):<58} "
           f"{t_old_n:8.2f} {1e3 * t_old / nb:10.3f} {1e3 * cpu_old / nb:14.3f} {cpu_old * N / nb / 2:11.1f} s   ({how}; "

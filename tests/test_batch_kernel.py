@@ -77,8 +77,8 @@ def gadi():
 
 
 def test_gadi_differing_delays_every_column_and_series(gadi):
-    # 13 samples: one full group of 8 lanes and a short group (spare lanes write nothing)
-    n, T = 13, 3.0
+    # one full group of lanes and a short group (spare lanes write nothing)
+    n, T = B._lanes() + 5, 3.0
     res, singles = _compare_batch(gadi, ["human.K=30%", "human.d1=0.08:0.12"], n, T)
     d1 = res.parameters["human.d1"]
     assert np.unique(d1).size == n  # every sample its own delay (its own ring taps)
@@ -99,6 +99,41 @@ def test_lane_kernel_equals_the_one_sample_kernel_bit_for_bit(gadi):
     b = _batch_run(gadi, params, None, 2.0, engine="native-single")
     for k in a.signals:
         assert np.array_equal(a.signals[k], b.signals[k], equal_nan=True), k
+
+
+def _variant(tmp_path, name, defines):
+    """The simulation kernels compiled on their own with ``defines``, loaded as the native library."""
+    import ctypes
+    import shutil
+    import subprocess
+    from pathlib import Path
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    src = Path(__file__).resolve().parents[1] / "src" / "strongarm" / "sim"
+    lib = tmp_path / f"{name}.so"
+    subprocess.run([cc, "-std=c99", "-O2", "-ffp-contract=off", "-fno-strict-aliasing", "-Wno-psabi", "-shared",
+                    "-fPIC", *defines, f"-I{src}", str(src / "_kernel.c"), str(src / "_lanes.c"), "-o", str(lib),
+                    "-lm"], check=True, capture_output=True)
+    return ctypes.CDLL(str(lib))
+
+
+@pytest.mark.parametrize("name, defines", [
+    ("portable", ["-DSK_PORTABLE_LANES"]),  # no vector types: the helpers loop over each lane
+    ("baseline-isa", ["-DSK_NO_CLONES"]),  # vector types, no AVX2 clone (what a processor without AVX2 runs)
+])
+def test_every_build_of_the_lane_kernel_equals_the_one_sample_kernel(gadi, tmp_path, monkeypatch, name, defines):
+    from strongarm.sim import native
+
+    lib = _variant(tmp_path, name, defines)
+    monkeypatch.setattr(native, "library", lambda: lib)
+    params = B.draw_parameters(B._lanes() + 3, [("human.K", 2.8, 5.2), ("human.d1", 0.08, 0.12)], 11, 0, 11)
+    a = _batch_run(gadi, params, None, 1.0)
+    b = _batch_run(gadi, params, None, 1.0, engine="native-single")
+    assert a.signals["y_e"].shape[1] == len(params["human.K"])
+    for k in a.signals:
+        assert np.array_equal(a.signals[k], b.signals[k], equal_nan=True), (name, k)
 
 
 def test_part2_every_column():

@@ -11,9 +11,11 @@
 #define SK_OK 0
 #define SK_NOMEM 1
 
-/* samples per pass of the batch kernel (_lanes.c) */
+/* samples per pass of the batch kernel (_lanes.c), a multiple of 4: 16 measured fastest on the
+ * Gadi batch (8: 1.16, 16: 1.08, 24: 1.6, 32: 1.4 ms of kernel per sample, before the sums were
+ * written with vector types) */
 #ifndef SK_LANES
-#define SK_LANES 8
+#define SK_LANES 16
 #endif
 
 typedef struct {

@@ -5,8 +5,8 @@
  * Why lanes rather than one sample after another: one sample's step is a chain of short dot
  * products (4 states and 11 signals for the Gadi system), each addition waiting for the one
  * before; with SK_LANES independent samples side by side every operation becomes a loop over
- * the lanes (innermost, unit stride), which the compiler turns into SIMD instructions and the
- * processor pipelines.  The samples of a group share the time grid, the known inputs, the
+ * the lanes (innermost, unit stride), done four lanes per vector instruction (see v4 below)
+ * and pipelined by the processor.  The samples of a group share the time grid, the known inputs, the
  * controller (the Python side checks it) and the step count; their plant matrices, delays
  * (ring-buffer taps and weights), initial states and commands are per lane.
  *
@@ -25,7 +25,7 @@
 #pragma GCC optimize("O3")
 
 #define W SK_LANES
-#define LANE for (int l = 0; l < W; ++l)
+#define LANE  for (int l = 0; l < W; ++l)
 /* inlined into each build of sk_run_lanes (so the AVX2 one runs AVX2 throughout) */
 #define HOT static inline __attribute__((always_inline))
 
@@ -53,87 +53,107 @@ static void nz_build(int *z, const double *M, int r, int c) {
     }
 }
 
+/* The sums below work on the lanes four at a time: a vector of 4 doubles where the compiler has
+ * vector types (GCC, Clang: one AVX2 instruction, or two SSE2 ones, per operation), else a struct
+ * the helpers loop over.  Both perform the same IEEE operation on each lane (no contraction:
+ * -ffp-contract=off), so the results do not depend on which is used.  Written out because GCC
+ * does not vectorise the lane loops of these short sums by itself (it unrolls them into scalar
+ * operations, with the accumulators on the stack). */
+#if W % 4
+#error "SK_LANES must be a multiple of 4"
+#endif
+#define NC (W / 4)
+#define CH for (int k = 0; k < NC; ++k)
+#if defined(__GNUC__) && !defined(SK_PORTABLE_LANES) /* the tests build the other branch too */
+typedef double v4 __attribute__((vector_size(4 * sizeof(double))));
+HOT v4 add4(v4 a, v4 b) { return a + b; }
+HOT v4 mul4(v4 a, v4 b) { return a * b; }
+HOT v4 muls4(v4 a, double s) { return a * s; }
+HOT v4 zero4(void) { v4 v = {0.0, 0.0, 0.0, 0.0}; return v; }
+#else
+typedef struct { double e[4]; } v4;
+HOT v4 add4(v4 a, v4 b) { for (int q = 0; q < 4; ++q) a.e[q] += b.e[q]; return a; }
+HOT v4 mul4(v4 a, v4 b) { for (int q = 0; q < 4; ++q) a.e[q] *= b.e[q]; return a; }
+HOT v4 muls4(v4 a, double s) { for (int q = 0; q < 4; ++q) a.e[q] *= s; return a; }
+HOT v4 zero4(void) { v4 v = {{0.0, 0.0, 0.0, 0.0}}; return v; }
+#endif
+HOT v4 ld4(const double *p) { v4 v; memcpy(&v, p, sizeof v); return v; }
+HOT void st4(double *p, v4 v) { memcpy(p, &v, sizeof v); }
+
+/* acc[k] += m[k] * v[k] for the W lanes (the product rounded, then the sum: as the scalar code) */
+HOT void mac_ll(v4 *acc, const double *m, const double *v) { CH acc[k] = add4(acc[k], mul4(ld4(m + 4 * k), ld4(v + 4 * k))); }
+/* acc[k] += m[k] * s (s shared by the lanes) */
+HOT void mac_ls(v4 *acc, const double *m, double s) { CH acc[k] = add4(acc[k], muls4(ld4(m + 4 * k), s)); }
+/* y[k] += acc[k] */
+HOT void add_to(double *y, const v4 *acc) { CH st4(y + 4 * k, add4(ld4(y + 4 * k), acc[k])); }
+
 /* y[i] += (sum_j M[i][j] v[j]) per lane; M per lane (r x c elements), v per lane */
 HOT void mv_ll(double *y, const double *M, const int *z, const double *v, int r, int c) {
     for (int i = 0; i < r; ++i) {
-        double acc[W];
-        LANE acc[l] = 0.0;
+        v4 acc[NC];
+        CH acc[k] = zero4();
         const double *row = M + (long)i * c * W;
         const int *zi = z + r + i * c;
-        for (int t = 0; t < z[i]; ++t) {
-            int j = zi[t];
-            LANE acc[l] += row[j * W + l] * v[j * W + l];
-        }
-        LANE y[i * W + l] += acc[l];
+        for (int t = 0; t < z[i]; ++t) mac_ll(acc, row + (long)zi[t] * W, v + (long)zi[t] * W);
+        add_to(y + (long)i * W, acc);
     }
 }
 
 /* M per lane, v shared (the known inputs) */
 HOT void mv_ls(double *y, const double *M, const int *z, const double *v, int r, int c) {
     for (int i = 0; i < r; ++i) {
-        double acc[W];
-        LANE acc[l] = 0.0;
+        v4 acc[NC];
+        CH acc[k] = zero4();
         const double *row = M + (long)i * c * W;
         const int *zi = z + r + i * c;
-        for (int t = 0; t < z[i]; ++t) {
-            int j = zi[t];
-            LANE acc[l] += row[j * W + l] * v[j];
-        }
-        LANE y[i * W + l] += acc[l];
+        for (int t = 0; t < z[i]; ++t) mac_ls(acc, row + (long)zi[t] * W, v[zi[t]]);
+        add_to(y + (long)i * W, acc);
     }
 }
 
-/* M shared (the controller, r x c row-major), v per lane */
+/* M shared (the controller, r x c row-major), v per lane (row[j] * v: the product commutes exactly) */
 HOT void mv_sl(double *y, const double *M, const double *v, int r, int c) {
     for (int i = 0; i < r; ++i) {
-        double acc[W];
-        LANE acc[l] = 0.0;
+        v4 acc[NC];
+        CH acc[k] = zero4();
         const double *row = M + (long)i * c;
-        for (int j = 0; j < c; ++j) LANE acc[l] += row[j] * v[j * W + l];
-        LANE y[i * W + l] += acc[l];
+        for (int j = 0; j < c; ++j) mac_ls(acc, v + (long)j * W, row[j]);
+        add_to(y + (long)i * W, acc);
     }
 }
 
-/* one signal row per lane (_kernel.c signal_row) into out[W] */
+/* one signal row per lane (_kernel.c signal_row) into out[W]: (0 + x part) + Sd part + R part */
 HOT void row_v(const sk_problem *P, const lane_mats *M, int i, const double *x, const double *Sd,
                   const double *Rk, double *out) {
     int n = P->n, nD = P->nD, nK = P->nK;
-    double a[W], v[W];
-    LANE a[l] = 0.0;
+    v4 v[NC], b[NC];
+    CH v[k] = zero4();
     const double *lx = M->Lx + (long)i * n * W;
     const int *zx = M->zLx + P->nS + i * n;
-    for (int t = 0; t < M->zLx[i]; ++t) {
-        int j = zx[t];
-        LANE a[l] += lx[j * W + l] * x[j * W + l];
-    }
-    LANE v[l] = 0.0 + a[l];
+    for (int t = 0; t < M->zLx[i]; ++t) mac_ll(v, lx + (long)zx[t] * W, x + (long)zx[t] * W);
+    CH v[k] = add4(zero4(), v[k]);
     if (nD) {
-        double b[W];
-        LANE b[l] = 0.0;
+        CH b[k] = zero4();
         const double *ld = M->Ld + (long)i * nD * W;
         const int *zd = M->zLd + P->nS + i * nD;
-        for (int t = 0; t < M->zLd[i]; ++t) {
-            int j = zd[t];
-            LANE b[l] += ld[j * W + l] * Sd[j * W + l];
-        }
-        LANE v[l] += b[l];
+        for (int t = 0; t < M->zLd[i]; ++t) mac_ll(b, ld + (long)zd[t] * W, Sd + (long)zd[t] * W);
+        CH v[k] = add4(v[k], b[k]);
     }
     if (nK) {
-        double c[W];
-        LANE c[l] = 0.0;
+        CH b[k] = zero4();
         const double *lr = M->LrK + (long)i * nK * W;
         const int *zr = M->zLrK + P->nS + i * nK;
-        for (int t = 0; t < M->zLrK[i]; ++t) {
-            int j = zr[t];
-            LANE c[l] += lr[j * W + l] * Rk[j];
-        }
-        LANE v[l] += c[l];
+        for (int t = 0; t < M->zLrK[i]; ++t) mac_ls(b, lr + (long)zr[t] * W, Rk[zr[t]]);
+        CH v[k] = add4(v[k], b[k]);
     }
-    LANE out[l] = v[l];
+    CH st4(out + 4 * k, v[k]);
 }
 
+/* S[r] += L[r] * f per lane */
 HOT void add_row(double *S, const double *L, int r, const double *f) {
-    LANE S[r * W + l] += L[r * W + l] * f[l];
+    double *s = S + (long)r * W;
+    const double *m = L + (long)r * W;
+    CH st4(s + 4 * k, add4(ld4(s + 4 * k), mul4(ld4(m + 4 * k), ld4(f + 4 * k))));
 }
 
 /* _kernel.c evaluate(), per lane: the same rows, the same operations in the same order */
@@ -279,7 +299,7 @@ static void gather(double *dst, const double *src, long stride, long count, cons
 /* Where the compiler and the C library can dispatch at load time (GCC, x86-64 Linux), the loop
  * is also built for AVX2 (four lanes per instruction instead of two) and the processor's best
  * is chosen.  AVX2 without FMA performs the same IEEE operations: the results do not change. */
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && !defined(SK_NO_CLONES)
 #define SK_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define SK_CLONES
