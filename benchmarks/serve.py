@@ -53,6 +53,40 @@ def part_latencies(pg, part):
         return out; }""", part)
 
 
+def process_cpu(server_pid):
+    """CPU seconds so far of the server and its children, and of each kind of chromium process, from
+    /proc (Linux): ``{group: s}``, summed over the live processes of each group."""
+    import os
+
+    kids: dict = {}
+    stats = {}
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            st = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
+            cmd = open(f"/proc/{d}/cmdline").read().replace("\0", " ")
+        except OSError:
+            continue
+        stats[int(d)] = ((int(st[11]) + int(st[12])) / os.sysconf("SC_CLK_TCK"), cmd)
+        kids.setdefault(int(st[1]), []).append(int(d))
+    out: dict = {}
+    todo, server = [server_pid], set()
+    while todo:  # the server's tree (side processes, fork server, children)
+        p = todo.pop()
+        server.add(p)
+        todo += kids.get(p, [])
+    for pid, (t, cmd) in stats.items():
+        if pid in server:
+            g = "server (all its processes)"
+        elif "chromium" in cmd:
+            g = "chromium " + (cmd.split("--type=")[1].split()[0] if "--type=" in cmd else "browser")
+        else:
+            continue
+        out[g] = out.get(g, 0.0) + t
+    return out
+
+
 def load():
     return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip().split("load average:")[-1].strip()
 
@@ -125,10 +159,19 @@ def main():
             pg.mouse.down()
             wait_painted(pg, "cheap")
             pg.evaluate("() => { const P = window.__sa.perf; P.painted.cheap = {}; P.parts = {}; }")
+            cdp = pg.context.new_cdp_session(pg)
+            cdp.send("Performance.enable")
+            m0 = {m["name"]: m["value"] for m in cdp.send("Performance.getMetrics")["metrics"]}
+            c0 = process_cpu(srv.pid)
             for i in range(a.events):
                 x0 += 0.8 * box["width"] / a.events
                 pg.mouse.move(x0, y)
                 wait_painted(pg, "cheap")
+            m1 = {m["name"]: m["value"] for m in cdp.send("Performance.getMetrics")["metrics"]}
+            c1 = process_cpu(srv.pid)
+            procs = {k: 1e3 * (v - c0.get(k, 0.0)) / a.events for k, v in c1.items()}
+            browser = {k: 1e3 * (m1[k] - m0[k]) / a.events for k in ("TaskDuration", "ScriptDuration", "LayoutDuration",
+                                                                      "RecalcStyleDuration") if k in m1}
             cheap = latencies(pg, "cheap")
             parts = {k: part_latencies(pg, k) for k in ("stability", "small_gain", "delay", "simulation", "sampled")}
             pg.mouse.up()
@@ -169,6 +212,11 @@ def main():
     row("delay map: release -> curves + stable set", coarse)
     row("delay map: release -> + spectral grid", maps)
     row("delay map: request -> repainted", maps_from_request)
+    print("  the page's main thread per event (ms; Chrome's Performance metrics): "
+          + ", ".join(f"{k.replace('Duration', '').lower()} {v:.1f}" for k, v in browser.items()))
+    print("  CPU per event of each process group (ms; /proc, during the drag; on 2 cores the sum bounds the latency "
+          "from below at half of it): " + ", ".join(f"{k} {v:.1f}" for k, v in sorted(procs.items()) if v >= 0.05)
+          + f"; sum {sum(procs.values()):.1f}")
     print(f"baseline: one `strongarm analyze --json` process per change: {statistics.median(base):.1f} ms median "
           f"({len(base)} runs)")
     print(f"in one process (ms; {a.in_process} values of {a.key}; load average {load_local} after):")

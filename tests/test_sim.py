@@ -361,3 +361,33 @@ def test_delays_of_one_to_three_steps_read_only_stored_history(engine_name):
             fine = simulate_config(c, duration=2.0, dt=1.25e-4).summary
             assert res.columns["f_eh_final"][i] == pytest.approx(fine["signals"]["f_eh"]["final"], rel=1e-5)
             assert res.columns["y_e_peak"][i] == pytest.approx(fine["signals"]["y_e"]["peak"], rel=1e-5)
+
+
+def test_known_input_columns_are_kept_by_signal_order_and_grid():
+    """The half-step columns of an analytic input are computed once per (signal, order, grid):
+    equal to a fresh evaluation, read-only, never shared between grids or signals; CSV data is
+    never kept."""
+    import numpy as np
+
+    from strongarm.sim import engine
+    from strongarm.sim.inputs import Signal
+
+    engine._COLUMNS.clear()
+    sig = Signal("smooth", {"to": 0.5, "t0": 1.0, "t1": 3.0, "start": 0.0})
+    for steps, dt in ((100, 0.01), (200, 0.005), (100, 0.02)):
+        th = np.arange(2 * steps + 1) * (0.5 * dt)
+        for k in (0, 1, 2):
+            a = engine._column(sig, th, k, steps, dt)
+            assert np.array_equal(a, sig(th, k)) and not a.flags.writeable
+            assert engine._column(sig, th, k, steps, dt) is a  # the kept array
+    assert len(engine._COLUMNS) == 9
+    other = Signal("smooth", {"to": 0.6, "t0": 1.0, "t1": 3.0, "start": 0.0})
+    th = np.arange(801) * 0.005  # to 4 s: the two differ after t0 = 1 s
+    assert not np.array_equal(engine._column(other, th, 0, 400, 0.01), engine._column(sig, th, 0, 400, 0.01))
+    csv = Signal("csv", {"file": "x.csv", "column": "u", "time": "t"}, (np.array([0.0, 1.0]), np.array([0.0, 2.0])))
+    n = len(engine._COLUMNS)
+    assert np.array_equal(engine._column(csv, th, 0, 100, 0.01), np.interp(th, [0.0, 1.0], [0.0, 2.0]))
+    assert len(engine._COLUMNS) == n
+    for i in range(engine._COLUMNS_MAX + 5):  # bounded
+        engine._column(sig, th, 0, 100 + i, 0.01)
+    assert len(engine._COLUMNS) == engine._COLUMNS_MAX

@@ -28,7 +28,9 @@ instant of a digital controller; one sample only.
 
 from __future__ import annotations
 
+import collections
 import math
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -425,6 +427,34 @@ def _native_ok() -> bool:
     return available()
 
 
+#: The known inputs on a run's half-step grid, kept by signal, derivative order and grid (the last
+#: :data:`_COLUMNS_MAX`): the designer simulates the same input on the same grid at every slider
+#: event, and a smooth input over 10 s at 1 kHz costs 0.75 ms a column.  Only analytic signals (no
+#: CSV data) are kept; each array is read-only.
+_COLUMNS: collections.OrderedDict = collections.OrderedDict()
+_COLUMNS_MAX = 16
+_COLUMNS_LOCK = threading.Lock()
+
+
+def _column(sig, th, k: int, steps: int, dt: float) -> np.ndarray:
+    """``sig(th, k)`` on the grid ``th = arange(2 steps + 1) dt / 2``, from :data:`_COLUMNS` if there."""
+    if type(sig) is not Signal or sig.data is not None:
+        return sig(th, k)
+    key = (sig.kind, repr(sorted(sig.params.items())), int(k), int(steps), float(dt))
+    with _COLUMNS_LOCK:
+        hit = _COLUMNS.get(key)
+        if hit is not None:
+            _COLUMNS.move_to_end(key)
+            return hit
+    v = np.array(sig(th, k), dtype=float)
+    v.setflags(write=False)
+    with _COLUMNS_LOCK:
+        _COLUMNS[key] = v
+        while len(_COLUMNS) > _COLUMNS_MAX:
+            _COLUMNS.popitem(last=False)
+    return v
+
+
 def _prepare(pl, model, human, load, taus, steps, dt, ratio, record_every, x, xc, xdig, Sd0, u_eq) -> dict:
     """Every table the RK4 loop needs, for the Python loop and the C kernel alike."""
     N, n = pl.N, pl.n
@@ -434,9 +464,9 @@ def _prepare(pl, model, human, load, taus, steps, dt, ratio, record_every, x, xc
     cols = []
     for kind, k in (pl.in_kind[i] for i in pl.i_known):
         if kind == "human":
-            cols.append(pl.human(th, k))
+            cols.append(_column(pl.human, th, k, steps, dt))
         else:
-            v = pl.load(th, k) if pl.load is not None else np.zeros_like(th)
+            v = _column(pl.load, th, k, steps, dt) if pl.load is not None else np.zeros_like(th)
             cols.append(v + (model.load if k == 0 else 0.0))
     R = np.column_stack(cols) if cols else np.zeros((len(th), 0))
     # delay interpolation: cubic Lagrange on the four stored points around t - tau

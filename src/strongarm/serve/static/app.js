@@ -487,10 +487,10 @@ function axes(ctx, v, xl, yl) {
   ctx.save(); ctx.translate(10, c.height / 2); ctx.rotate(-Math.PI / 2); ctx.fillText(yl, -20, 0); ctx.restore();
 }
 
-function drawLocus() {
+function drawLocus() {  // the locus into an offscreen canvas (again only when its view changes); the poles on top
   const cv = $("locus"), ctx = cv.getContext("2d");
   ctx.clearRect(0, 0, cv.width, cv.height);
-  const L = S.locus; if (!L) return;
+  const L = S.locus; if (!L) { S.locusBg = null; return; }
   const pts = []; for (const r of L.roots) for (const z of r) pts.push(z);
   const ca = curAnalysis(), cur = (ca && ca.poles) || [];
   const all = pts.concat(cur);
@@ -498,15 +498,22 @@ function drawLocus() {
   const re = all.map(z => z[0]), im = all.map(z => z[1]);
   const q = (a, f) => { const s = [...a].sort((x, y) => x - y); return s[Math.min(s.length - 1, Math.max(0, Math.round(f * (s.length - 1))))]; };
   const v = view(cv, [q(re, 0.02), q(re, 0.98), 0, ...cur.map(z => z[0])], [q(im, 0.02), q(im, 0.98), ...cur.map(z => z[1])]);
-  S.locusView = v;
-  axes(ctx, v, "Re s (1/s)", "Im s (rad/s)");
-  ctx.strokeStyle = "#e0e0e0"; ctx.beginPath(); ctx.moveTo(v.px(0), 8); ctx.lineTo(v.px(0), cv.height - v.pad); ctx.stroke();
-  const n = L.roots.length;
-  L.roots.forEach((r, i) => {
-    ctx.fillStyle = `hsl(${220 - 200 * i / Math.max(1, n - 1)}, 60%, 55%)`;
-    for (const z of r) { const x = v.px(z[0]), y = v.py(z[1]); if (x > v.pad && x < cv.width && y > 0 && y < cv.height - v.pad) ctx.fillRect(x - 1, y - 1, 2, 2); }
-  });
-  drawPoles(ctx, v, cur);
+  const old = S.locusBg;
+  if (!(old && old.L === L && old.v.x0 === v.x0 && old.v.x1 === v.x1 && old.v.y0 === v.y0 && old.v.y1 === v.y1)) {
+    const bg = document.createElement("canvas"); bg.width = cv.width; bg.height = cv.height;
+    const b = bg.getContext("2d");
+    axes(b, v, "Re s (1/s)", "Im s (rad/s)");
+    b.strokeStyle = "#e0e0e0"; b.beginPath(); b.moveTo(v.px(0), 8); b.lineTo(v.px(0), cv.height - v.pad); b.stroke();
+    const n = L.roots.length;
+    L.roots.forEach((r, i) => {
+      b.fillStyle = `hsl(${220 - 200 * i / Math.max(1, n - 1)}, 60%, 55%)`;
+      for (const z of r) { const x = v.px(z[0]), y = v.py(z[1]); if (x > v.pad && x < cv.width && y > 0 && y < cv.height - v.pad) b.fillRect(x - 1, y - 1, 2, 2); }
+    });
+    S.locusBg = { L, v, canvas: bg };
+  }
+  S.locusView = S.locusBg.v;
+  ctx.drawImage(S.locusBg.canvas, 0, 0);
+  drawPoles(ctx, S.locusView, cur);
 }
 
 function drawPoles(ctx, v, cur) {
