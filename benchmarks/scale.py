@@ -202,9 +202,12 @@ class Servers:
         self.procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
                                         "--no-dashboard"], env=_env(), stdout=subprocess.DEVNULL,
                                        stderr=(logs / "scheduler.log").open("w"))]
+        # as docs/cli.md advises for a cluster of one's own (and as the embedded cluster does): glibc's
+        # malloc thresholds, not Dask's MALLOC_TRIM_THRESHOLD_ (30 % slower chunks)
+        worker_env = dict(_env(), DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON__MALLOC_TRIM_THRESHOLD_="None")
         for i in range(n):
             self.procs.append(subprocess.Popen([dask, "worker", self.address, "--nthreads", "1", "--host", "127.0.0.1",
-                                                "--no-dashboard", "--name", f"w{i}"], env=_env(),
+                                                "--no-dashboard", "--name", f"w{i}"], env=worker_env,
                                                stdout=subprocess.DEVNULL, stderr=(logs / f"w{i}.log").open("w")))
         from distributed import Client
 

@@ -167,6 +167,12 @@ class PoolExecutor(Executor):
             self._pool = None
 
 
+#: The Dask setting that :class:`DaskExecutor` unsets for its embedded cluster's workers (give
+#: ``DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON__MALLOC_TRIM_THRESHOLD_=None`` to ``dask worker``
+#: for the same effect on a cluster of your own).
+NO_TRIM = "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"
+
+
 class DaskExecutor(Executor):
     """Tasks on a Dask cluster: an embedded ``LocalCluster`` or an existing scheduler.
 
@@ -179,13 +185,19 @@ class DaskExecutor(Executor):
 
     def __init__(self, address: str | None = None, workers: int | None = None, retries: int = 2,
                  timeout_s: float = 10.0, notes=()):
+        import dask
         from distributed import Client, LocalCluster
 
         self._cluster = None
         if address is None:
             n = max(1, workers or os.cpu_count() or 1)
-            self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                         dashboard_address=":0", host="127.0.0.1", silence_logs=40)
+            # the workers keep glibc's own malloc thresholds: Dask sets MALLOC_TRIM_THRESHOLD_=65536
+            # for them, which makes every large array of a chunk a fresh mmap, zeroed page by page
+            # (a 157-sample chunk of the Gadi batch: 0.27 s instead of 0.205 s, as in a plain process);
+            # the nannies read this when they are made, so a restarted worker keeps it
+            with dask.config.set({NO_TRIM: None}):
+                self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                             dashboard_address=":0", host="127.0.0.1", silence_logs=40)
             self._client = Client(self._cluster, set_as_default=False)
             name = "cluster"
         else:
