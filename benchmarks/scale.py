@@ -202,9 +202,11 @@ class Servers:
         self.procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
                                         "--no-dashboard"], env=_env(), stdout=subprocess.DEVNULL,
                                        stderr=(logs / "scheduler.log").open("w"))]
-        # as docs/cli.md advises for a cluster of one's own (and as the embedded cluster does): glibc's
+        # as the README advises for a cluster of one's own (and as the embedded cluster does): glibc's
         # malloc thresholds, not Dask's MALLOC_TRIM_THRESHOLD_ (30 % slower chunks)
-        worker_env = dict(_env(), DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON__MALLOC_TRIM_THRESHOLD_="None")
+        (logs / "dask.yaml").write_text("distributed:\n  nanny:\n    pre-spawn-environ:\n"
+                                        "      MALLOC_TRIM_THRESHOLD_: null\n")
+        worker_env = dict(_env(), DASK_CONFIG=str(logs))
         for i in range(n):
             self.procs.append(subprocess.Popen([dask, "worker", self.address, "--nthreads", "1", "--host", "127.0.0.1",
                                                 "--no-dashboard", "--name", f"w{i}"], env=worker_env,

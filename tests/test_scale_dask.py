@@ -227,3 +227,18 @@ def test_without_dask_the_local_pool_and_one_note(local_table, tmp_path):
     assert (r.stdout + r.stderr).count("dask extra is not installed") == 1  # once, in the summary
     assert "ran on                   local (" in r.stdout
     assert out.read_bytes() == local_table
+
+
+@pytest.mark.skipif("MALLOC_TRIM_THRESHOLD_" in os.environ, reason="set in this environment: every process inherits it")
+def test_embedded_cluster_workers_keep_the_default_malloc_thresholds():
+    """Dask gives its workers MALLOC_TRIM_THRESHOLD_=65536 (each large array a fresh mmap: chunks
+    about 30 % slower); the embedded cluster's workers go without it, also once restarted."""
+    from strongarm.executors import DaskExecutor
+
+    with DaskExecutor(None, 1) as ex:
+        got = ex.client.run(os.environ.get, "MALLOC_TRIM_THRESHOLD_")
+        assert len(got) == 1 and list(got.values()) == [None]
+        assert list(ex.client.run(os.environ.get, "OMP_NUM_THREADS").values()) == ["1"]  # Dask's other settings stay
+        ex.client.restart()
+        got = ex.client.run(os.environ.get, "MALLOC_TRIM_THRESHOLD_")
+        assert len(got) == 1 and list(got.values()) == [None]

@@ -167,9 +167,8 @@ class PoolExecutor(Executor):
             self._pool = None
 
 
-#: The Dask setting that :class:`DaskExecutor` unsets for its embedded cluster's workers (give
-#: ``DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON__MALLOC_TRIM_THRESHOLD_=None`` to ``dask worker``
-#: for the same effect on a cluster of your own).
+#: The Dask setting that :class:`DaskExecutor` unsets for its embedded cluster's workers (set it to
+#: null in the Dask config of ``dask worker`` for the same effect on a cluster of your own).
 NO_TRIM = "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"
 
 
