@@ -12,8 +12,8 @@
 #define SK_NOMEM 1
 
 /* samples per pass of the batch kernel (_lanes.c), a multiple of 4: 16 measured fastest on the
- * Gadi batch (8: 1.16, 16: 1.08, 24: 1.6, 32: 1.4 ms of kernel per sample, before the sums were
- * written with vector types) */
+ * Gadi batch (a chunk's whole CPU per sample, build and summary included, before the sums were
+ * written with vector types: 8 lanes 2.0, 16: 1.82, 24: 2.67, 32: 2.3 ms) */
 #ifndef SK_LANES
 #define SK_LANES 16
 #endif
