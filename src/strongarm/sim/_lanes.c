@@ -25,7 +25,7 @@
 #pragma GCC optimize("O3")
 
 #define W SK_LANES
-#define LANE  for (int l = 0; l < W; ++l)
+#define LANE for (int l = 0; l < W; ++l)
 /* inlined into each build of sk_run_lanes (so the AVX2 one runs AVX2 throughout) */
 #define HOT static inline __attribute__((always_inline))
 
