@@ -246,6 +246,9 @@ def test_dragging_the_delay_point_sets_both_delays(page_of, gadi_server, tmp_pat
     pg.mouse.up()
     wait_painted(pg, "cheap")
     d1, d2 = shown(pg, "human.d1"), shown(pg, "human.d2")
+    # the URL follows a drag at most every 250 ms, and holds the values shown once the point is let go
+    q = pg.evaluate("() => Object.fromEntries(new URLSearchParams(location.search))")
+    assert float(q["human.d1"]) == d1 and float(q["human.d2"]) == d2
     m = pg.evaluate("() => [window.__sa.map.d1_max, window.__sa.map.d2_max]")
     assert d1 == pytest.approx(0.3 * m[0], rel=0.05) and d2 == pytest.approx(0.5 * m[1], rel=0.05)
     cli = check_against_cli(pg, "gadi2013", ["human.d1", "human.d2"])

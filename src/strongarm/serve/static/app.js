@@ -194,7 +194,7 @@ function setValue(key, v, how) {
 
 function onChange() {
   if (S.design) $("panel-design").classList.add("stale");  // the shown design was made for other values
-  writeUrl();
+  writeUrlSoon();
   updateCli();
   send("cheap");
   // a heavy answer for values no longer on screen: never drawn, and stopped (it would only take a core
@@ -232,6 +232,7 @@ function afterMap() { const f = S.afterMap; S.afterMap = null; if (f) f(); }
 function snapshot() { return JSON.stringify({ values: S.values, rate: S.rate }); }
 let lastCommitted = null;
 function release() {
+  writeUrl();
   const snap = snapshot(), now = performance.now();
   // a burst of commits on one key (arrow keys fire one per press) is one undo step
   const burst = S.lastCommit && S.lastCommit.key === S.lastKey && now - S.lastCommit.t < 800;
@@ -255,7 +256,7 @@ function restore(snap) {
   $("rate").value = S.rate ? String(S.rate) : "";
   for (const t of S.init.tunables) { fit(t, S.values[t.key]); syncSlider(t); }
   lastCommitted = snap;
-  onChange(); startHeavy(performance.now()); updateUndo();
+  onChange(); writeUrl(); startHeavy(performance.now()); updateUndo();
 }
 function updateUndo() { $("undo").disabled = !S.undo.length; $("redo").disabled = !S.redo.length; }
 
@@ -287,7 +288,16 @@ function ivText(r, closed, none) {
 }
 
 // ------------------------------------------------------------------ URL, CLI line, rate
+// each history write is an IPC that the browser throttles (and a drag makes one per event): during a
+// drag the URL follows at most every 250 ms; a release, an undo or a typed value writes it at once
+let urlTimer = null, urlLast = -Infinity;
+function writeUrlSoon() {
+  const since = performance.now() - urlLast;
+  if (since >= 250) writeUrl();
+  else if (!urlTimer) urlTimer = setTimeout(writeUrl, 250 - since);
+}
 function writeUrl() {
+  clearTimeout(urlTimer); urlTimer = null; urlLast = performance.now();
   const q = new URLSearchParams();
   for (const [k, v] of Object.entries(S.values)) if (S.base[k] !== v) q.set(k, String(v));
   if (S.rate) q.set("rate", String(S.rate));
