@@ -94,32 +94,45 @@ function markStale(op, on) {
   for (const e of els) { const el = $(e); if (el) el.classList.toggle("stale", on); }
 }
 
-function onCheapPart(r) {
-  if (!S.cur || S.cur.id !== r.id) S.cur = { id: r.id, analysis: {}, parts: new Set() };
+function onCheapPart(r) {  // the part's data now; its drawing in the next animation frame, with the others arrived by then
+  if (!S.cur || S.cur.id !== r.id) { S.cur = { id: r.id, analysis: {}, parts: new Set() }; S.toDraw = []; }
   const c = S.cur, d = r.data;
   Object.assign(c.analysis, d.analysis || {});
   for (const k of ["bound", "amplification_curve", "simulation", "simulation_error"]) if (k in d) c[k] = d[k];
   c.parts.add(r.part);
-  if (r.part === "stability") { clearFieldErrors(); hideGlobalError(); drawStability(c); }
-  else if (r.part === "small_gain") drawSmallGain(c);
-  else if (r.part === "delay") drawDelayBadge(c.analysis);
-  else if (r.part === "simulation") drawSim(c);
-  else if (r.part === "sampled") drawSampledBadge(c.analysis);
-  else if (r.part === "final") {
-    c.analysis = d.analysis;
-    S.cheap = { analysis: d.analysis, bound: c.bound, amplification_curve: c.amplification_curve,
-                simulation: c.simulation, simulation_error: c.simulation_error };
-    // panels without a part of their own (no blocks, no delays, no rate) are drawn from the final object
-    if (!c.parts.has("small_gain")) drawSmallGain(c);
-    if (!c.parts.has("delay")) drawDelayBadge(c.analysis);
-    if (!c.parts.has("sampled")) drawSampledBadge(c.analysis);
-    if (!c.parts.has("simulation")) drawSim(c);
-    markStale("cheap", false);
+  if (r.part === "final") c.analysis = d.analysis;
+  S.toDraw.push(r.part);
+  if (!S.frame) S.frame = requestAnimationFrame(drawArrived);
+}
+
+function drawArrived() {  // one frame for every part arrived since the last: fewer frames per slider event
+  S.frame = null;
+  const c = S.cur, parts = S.toDraw || [];
+  S.toDraw = [];
+  if (!c || c.id !== S.latest.cheap) return;  // a newer request was sent meanwhile: never drawn
+  for (const part of parts) {
+    if (part === "stability") { clearFieldErrors(); hideGlobalError(); drawStability(c); }
+    else if (part === "small_gain") drawSmallGain(c);
+    else if (part === "delay") drawDelayBadge(c.analysis);
+    else if (part === "simulation") drawSim(c);
+    else if (part === "sampled") drawSampledBadge(c.analysis);
+    else if (part === "final") {
+      S.cheap = { analysis: c.analysis, bound: c.bound, amplification_curve: c.amplification_curve,
+                  simulation: c.simulation, simulation_error: c.simulation_error };
+      // panels without a part of their own (no blocks, no delays, no rate) are drawn from the final object
+      if (!c.parts.has("small_gain")) drawSmallGain(c);
+      if (!c.parts.has("delay")) drawDelayBadge(c.analysis);
+      if (!c.parts.has("sampled")) drawSampledBadge(c.analysis);
+      if (!c.parts.has("simulation")) drawSim(c);
+      markStale("cheap", false);
+    }
+    if (part in PART_ELS) markStale(part, false);
   }
-  if (r.part in PART_ELS) markStale(r.part, false);
   const now = performance.now();
-  (S.perf.parts[r.part] = S.perf.parts[r.part] || {})[r.id] = now;
-  if (r.part === "final") { (S.perf.painted.cheap = S.perf.painted.cheap || {})[r.id] = now; }
+  for (const part of parts) {
+    (S.perf.parts[part] = S.perf.parts[part] || {})[c.id] = now;
+    if (part === "final") (S.perf.painted.cheap = S.perf.painted.cheap || {})[c.id] = now;
+  }
 }
 function curAnalysis() { return (S.cur && S.cur.analysis.poles) ? S.cur.analysis : (S.cheap && S.cheap.analysis); }
 
