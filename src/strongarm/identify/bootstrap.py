@@ -19,6 +19,7 @@ import numpy as np
 from ..errors import InputError
 from .data import FrequencyData
 from .fit import FitResult, Parameter, fit
+from .fitcore import without_interval_notes
 
 __all__ = ["BootstrapResult", "bootstrap", "apply_bootstrap"]
 
@@ -94,7 +95,7 @@ def apply_bootstrap(result: FitResult, boot: BootstrapResult) -> FitResult:
         else:
             params[k] = p
     # the Jacobian / profile interval notes describe the intervals replaced here
-    notes = [n for n in result.notes if not n.startswith(("intervals: ", "one-sided interval: "))]
+    notes = without_interval_notes(result.notes)
     notes += [f"intervals: bootstrap over segments ({boot.replicates} refits of "
                                   f"{boot.segments} resampled segments, percentile method)"]
     return replace(result, parameters=params, notes=notes, profile=None)

@@ -21,6 +21,15 @@ from .quality import Whiteness
 
 _LOG_BOUND = 690.0
 
+#: How the notes that describe a result's intervals begin (the Jacobian's, the profile's, the
+#: bootstrap's); a method that replaces the intervals drops them (:func:`without_interval_notes`).
+INTERVAL_NOTES = ("intervals: ", "one-sided interval: ")
+
+
+def without_interval_notes(notes) -> list:
+    """``notes`` without those describing intervals (:data:`INTERVAL_NOTES`)."""
+    return [n for n in notes if not n.startswith(INTERVAL_NOTES)]
+
 
 @dataclass(frozen=True)
 class Parameter:

@@ -67,6 +67,7 @@ from scipy.signal import lfilter
 from ..errors import InputError, ModelError, StrongarmError
 from .data import TimeData
 from .fit import FitResult, intervals
+from .fitcore import without_interval_notes
 from .models import Model
 from .quality import nrmse, vaf_pct, whiteness
 
@@ -653,4 +654,4 @@ def _spectral_notes(result) -> list:
     """The spectral fit's notes without those describing its intervals (the Jacobian's or the
     profile's), which the time-domain intervals replace."""
     prof = set(result.profile.notes) if getattr(result, "profile", None) is not None else set()
-    return [n for n in result.notes if not n.startswith(("intervals: ", "one-sided interval: ")) and n not in prof]
+    return [n for n in without_interval_notes(result.notes) if n not in prof]
