@@ -46,11 +46,11 @@ def latencies(pg, op, table="painted", start="sent"):
         return out; }""", [op, table, start])
 
 
-def part_latencies(pg, part):
-    """Event -> the cheap reply's part ``part`` drawn (ms)."""
-    return pg.evaluate("""(part) => { const P = window.__sa.perf, out = [], T = (P.parts || {})[part] || {};
+def part_latencies(pg, part, table="parts"):
+    """Event -> the cheap reply's part ``part`` drawn (ms); ``table="arrived"``: its message handled."""
+    return pg.evaluate("""([part, table]) => { const P = window.__sa.perf, out = [], T = (P[table] || {})[part] || {};
         for (const id in T) if (P.sent.cheap[id] !== undefined) out.push(T[id] - P.sent.cheap[id]);
-        return out; }""", part)
+        return out; }""", [part, table])
 
 
 def process_cpu(server_pid):
@@ -96,6 +96,23 @@ def wait_painted(pg, op):
         return id && S.perf.painted[op] && S.perf.painted[op][id]; }""", arg=op, timeout=600_000)
 
 
+def arm(pg, op):
+    """Before an event: a promise in the page that resolves when the reply to the newest ``op``
+    request sent from now on has been painted (the page calls ``__sa.onPainted``), so that waiting
+    for it polls nothing.  Playwright's ``wait_for_function`` polls in every animation frame: a
+    frame the page would not otherwise make, on the cores the page and the server share."""
+    pg.evaluate("""(op) => { const S = window.__sa; S.__before = S.latest[op];
+        S.__painted = new Promise((resolve) => { S.onPainted = (o, id) => { if (o === op && id === S.latest[op]) {
+            S.onPainted = null; resolve(); } }; }); }""", op)
+
+
+def wait_armed(pg, op):
+    """After an event: wait for the promise of :func:`arm` (at once when the event sent nothing)."""
+    pg.evaluate("""(op) => { const S = window.__sa; if (S.latest[op] === S.__before) { S.onPainted = null; return; }
+        const P = S.perf.painted[op]; if (P && P[S.latest[op]]) { S.onPainted = null; return; }
+        return S.__painted; }""", op)
+
+
 def in_process(config, key, values):
     """Per panel, the time (ms) each part of a cheap reply takes to compute in one process, the
     work of the server's processes without the browser, the pipes and the other processes'
@@ -126,6 +143,10 @@ def main():
     ap.add_argument("--key", default="controller.KA")
     ap.add_argument("--maps", type=int, default=10, help="releases timed for the delay map")
     ap.add_argument("--in-process", type=int, default=40, help="values timed in one process, per panel")
+    ap.add_argument("--wait", choices=("hook", "raf"), default="hook",
+                    help="how the script waits for each reply: the page's onPainted hook (no polling), or "
+                         "Playwright's wait_for_function, which polls in every animation frame (the baseline "
+                         "harness of earlier runs)")
     a = ap.parse_args()
     load0 = load()
     import warnings
@@ -165,8 +186,13 @@ def main():
             c0 = process_cpu(srv.pid)
             for i in range(a.events):
                 x0 += 0.8 * box["width"] / a.events
-                pg.mouse.move(x0, y)
-                wait_painted(pg, "cheap")
+                if a.wait == "hook":
+                    arm(pg, "cheap")
+                    pg.mouse.move(x0, y)
+                    wait_armed(pg, "cheap")
+                else:
+                    pg.mouse.move(x0, y)
+                    wait_painted(pg, "cheap")
             m1 = {m["name"]: m["value"] for m in cdp.send("Performance.getMetrics")["metrics"]}
             c1 = process_cpu(srv.pid)
             procs = {k: 1e3 * (v - c0.get(k, 0.0)) / a.events for k, v in c1.items()}
@@ -174,6 +200,8 @@ def main():
                                                                       "RecalcStyleDuration") if k in m1}
             cheap = latencies(pg, "cheap")
             parts = {k: part_latencies(pg, k) for k in ("stability", "small_gain", "delay", "simulation", "sampled")}
+            arrived = {k: part_latencies(pg, k, "arrived") for k in ("stability", "small_gain", "delay", "simulation",
+                                                                     "sampled", "final")}
             pg.mouse.up()
             wait_painted(pg, "cheap")
             slider.focus()
@@ -200,7 +228,7 @@ def main():
     def row(name, xs):
         if xs:
             print(f"{name:44s}{statistics.median(xs):10.1f}{pct(xs, 0.95):10.1f}{len(xs):6d}")
-    print(f"designer latency, {a.config}, slider {a.key} (ms; measured in the browser); "
+    print(f"designer latency, {a.config}, slider {a.key} (ms; measured in the browser; waiting by {a.wait}); "
           f"load average {load0} before, {load()} after")
     print(f"{'':44s}{'median':>10s}{'p95':>10s}{'n':>6s}")
     names = {"stability": "verdicts, poles, amplification", "small_gain": "small-gain badge and bound",
@@ -209,6 +237,8 @@ def main():
         if xs:
             row(f"  event -> {names[k]}", xs)
     row("cheap panels, all (event -> repainted)", cheap)
+    print("  event -> each part's message handled by the page (median / p95 ms): " + ", ".join(
+        f"{k} {statistics.median(v):.1f} / {pct(v, 0.95):.1f}" for k, v in arrived.items() if v))
     row("delay map: release -> curves + stable set", coarse)
     row("delay map: release -> + spectral grid", maps)
     row("delay map: request -> repainted", maps_from_request)

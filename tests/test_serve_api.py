@@ -387,6 +387,39 @@ def test_host_other_than_loopback_warns():
     assert "other machines" in host_warning("0.0.0.0")
 
 
+def test_accepted_connections_have_nagle_off():
+    """The listening socket gives asyncio's transports (uvicorn's) TCP_NODELAY: with Nagle on, a
+    small reply sent just after a large one waited for the page's delayed ACK (40 ms on Linux)."""
+    import asyncio
+    import socket
+
+    from strongarm.serve.cli import listen_socket
+
+    sock = listen_socket("127.0.0.1", 0)
+    assert sock.proto == socket.IPPROTO_TCP
+    port = sock.getsockname()[1]
+    seen = []
+
+    class Report(asyncio.Protocol):
+        def connection_made(self, transport):
+            s = transport.get_extra_info("socket")
+            seen.append(s.getsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY))
+            transport.close()
+
+    async def go():
+        server = await asyncio.get_running_loop().create_server(Report, sock=sock)
+        async with server:
+            _, w = await asyncio.open_connection("127.0.0.1", port)
+            for _ in range(200):
+                if seen:
+                    break
+                await asyncio.sleep(0.01)
+            w.close()
+
+    asyncio.run(go())
+    assert seen and seen[0] != 0
+
+
 def test_limits_are_finite_and_positive():
     from strongarm.serve.panels import LIMITS
 

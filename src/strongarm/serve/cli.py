@@ -7,7 +7,7 @@ import sys
 
 from ..errors import ConfigError, NotSupportedError
 
-__all__ = ["add_parser", "run", "host_warning"]
+__all__ = ["add_parser", "run", "host_warning", "listen_socket"]
 
 _LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
@@ -17,6 +17,29 @@ def host_warning(host: str) -> str | None:
     if host in _LOOPBACK:
         return None
     return f"strongarm: warning: listening on {host}: the designer is reachable from other machines"
+
+
+def listen_socket(host: str, port: int) -> socket.socket:
+    """The server's listening TCP socket on ``host:port`` (port 0: a free one), listening already, so
+    that a page opened as soon as the URL is printed waits in the backlog for uvicorn.
+
+    It is made with the protocol number ``getaddrinfo`` gives (``IPPROTO_TCP``), not 0, and with
+    ``TCP_NODELAY``: asyncio turns Nagle's algorithm off only on accepted sockets whose ``proto``
+    is ``IPPROTO_TCP``, and accepted sockets inherit it from the listener.  With it on, a small
+    reply written right after a large one (the final part after the simulation's) waited for the
+    page's delayed ACK, 40 ms on Linux (the cause of uvicorn issue 3149, which a pre-bound socket
+    has)."""
+    try:
+        family, kind, proto, _, addr = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM,
+                                                          proto=socket.IPPROTO_TCP)[0]
+        sock = socket.socket(family, kind, proto)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        sock.bind(addr)
+    except OSError as e:
+        raise ConfigError(f"cannot listen on {host}:{port}: {e.strerror or e}", "--host") from None
+    sock.listen(128)
+    return sock
 
 
 def add_parser(sub, config_arg) -> None:
@@ -43,14 +66,7 @@ def run(args, default_example: str) -> int:
     if not 0 <= args.port <= 65535:
         raise ConfigError(f"must be between 0 and 65535, got {args.port}", "--port")
     app = create_app(args.config or default_example, args.variant)
-    try:
-        info = socket.getaddrinfo(args.host, args.port, type=socket.SOCK_STREAM)[0]
-        sock = socket.socket(info[0], socket.SOCK_STREAM)
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        sock.bind(info[4])
-    except OSError as e:
-        raise ConfigError(f"cannot listen on {args.host}:{args.port}: {e.strerror or e}", "--host") from None
-    sock.listen(128)  # connections made as soon as the URL is printed wait in the backlog for uvicorn
+    sock = listen_socket(args.host, args.port)
     host, port = sock.getsockname()[:2]
     shown = f"[{host}]" if ":" in host else host
     url = f"http://{shown}:{port}/"

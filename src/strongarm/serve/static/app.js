@@ -15,9 +15,11 @@ const S = {
   ws: null, queue: [], plots: {}, drag: null,
   inflight: {}, heavyFor: {},  // heavy op -> id still running; -> the inputs its answer is for
   // op -> id -> performance.now(), read by benchmarks/serve.py: sent, painted (complete), parts
-  // (cheap: part -> id -> first drawn), coarse (map: first drawing), released (map: the release
+  // (cheap: part -> id -> first drawn), arrived (cheap: part -> id -> its message handled), coarse (map:
+  // first drawing), released (map: the release
   // that asked for it)
-  perf: { sent: {}, painted: {}, parts: {}, coarse: {}, released: {} },
+  perf: { sent: {}, painted: {}, parts: {}, arrived: {}, coarse: {}, released: {} },
+  onPainted: null,  // (op, id) => ..., called after each painted stamp (the benchmark waits on it: no polling)
 };
 window.__sa = S;
 
@@ -81,6 +83,7 @@ function onReply(r) {
   else if (r.op === "design") { S.design = r.data; drawDesign(); }
   S.perf.painted[r.op] = S.perf.painted[r.op] || {};
   S.perf.painted[r.op][r.id] = performance.now();
+  if (S.onPainted) S.onPainted(r.op, r.id);
 }
 
 // the elements each part of the cheap reply redraws
@@ -95,6 +98,7 @@ function markStale(op, on) {
 }
 
 function onCheapPart(r) {  // the part's data now; its drawing in the next animation frame, with the others arrived by then
+  (S.perf.arrived[r.part] = S.perf.arrived[r.part] || {})[r.id] = performance.now();
   if (!S.cur || S.cur.id !== r.id) { S.cur = { id: r.id, analysis: {}, parts: new Set() }; S.toDraw = []; }
   const c = S.cur, d = r.data;
   Object.assign(c.analysis, d.analysis || {});
@@ -133,6 +137,7 @@ function drawArrived() {  // one frame for every part arrived since the last: fe
     (S.perf.parts[part] = S.perf.parts[part] || {})[c.id] = now;
     if (part === "final") (S.perf.painted.cheap = S.perf.painted.cheap || {})[c.id] = now;
   }
+  if (parts.includes("final") && S.onPainted) S.onPainted("cheap", c.id);
 }
 function curAnalysis() { return (S.cur && S.cur.analysis.poles) ? S.cur.analysis : (S.cheap && S.cheap.analysis); }
 
