@@ -2,12 +2,13 @@
 cancelled one is stopped for real, and none outlives the server."""
 
 import asyncio
+import json
 
 import pytest
 
 from strongarm.config import load_config
 from strongarm.serve import panels
-from strongarm.serve.worker import SPARES, Background, Cancelled
+from strongarm.serve.worker import SPARES, Background, Cancelled, encode
 
 
 def test_tasks_run_in_children_started_ahead_and_none_outlives_close():
@@ -66,15 +67,15 @@ def test_the_delay_study_and_the_run_come_from_two_side_processes_and_stop_with_
         assert all(p is not None and p.is_alive() for p in procs) and procs[0].pid != procs[1].pid
         got = {}
 
-        async def on_part(part, data):
-            got[part] = data
+        async def on_part(part, text):  # the data as JSON text, forwarded to the page as it is
+            got[part] = json.loads(text)
 
         async def go():
             await asyncio.gather(bg.side.run("side_parts", cfg.source, None, list(cfg.sets), {"parts": ["delay"]}, on_part),
                                  bg.sim.run("side_parts", cfg.source, None, list(cfg.sets), {"parts": ["simulation"]},
                                             on_part))
         asyncio.run(go())
-        assert got == both
+        assert got == {k: json.loads(encode(v)) for k, v in both.items()}
     finally:
         bg.close()
     assert not any(p.is_alive() for p in procs)

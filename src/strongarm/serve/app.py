@@ -65,7 +65,7 @@ from ..config import load_config
 from ..errors import ConfigError, StrongarmError
 from ..report.jsonout import clean
 from . import panels
-from .worker import Background, Cancelled, TaskError
+from .worker import Background, Cancelled, TaskError, encode
 
 __all__ = ["create_app", "Request", "SaveRequest", "CACHED_REPLIES"]
 
@@ -251,10 +251,13 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
         cfg = design.config(req.params)
         gen = panels.cheap_parts(cfg, req.rate_hz, with_sim=False, delay=delay)
 
-        def step():
+        def step():  # (part, its data as JSON text), or None after the last
             with warnings.catch_warnings(), np.errstate(all="ignore"):
                 warnings.simplefilter("ignore", RuntimeWarning)
-                return next(gen, None)
+                got = next(gen, None)
+                if got is not None and got[0] == "delay":  # the side process has sent it
+                    got = next(gen, None)
+                return None if got is None else (got[0], encode(got[1]))
         return step
 
     def _heavy_args(req: Request) -> tuple[str, dict]:
@@ -289,10 +292,9 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
         tasks: dict[str, asyncio.Task] = {}
 
         async def send(msg):
-            try:  # the panels' data is plain JSON already; clean() only what is not
-                text = json.dumps(msg, allow_nan=False, separators=(",", ":"))
-            except (TypeError, ValueError):
-                text = json.dumps(clean(msg), separators=(",", ":"))
+            await send_text(encode(msg))
+
+        async def send_text(text: str):
             async with send_lock:
                 try:
                     await ws.send_text(text)
@@ -312,8 +314,8 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                     key = (tuple(sorted(design.sets(req.params))), req.rate_hz)
                     if key in replies:  # the same values again (back along a drag, undo): the same reply
                         replies.move_to_end(key)
-                        for part, data in replies[key]:
-                            await send({"id": req.id, "op": "cheap", "ok": True, "part": part, "data": data})
+                        for part, text in replies[key]:
+                            await send_part(req.id, part, text)
                         continue
                     sent[req.id] = []
                     box: queue.Queue = queue.Queue()
@@ -326,13 +328,11 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
 
                     step = await asyncio.to_thread(_parts, req, delay)  # the values validated first
                     side_task = asyncio.create_task(side(req, box))
-                    while (got := await asyncio.to_thread(step)) is not None:
-                        part, data = got
-                        if part == "delay":
-                            continue  # the side process has sent it
+                    while (got := await asyncio.to_thread(step)) is not None:  # the delay part: from the side
+                        part, text = got
                         if part == "final":
                             await side_task  # the reply is complete when the last part is
-                        await emit(req, part, data)
+                        await emit(req, part, text)
                         if part == "final":
                             replies[key] = sent.pop(req.id)
                             while len(replies) > CACHED_REPLIES:
@@ -345,23 +345,28 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                         with contextlib.suppress(Exception):
                             await side_task
 
-        async def emit(req: Request, part: str, data: dict):
+        async def send_part(rid: int, part: str, text: str):
+            """A part of a cheap reply, its data already JSON text (ids are ints, parts plain names)."""
+            await send_text(f'{{"id":{int(rid)},"op":"cheap","ok":true,"part":{json.dumps(part)},"data":{text}}}')
+
+        async def emit(req: Request, part: str, text: str):
             if req.id in sent:
-                sent[req.id].append((part, data))
-            await send({"id": req.id, "op": "cheap", "ok": True, "part": part, "data": data})
+                sent[req.id].append((part, text))
+            await send_part(req.id, part, text)
 
         async def side(req: Request, box: queue.Queue):
             """The side processes' parts to the page; the delay study also to ``box``."""
             handed = False
 
-            async def on_part(part, data):
+            async def on_part(part, text):
                 nonlocal handed
                 if part == "delay":
-                    box.put(data["analysis"]["delay"])
+                    d = json.loads(text)["analysis"]["delay"]
+                    box.put(d)
                     handed = True
-                    if data["analysis"]["delay"] is None:
+                    if d is None:
                         return
-                await emit(req, part, data)
+                await emit(req, part, text)
 
             sets = design.sets(req.params)
             try:  # the delay study and the run each in its own process, at the same time

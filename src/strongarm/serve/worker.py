@@ -20,7 +20,20 @@ import multiprocessing as mp
 import threading
 from dataclasses import dataclass
 
-__all__ = ["Cancelled", "TaskError", "Background", "Side"]
+__all__ = ["Cancelled", "TaskError", "Background", "Side", "encode"]
+
+
+def encode(data) -> str:
+    """``data`` as compact JSON text: plain JSON already (the panels' data is), else through
+    :func:`strongarm.report.jsonout.clean` (numpy values, NaN and infinity as null)."""
+    import json
+
+    try:
+        return json.dumps(data, allow_nan=False, separators=(",", ":"))
+    except (TypeError, ValueError):
+        from ..report.jsonout import clean
+
+        return json.dumps(clean(data), separators=(",", ":"))
 
 
 class Cancelled(Exception):
@@ -92,7 +105,9 @@ def _spare(conn):
 
 def _side_loop(conn, nice: int = 0):
     """A persistent child: runs generator functions of :mod:`strongarm.serve.panels`, one task at a
-    time, sending each ``(part, data)`` as it is yielded (at ``nice`` more niceness than the server)."""
+    time, sending each ``(part, data)`` as it is yielded, ``data`` as JSON text (:func:`encode`: the
+    server forwards it to the page as it is, instead of unpickling and encoding it again under the
+    GIL its event loop needs), at ``nice`` more niceness than the server."""
     import os
     import warnings
 
@@ -117,7 +132,7 @@ def _side_loop(conn, nice: int = 0):
             with np.errstate(all="ignore"):
                 cfg = load_config(source, sets, variant)
                 for part, data in getattr(panels, fn_name)(cfg, **kwargs):
-                    conn.send(("part", tid, part, data))
+                    conn.send(("part", tid, part, encode(data)))
             conn.send(("done", tid))
         except StrongarmError as e:
             conn.send(("error", tid, e.field, e.message))
@@ -167,7 +182,8 @@ class Side:
         self._ensure()
 
     async def run(self, fn_name: str, source: str, variant, sets, kwargs: dict, on_part):
-        """Run ``panels.<fn_name>(cfg, **kwargs)`` there; ``await on_part(part, data)`` for each part."""
+        """Run ``panels.<fn_name>(cfg, **kwargs)`` there; ``await on_part(part, text)`` for each part
+        (``text``: its data as JSON)."""
         if self._lock is None:
             self._lock = asyncio.Lock()
         loop = asyncio.get_running_loop()

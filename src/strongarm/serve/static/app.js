@@ -1,8 +1,8 @@
 // strongarm designer page: sliders -> WebSocket requests -> panels.  Plain JS, no build step.
 // Every reply carries the id of its request; a panel draws a reply only when that id is the newest
 // request sent for its op, and is greyed ("stale") until then, so no panel ever shows an answer for
-// parameters other than those on screen.  The cheap reply comes in parts (verdicts first), each
-// panel drawn as its part arrives; a heavy panel is recomputed on release only when a value it
+// parameters other than those on screen.  The cheap reply comes in parts (verdicts first), drawn
+// in two frames (the verdicts, then the rest with the final part); a heavy panel is recomputed on release only when a value it
 // depends on has changed (the delay map does not depend on the delays, a locus not on its own key),
 // and a heavy task still running for values no longer on screen is cancelled at the next change.
 "use strict";
@@ -97,6 +97,11 @@ function markStale(op, on) {
   for (const e of els) { const el = $(e); if (el) el.classList.toggle("stale", on); }
 }
 
+// A cheap reply is drawn in two frames: the verdicts (the first part) at once, every other part with
+// the final one, which follows the last of them within milliseconds.  A frame costs the browser about
+// 10 ms of CPU (layout, paint, commit, software compositing), and one per part made four or five per
+// slider event, on the cores the server computes the next parts on.
+const DRAW_AT_ONCE = new Set(["stability", "final"]);
 function onCheapPart(r) {  // the part's data now; its drawing in the next animation frame, with the others arrived by then
   (S.perf.arrived[r.part] = S.perf.arrived[r.part] || {})[r.id] = performance.now();
   if (!S.cur || S.cur.id !== r.id) { S.cur = { id: r.id, analysis: {}, parts: new Set() }; S.toDraw = []; }
@@ -106,7 +111,7 @@ function onCheapPart(r) {  // the part's data now; its drawing in the next anima
   c.parts.add(r.part);
   if (r.part === "final") c.analysis = d.analysis;
   S.toDraw.push(r.part);
-  if (!S.frame) S.frame = requestAnimationFrame(drawArrived);
+  if (!S.frame && DRAW_AT_ONCE.has(r.part)) S.frame = requestAnimationFrame(drawArrived);
 }
 
 function drawArrived() {  // one frame for every part arrived since the last: fewer frames per slider event
