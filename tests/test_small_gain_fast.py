@@ -104,3 +104,28 @@ def test_small_gain_results_equal_the_plain_evaluation(monkeypatch, name, sets, 
             (plain.holds, plain.inequality_holds, plain.premise_holds, plain.form, plain.notes)
         assert r.worst_ratio == plain.worst_ratio and r.worst_frequency_rad_s == plain.worst_frequency_rad_s
         assert same_bits(r.omega, plain.omega) and same_bits(r.lhs, plain.lhs) and same_bits(r.rhs, plain.rhs)
+
+
+def test_the_nominal_loop_is_kept_by_value_across_config_loads(monkeypatch):
+    """A config loaded again with only the compensator changed (a designer slider) reuses the
+    nominal loop's roots; a changed human model does not, and the verdicts are those computed afresh."""
+    import strongarm.analysis.small_gain as sg
+    from strongarm.config import build_system, load_config
+
+    calls = []
+    real = sg.stability
+    monkeypatch.setattr(sg, "stability", lambda system: calls.append(1) or real(system))
+    sg._NOMINAL.clear()
+    a = build_system(load_config("gadi2013", [("controller.KA", 120.0)]))
+    b = build_system(load_config("gadi2013", [("controller.KA", 130.0)]))
+    c = build_system(load_config("gadi2013", [("human.K", 5.0)]))
+    ra = sg._nominal_stable(a)
+    assert len(calls) == 1
+    rb = sg._nominal_stable(b)
+    assert len(calls) == 1 and rb[0] == ra[0] and np.array_equal(rb[2], ra[2])
+    rc = sg._nominal_stable(c)
+    assert len(calls) == 2
+    sg._NOMINAL.clear()
+    fresh = sg._nominal_stable(c)
+    assert fresh[0] == rc[0] and np.array_equal(fresh[2], rc[2])
+    assert sg.small_gain(b).holds == sg.small_gain(build_system(load_config("gadi2013", [("controller.KA", 130.0)]))).holds

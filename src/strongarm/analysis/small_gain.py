@@ -121,12 +121,16 @@ _NOMINAL: dict = {}
 
 def _nominal_stable(system: CoupledSystem) -> tuple[bool, list[str], np.ndarray]:
     """Is the loop with ``H1 = H2 = 0`` stable?  Also its roots (the zeros of ``R``, which the
-    frequency grid resolves).  Cached per (extender, human, environment, delays): the blocks are
-    immutable and compared by identity."""
-    key = (system.extender, system.human, system.environment, tuple(sorted(system.delays.items())))
+    frequency grid resolves).  Cached by value: the numerators and denominators of the blocks this
+    loop has (``G_e, S_eh, S_en, S_h, E_n``; quasi-polynomials compare and hash by their exact
+    coefficients) and the delays.  So a config loaded again with only a compensator value changed
+    (the designer's slider) finds the loop it had: 3 ms of a small-gain check's 11."""
+    n = system.n
+    b = system.blocks
+    key = tuple((name, tuple((b[name][i, j].num, b[name][i, j].den) for i in range(n) for j in range(n)))
+                for name in ("G_e", "S_eh", "S_en", "S_h", "E_n")) + (tuple(sorted(system.delays.items())),)
     if key in _NOMINAL:
         return _NOMINAL[key]
-    n = system.n
     zero = Compensators(H1=TFMatrix.zeros(n, n), H2=TFMatrix.zeros(n, n), kind="zero")
     nominal = CoupledSystem(
         system.extender, system.human, system.environment, zero, system.name, dict(system.delays), (), system.load, system.excitation
