@@ -391,3 +391,25 @@ def test_known_input_columns_are_kept_by_signal_order_and_grid():
     for i in range(engine._COLUMNS_MAX + 5):  # bounded
         engine._column(sig, th, 0, 100 + i, 0.01)
     assert len(engine._COLUMNS) == engine._COLUMNS_MAX
+
+
+@pytest.mark.parametrize("name, sets", [("gadi2013", [("controller.KA", 140.0)]), ("kazerooni_part2", []),
+                                        ("gadi2013", [("human.d1", 0.02), ("human.d2", 0.05)])])
+def test_a_known_stability_result_gives_the_run_the_reference_it_computes(name, sets, monkeypatch):
+    """``simulate_config(stability=...)`` (the designer's server passes the verdicts' result) gives the
+    summary the run computes itself, and computes no stability of its own."""
+    from strongarm.config import load_config
+    from strongarm.sim import run as R
+
+    cfg = load_config(name, sets)
+    alone = R.simulate_config(cfg).summary
+    known = exact.stability(build_system(cfg))
+    calls = []
+    real = exact.stability
+    monkeypatch.setattr(exact, "stability", lambda s, *a, **k: calls.append(1) or real(s, *a, **k))
+    given = R.simulate_config(cfg, stability=known).summary
+    assert given == alone
+    assert calls == []
+    # it is what the reference comes from: another loop's result shows in the cross-check
+    other = real(build_system(load_config("gadi2013", [("controller.KA", 60.0)])))
+    assert R.simulate_config(cfg, stability=other).summary["rightmost_root"] != alone["rightmost_root"]

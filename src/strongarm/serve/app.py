@@ -246,11 +246,13 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
         hosts = {server[0], "127.0.0.1", "localhost", "[::1]"}
         return origin in {f"http://{h}:{port}" for h in hosts}
 
-    def _parts(req: Request, delay):
+    def _parts(req: Request, delay, known: dict):
         """The cheap parts of ``req`` computed here (a generator: one ``next`` per part, run in a
-        thread); the delay study and the simulation come from the side processes (``delay()``)."""
+        thread); the delay study and the simulation come from the side processes (``delay()``).
+        ``known["stability"]``: the stability result, once computed (for the run's reference)."""
         cfg = design.config(req.params)
-        gen = panels.cheap_parts(cfg, req.rate_hz, with_sim=False, delay=delay)
+        gen = panels.cheap_parts(cfg, req.rate_hz, with_sim=False, delay=delay,
+                                 on_stability=lambda r: known.__setitem__("stability", r))
 
         def step():  # (part, its data as JSON text), or None after the last
             with warnings.catch_warnings(), np.errstate(all="ignore"):
@@ -327,11 +329,13 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                             raise got
                         return got
 
-                    step = await asyncio.to_thread(_parts, req, delay)  # the values validated first
+                    known: dict = {}
+                    step = await asyncio.to_thread(_parts, req, delay, known)  # the values validated first
                     while (got := await asyncio.to_thread(step)) is not None:  # the delay part: from the side
                         part, text = got
-                        if side_task is None:  # the verdicts (first) had the cores to themselves: the
-                            side_task = asyncio.create_task(side(req, box))  # first paint 6 ms sooner
+                        if side_task is None:  # the verdicts (first) had the cores to themselves (the
+                            # first paint 6 ms sooner); the run takes its reference root from them
+                            side_task = asyncio.create_task(side(req, box, known.get("stability")))
                         if part == "final":
                             await side_task  # the reply is complete when the last part is
                         await emit(req, part, text)
@@ -356,8 +360,10 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 sent[req.id].append((part, text))
             await send_part(req.id, part, text)
 
-        async def side(req: Request, box: queue.Queue):
-            """The side processes' parts to the page; the delay study also to ``box``."""
+        async def side(req: Request, box: queue.Queue, stability=None):
+            """The side processes' parts to the page; the delay study also to ``box``.  ``stability``:
+            the config's stability result, computed here, which the run's process then need not
+            compute again for its reference root (2 ms of its 13)."""
             handed = False
 
             async def on_part(part, text):
@@ -375,8 +381,8 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 got = await asyncio.gather(
                     background.side.run("side_parts", design.source, design.variant, sets, {"parts": ["delay"]},
                                         on_part),
-                    background.sim.run("side_parts", design.source, design.variant, sets, {"parts": ["simulation"]},
-                                       on_part),
+                    background.sim.run("side_parts", design.source, design.variant, sets,
+                                       {"parts": ["simulation"], "stability": stability}, on_part),
                     return_exceptions=True)
                 for r in got:
                     if isinstance(r, BaseException):

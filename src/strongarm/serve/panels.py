@@ -299,9 +299,10 @@ def delay_map(cfg, d1_max: float | None = None, d2_max: float | None = None, n: 
     return out
 
 
-def simulation(cfg, duration: float | None = None) -> dict:
+def simulation(cfg, duration: float | None = None, stability=None) -> dict:
     """The config's manoeuvre (its ``[simulation]`` table), as ``strongarm simulate --json`` runs it,
-    with the signals thinned to at most ``LIMITS['plot_points']`` samples for drawing."""
+    with the signals thinned to at most ``LIMITS['plot_points']`` samples for drawing.
+    ``stability``: see :func:`strongarm.sim.run.simulate_config`."""
     from ..sim.run import settings, simulate_config
 
     st = settings(cfg)
@@ -312,7 +313,7 @@ def simulation(cfg, duration: float | None = None) -> dict:
     if dur / st["dt"] > LIMITS["sim_steps"]:
         raise ConfigError(f"{dur / st['dt']:.0f} steps is more than the designer runs "
                           f"({LIMITS['sim_steps']}); raise simulation.dt or shorten the run", "simulation.dt")
-    run = simulate_config(cfg, duration=duration)
+    run = simulate_config(cfg, duration=duration, stability=stability)
     r = run.result
     sig = {k: v for k, v in r.signals.items() if np.ndim(v) == 1}
     inp = {k: v for k, v in r.inputs.items() if np.ndim(v) == 1}
@@ -339,7 +340,7 @@ def _check_rate(rate_hz):
         raise ConfigError(f"must be > 0 and at most {LIMITS['rate_hz']:g}, got {rate_hz}", "--rate")
 
 
-def cheap_parts(cfg, rate_hz: float | None = None, with_sim: bool = True, delay=None):
+def cheap_parts(cfg, rate_hz: float | None = None, with_sim: bool = True, delay=None, on_stability=None):
     """What the page recomputes on every slider event, one part as soon as it is ready.
 
     Yields ``(part, data)``: ``stability`` (roots and amplification, with the amplification over
@@ -351,7 +352,9 @@ def cheap_parts(cfg, rate_hz: float | None = None, with_sim: bool = True, delay=
     config's ``[analysis] gain`` (``exact``, ``small_gain.range``/``interval``, the amplification
     slope): the page gets them on release (:func:`analysis`, in the background).
     ``delay``: see :func:`strongarm.analysis.quick.stages` (the server runs :func:`side_parts`
-    in two other processes meanwhile).
+    in two other processes meanwhile).  ``on_stability``: called with the
+    :class:`~strongarm.analysis.exact.StabilityResult` once it exists, before the ``stability`` part
+    is yielded (the server hands it to the run's process, :func:`side_parts`).
     """
     from ..analysis.quick import stages
     from ..report.jsonout import analysis_to_json
@@ -365,6 +368,8 @@ def cheap_parts(cfg, rate_hz: float | None = None, with_sim: bool = True, delay=
                 yield "simulation", {"simulation": simulation(cfg)}
             except StrongarmError as e:
                 yield "simulation", {"simulation_error": str(e)}
+        if stage == "stability" and on_stability is not None:
+            on_stability(a.stability)
         js = analysis_to_json(a)
         if stage == "final":
             yield "final", {"analysis": js}
@@ -378,10 +383,11 @@ def cheap_parts(cfg, rate_hz: float | None = None, with_sim: bool = True, delay=
         yield stage, data
 
 
-def side_parts(cfg, parts=("delay", "simulation")):
+def side_parts(cfg, parts=("delay", "simulation"), stability=None):
     """The parts of :func:`cheap_parts` that do not need its other results, for other processes:
     ``delay`` (``data["analysis"]["delay"]`` None without delays) and ``simulation``, those of
-    them named in ``parts``."""
+    them named in ``parts``.  ``stability``: the config's
+    :class:`~strongarm.analysis.exact.StabilityResult` if known (see :func:`simulation`)."""
     from ..analysis.quick import delay_part
     from ..config import build_system
 
@@ -392,7 +398,7 @@ def side_parts(cfg, parts=("delay", "simulation")):
         yield "delay", {"analysis": {"delay": delay_part(build_system(cfg))}}
     if "simulation" in parts and cfg.model.model != "quasipolynomial":
         try:
-            yield "simulation", {"simulation": simulation(cfg)}
+            yield "simulation", {"simulation": simulation(cfg, stability=stability)}
         except StrongarmError as e:
             yield "simulation", {"simulation_error": str(e)}
 

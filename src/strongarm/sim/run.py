@@ -106,8 +106,15 @@ def simulate_config(
     Ts: float | None = None,
     method: str | None = None,
     record_every: int = 1,
+    stability=None,
 ) -> SimRun:
-    """Simulate a loaded config; arguments override its ``[simulation]`` table."""
+    """Simulate a loaded config; arguments override its ``[simulation]`` table.
+
+    ``stability``: :func:`strongarm.analysis.exact.stability` of this config's system, computed
+    already (the designer's server has it for the verdicts); the run's reference root
+    (:func:`reference`) is then taken from it instead of being computed again.  It must be the
+    result for this very config.
+    """
     st = settings(cfg)
     duration_given = duration is not None
     dt_given = dt is not None
@@ -143,7 +150,7 @@ def simulate_config(
                           record_every=record_every)
     except InputError as e:
         raise _config_field(e, {"--duration": duration_given or replay is not None, "--dt": dt_given}) from None
-    ref, why = reference(system, model, st)
+    ref, why = reference(system, model, st, stability)
     summary = summarize(result, reference=ref, no_reference=why)
     summary["input"] = {"signal": model.human_input, "spec": human.describe()}
     summary["load"] = load.describe() if load is not None else None
@@ -153,7 +160,7 @@ def simulate_config(
     return SimRun(model, result, summary, human, load)
 
 
-def reference(system, model: SimModel, st: dict) -> tuple[Reference | None, str | None]:
+def reference(system, model: SimModel, st: dict, known=None) -> tuple[Reference | None, str | None]:
     """The rightmost root of the loop a run simulates, from the analyses, to cross-check the run's
     verdict (:mod:`strongarm.sim.summary`): ``(Reference, None)``, or ``(None, why not)``.
 
@@ -162,7 +169,8 @@ def reference(system, model: SimModel, st: dict) -> tuple[Reference | None, str 
     eigenvalues (:func:`strongarm.analysis.sampled.sampled_stability`; with reflex delays the loop
     lifted over one sample, :mod:`strongarm.analysis.sampled_delay`).  Only a
     linear run is the analysed loop: a recorded force (replay), a nonlinear load or command
-    limits have no such root."""
+    limits have no such root.  ``known``: ``stability(system)`` computed already, used for a
+    continuous controller instead of computing it again."""
     from ..analysis.exact import has_active_delays, stability
     from ..analysis.sampled import sampled_stability
     from ..errors import StrongarmError
@@ -180,7 +188,7 @@ def reference(system, model: SimModel, st: dict) -> tuple[Reference | None, str 
             how = "the lifted sampled loop with its delays" if has_active_delays(system) else "sampled-loop eigenvalues"
             return Reference(complex(r.rightmost_root), bool(r.stable),
                              f"{how} at Ts = {model.Ts:g} s (equivalent s = log(z) / Ts)"), None
-        r = stability(system)
+        r = stability(system) if known is None else known
     except StrongarmError as e:
         return None, f"the analysis failed ({e})"
     if not math.isfinite(r.rightmost_root.real):
