@@ -547,6 +547,7 @@ function drawLocus() {  // the locus into an offscreen canvas (again only when i
   S.locusView = S.locusBg.v;
   ctx.drawImage(S.locusBg.canvas, 0, 0);
   drawPoles(ctx, S.locusView, cur);
+  S.locusAt = [L, JSON.stringify(ca && ca.poles)];
 }
 
 function drawPoles(ctx, v, cur) {
@@ -650,14 +651,24 @@ function drawMapPoint() {
   const M = S.map, v = S.mapView; if (!M || !v || !S.mapBg) return;
   const cv = $("map"), ctx = cv.getContext("2d");
   ctx.clearRect(0, 0, cv.width, cv.height); ctx.drawImage(S.mapBg, 0, 0);
-  const [k1, k2] = delayKeys(); if (!k1 || !k2) return;
+  const [k1, k2] = delayKeys();
+  S.mapPointAt = [S.mapBg, S.values[k1], S.values[k2]];
+  if (!k1 || !k2) return;
   const x = v.px(S.values[k1]), y = v.py(S.values[k2]);
   ctx.fillStyle = "#1565c0"; ctx.beginPath(); ctx.arc(x, y, 5, 0, 2 * Math.PI); ctx.fill();
 }
 
 function drawPoints() {  // current poles and delay point follow the sliders at once
-  if (S.map && S.mapView) drawMapPoint();
-  if (S.locus && S.locusView && curAnalysis()) drawLocus();
+  // (each canvas only when what it would show has changed: a slider moved by the user changes one
+  // or neither, and redrawing a canvas costs a frame its raster and compositing)
+  if (S.map && S.mapView) {
+    const [k1, k2] = delayKeys(), at = [S.mapBg, S.values[k1], S.values[k2]];
+    if (!S.mapPointAt || at.some((x, i) => x !== S.mapPointAt[i])) drawMapPoint();
+  }
+  const ca = curAnalysis();
+  if (S.locus && S.locusView && ca && !(S.locusAt && S.locusAt[0] === S.locus && S.locusAt[1] === JSON.stringify(ca.poles))) {
+    drawLocus();
+  }
 }
 
 function setupMapDrag() {
