@@ -3,14 +3,17 @@
 Starts ``strongarm serve`` (its own process, 127.0.0.1, stopped by PID), opens the page in
 Debian's chromium with Playwright, and drags a slider with the mouse in N small steps, always
 the same way (every value new: no answer can come from a cache).  For each event the page
-records ``performance.now()`` when the request leaves and when each part of the reply to that
-very request has been drawn (``window.__sa.perf``); the script prints the median and p95 of
-those latencies per part (the verdict badges, poles and amplification first, then the
-small-gain panel, the delay badge, the simulation) and for all cheap panels, and for the
+records ``performance.now()`` when the request leaves, when each part of the reply to that
+very request arrives and when it has been drawn (``window.__sa.perf``); the script prints the
+median and p95 of those latencies per part (the verdict badges, poles and amplification first,
+then the small-gain panel, the delay badge, the simulation) and for all cheap panels, and for the
 two-delay map from the release of a key (first drawing: curves and stable set; then the
-spectral grid).  The machine's load (``uptime``) is printed with the figures, and so is the time
-each panel takes to compute in one process (what the server's processes do, without the browser and
-the pipes; load inflates it less).
+spectral grid).  The script waits for each reply on a page hook (``__sa.onPainted``), polling
+nothing; ``--wait raf`` waits as earlier runs did, by Playwright's ``wait_for_function``, which
+evaluates its predicate in every animation frame.  The machine's load (``uptime``) is printed
+with the figures, and so is the CPU time per event of the server and of each chromium process,
+and the time each panel takes to compute in one process (what the server's processes do, without
+the browser and the pipes; load inflates it less).
 
 Baseline, side by side: what a user does without the designer, one
 ``strongarm analyze CONFIG --set ... --json`` process per change (median wall time).
