@@ -2,9 +2,10 @@
 // Every reply carries the id of its request; a panel draws a reply only when that id is the newest
 // request sent for its op, and is greyed ("stale") until then, so no panel ever shows an answer for
 // parameters other than those on screen.  The cheap reply comes in parts (verdicts first), drawn
-// in two frames (the verdicts, then the rest with the final part); a heavy panel is recomputed on release only when a value it
-// depends on has changed (the delay map does not depend on the delays, a locus not on its own key),
-// and a heavy task still running for values no longer on screen is cancelled at the next change.
+// in two frames (the verdicts, then the rest with the final part); a heavy panel is recomputed on
+// release only when a value it depends on has changed (the delay map does not depend on the delays,
+// a locus not on its own key), and a heavy task still running for values no longer on screen is
+// cancelled at the next change.
 "use strict";
 
 const S = {
@@ -15,9 +16,8 @@ const S = {
   ws: null, queue: [], plots: {}, drag: null,
   inflight: {}, heavyFor: {},  // heavy op -> id still running; -> the inputs its answer is for
   // op -> id -> performance.now(), read by benchmarks/serve.py: sent, painted (complete), parts
-  // (cheap: part -> id -> first drawn), arrived (cheap: part -> id -> its message handled), coarse (map:
-  // first drawing), released (map: the release
-  // that asked for it)
+  // (cheap: part -> id -> first drawn), arrived (cheap: part -> id -> its message handled), coarse
+  // (map: first drawing), released (map: the release that asked for it)
   perf: { sent: {}, painted: {}, parts: {}, arrived: {}, coarse: {}, released: {} },
   onPainted: null,  // (op, id) => ..., called after each painted stamp (the benchmark waits on it: no polling)
 };
@@ -547,8 +547,12 @@ function drawLocus() {  // the locus into an offscreen canvas (again only when i
   S.locusView = S.locusBg.v;
   ctx.drawImage(S.locusBg.canvas, 0, 0);
   drawPoles(ctx, S.locusView, cur);
-  S.locusAt = [L, JSON.stringify(ca && ca.poles)];
+  S.locusAt = locusKey();
 }
+// what the locus canvas and the delay map show, so that a slider event redraws them only when it changes
+function locusKey() { const ca = curAnalysis(); return [S.locus, JSON.stringify(ca && ca.poles)]; }
+function mapPointKey() { const [k1, k2] = delayKeys(); return [S.mapBg, S.values[k1], S.values[k2]]; }
+const sameKey = (a, b) => !!a && !!b && a.length === b.length && a.every((x, i) => x === b[i]);
 
 function drawPoles(ctx, v, cur) {
   ctx.strokeStyle = "#d50000"; ctx.lineWidth = 2;
@@ -652,7 +656,7 @@ function drawMapPoint() {
   const cv = $("map"), ctx = cv.getContext("2d");
   ctx.clearRect(0, 0, cv.width, cv.height); ctx.drawImage(S.mapBg, 0, 0);
   const [k1, k2] = delayKeys();
-  S.mapPointAt = [S.mapBg, S.values[k1], S.values[k2]];
+  S.mapPointAt = mapPointKey();
   if (!k1 || !k2) return;
   const x = v.px(S.values[k1]), y = v.py(S.values[k2]);
   ctx.fillStyle = "#1565c0"; ctx.beginPath(); ctx.arc(x, y, 5, 0, 2 * Math.PI); ctx.fill();
@@ -661,14 +665,8 @@ function drawMapPoint() {
 function drawPoints() {  // current poles and delay point follow the sliders at once
   // (each canvas only when what it would show has changed: a slider moved by the user changes one
   // or neither, and redrawing a canvas costs a frame its raster and compositing)
-  if (S.map && S.mapView) {
-    const [k1, k2] = delayKeys(), at = [S.mapBg, S.values[k1], S.values[k2]];
-    if (!S.mapPointAt || at.some((x, i) => x !== S.mapPointAt[i])) drawMapPoint();
-  }
-  const ca = curAnalysis();
-  if (S.locus && S.locusView && ca && !(S.locusAt && S.locusAt[0] === S.locus && S.locusAt[1] === JSON.stringify(ca.poles))) {
-    drawLocus();
-  }
+  if (S.map && S.mapView && !sameKey(S.mapPointAt, mapPointKey())) drawMapPoint();
+  if (S.locus && S.locusView && curAnalysis() && !sameKey(S.locusAt, locusKey())) drawLocus();
 }
 
 function setupMapDrag() {
