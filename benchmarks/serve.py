@@ -109,11 +109,14 @@ def arm(pg, op):
             S.onPainted = null; resolve(); } }; }); }""", op)
 
 
-def wait_armed(pg, op):
-    """After an event: wait for the promise of :func:`arm` (at once when the event sent nothing)."""
-    pg.evaluate("""(op) => { const S = window.__sa; if (S.latest[op] === S.__before) { S.onPainted = null; return; }
+def wait_armed(pg, op, timeout_ms=600_000):
+    """After an event: wait for the promise of :func:`arm` (at once when the event sent nothing); a
+    reply that is never painted (an error) fails after ``timeout_ms``, as :func:`wait_painted` does."""
+    pg.evaluate("""([op, ms]) => { const S = window.__sa; if (S.latest[op] === S.__before) { S.onPainted = null; return; }
         const P = S.perf.painted[op]; if (P && P[S.latest[op]]) { S.onPainted = null; return; }
-        return S.__painted; }""", op)
+        let timer;
+        const late = new Promise((_, no) => { timer = setTimeout(() => no(new Error(`no ${op} reply painted in ${ms} ms`)), ms); });
+        return Promise.race([S.__painted, late]).finally(() => clearTimeout(timer)); }""", [op, timeout_ms])
 
 
 def in_process(config, key, values):
