@@ -356,29 +356,49 @@ def _dedupe(res, rtol=1e-3):
     return out
 
 
-def _zoom(fn, a: float, b: float, rounds: int = 6, n: int = 17) -> tuple[float, float]:
-    """Maximum of ``fn`` on ``[a, b]`` (rad/s): ``n`` log-spaced samples, then around the best
-    one again, ``rounds`` times (vectorised), then Brent's bounded method on the last bracket."""
-    la, lb = math.log10(a), math.log10(b)
-    best, xbest = -math.inf, la
-    for _ in range(rounds):
-        x = np.linspace(la, lb, n)
-        v = np.asarray(fn(10.0**x), float)
-        i = int(np.argmax(v))
-        if v[i] > best:
-            best, xbest = float(v[i]), float(x[i])
-        h = (lb - la) / (n - 1)
-        la, lb = max(la, x[i] - h), min(lb, x[i] + h)
-    f = lambda t: -float(np.asarray(fn(np.array([10.0**t])), float)[0])
-    res = minimize_scalar(f, bounds=(la, lb), method="bounded", options={"xatol": 1e-13 * max(1.0, abs(la))})
-    if -float(res.fun) > best:
-        best, xbest = -float(res.fun), float(res.x)
-    return best, 10.0**xbest
+#: Samples per bracket and per round of :func:`_zoom`; each round narrows a bracket 16-fold.
+ZOOM_POINTS = 33
+#: :func:`_zoom` stops when every bracket is narrower than this (in ``log10 w``, times
+#: ``max(1, |log10 w|)``): the magnitude is then flat to rounding around a smooth maximum.
+ZOOM_XTOL = 1e-13
+
+
+def _zoom(fn, brackets) -> list[tuple[float, float]]:
+    """Maximum of ``fn`` on each bracket ``(a, b)`` (rad/s), all brackets at once: ``ZOOM_POINTS``
+    log-spaced samples in each, then the same around the best sample of each (``+-`` one spacing,
+    16 times narrower), until every bracket is narrower than :data:`ZOOM_XTOL` in ``log10 w``;
+    ``[(max, w at max), ...]``, each the best of every sample taken in its bracket.  One
+    vectorised ``fn`` call per round (about 11 from a decade down to the tolerance), where a
+    scalar maximiser would call ``fn`` on one frequency at a time.  For a function with one
+    maximum in the bracket the maximum lies within a spacing of the best sample, so each round
+    keeps it, as a bounded scalar method (Brent) would; a non-finite value (``nan``: ``fn``
+    cannot be evaluated) is taken as ``inf``, the conservative answer for a supremum that
+    bounds a loop gain."""
+    la = np.log10(np.array([a for a, _ in brackets], float))
+    lb = np.log10(np.array([b for _, b in brackets], float))
+    k = np.arange(len(brackets))
+    t = np.linspace(0.0, 1.0, ZOOM_POINTS)
+    best = np.full(len(brackets), -np.inf)
+    xbest = la.copy()
+    tol = ZOOM_XTOL * np.maximum(1.0, np.abs(la))
+    while True:
+        x = la[:, None] + (lb - la)[:, None] * t[None, :]
+        v = np.asarray(fn(10.0**x.ravel()), float).reshape(x.shape)
+        v = np.where(np.isnan(v), np.inf, v)
+        i = np.argmax(v, axis=1)
+        vi, xi = v[k, i], x[k, i]
+        up = vi > best
+        best[up], xbest[up] = vi[up], xi[up]
+        if np.all((lb - la <= tol) | np.isinf(best)):
+            break
+        h = (lb - la) / (ZOOM_POINTS - 1)
+        la, lb = np.maximum(la, xi - h), np.minimum(lb, xi + h)
+    return [(float(b), float(10.0**x)) for b, x in zip(best, xbest)]
 
 
 def refined_sup(fn, grid: FrequencyGrid, values: np.ndarray, n_peaks: int = 8) -> tuple[float, float]:
     """``(sup, w)`` of ``fn`` (vectorised, ``w`` in rad/s) from its ``values`` on ``grid``, refined by
-    bounded maximisation (:func:`_zoom`: vectorised zooming, then Brent in ``log10 w``) around the
+    bounded maximisation (:func:`_zoom`: vectorised zooming in ``log10 w``, all brackets at once) around the
     ``n_peaks`` largest local maxima of the grid and around every resonance ``w0 (1 +- 4 zeta)``,
     each where its sampled values reach half the grid maximum.  (The grid holds ``w0 (1 +- k zeta)``,
     ``k = 1/4 .. 4``, so a resonance sampled below half the maximum cannot rise above it: its
@@ -404,10 +424,8 @@ def refined_sup(fn, grid: FrequencyGrid, values: np.ndarray, n_peaks: int = 8) -
         inside = (w >= a) & (w <= b)
         if a < b and np.any(inside) and np.max(v[inside]) >= 0.5 * best:
             brackets.append((a, b))
-    for a, b in brackets:
-        if not a < b:
-            continue
-        val, wv = _zoom(fn, a, b)
+    brackets = [(a, b) for a, b in brackets if a < b]
+    for val, wv in (_zoom(fn, brackets) if brackets else []):
         if val > best:
             best, wbest = val, wv
     return best, wbest
