@@ -79,3 +79,24 @@ def test_the_delay_study_and_the_run_come_from_two_side_processes_and_stop_with_
     finally:
         bg.close()
     assert not any(p.is_alive() for p in procs)
+
+
+def test_encode_writes_what_the_cli_json_writes_for_every_kind_of_value():
+    """orjson writes the page's parts: the same values as json.dumps after ``clean`` (what the CLI's
+    --json writes), NaN and infinity as null, numpy arrays and scalars, tuples, complex numbers and
+    integer keys included."""
+    import math
+
+    import numpy as np
+
+    from strongarm.report.jsonout import clean
+
+    data = {"x": [1.0, math.nan, -math.inf, 1e-300, 123456789.123456789], "a": np.array([0.1, np.nan, 2.5e11]),
+            "n": np.float64(3.25), "i": np.int64(-7), "b": np.bool_(True), "t": (1, 2.0), "c": 1.5 - 2j,
+            "k": {3: "three"}, "s": "text", "none": None, "deep": [{"m": np.arange(3.0)}]}
+    got = json.loads(encode(data))
+    assert got == json.loads(json.dumps(clean(data)))
+    assert got["x"][1] is None and got["x"][2] is None and got["a"][1] is None
+    assert got["x"][4] == 123456789.123456789 and got["x"][3] == 1e-300  # every digit kept
+    plain = {"p": [0.1, 0.2, 1.0 / 3.0], "q": {"r": [True, None, 2]}}
+    assert json.loads(encode(plain)) == plain
