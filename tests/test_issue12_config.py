@@ -261,3 +261,29 @@ def test_rotary_config_builds_the_la_1_system_and_refuses_mixed_forms(capsys, tm
         Hm.servo_reflex(**ARM, E=1.0, la=0.3, geometry="rotary")
     line = refused(capsys, "analyze", "gadi2013", "--set", "human.geometry=rotary")
     assert "human" in line
+
+
+def test_a_config_file_read_again_gives_its_new_contents_and_each_caller_its_own_copy(tmp_path):
+    """The parsed TOML is kept by path, modification time and size (the designer loads the same
+    file at every slider event): a file changed on disk is read again, even at the same time stamp
+    or at the same size, and changing one loaded config's raw table changes no later load."""
+    import os
+
+    from strongarm.config import example_path
+
+    p = tmp_path / "arm.toml"
+    text = example_path("gadi2013").read_text()
+    assert text.count("Kd = 65.0") == 1
+    p.write_text(text)
+    a = load_config(p)
+    assert get_path(a.raw, "controller.Kd") == 65.0
+    a.raw["controller"]["Kd"] = -12345.0  # a caller's change stays its own
+    assert get_path(load_config(p).raw, "controller.Kd") == 65.0
+    st = p.stat()
+    p.write_text(text.replace("Kd = 65.0", "Kd = 7.5"))
+    os.utime(p, ns=(st.st_atime_ns, st.st_mtime_ns))  # the same time stamp as before: the size differs
+    assert get_path(load_config(p).raw, "controller.Kd") == 7.5
+    p.write_text(text.replace("Kd = 65.0", "Kd = 66.0"))
+    assert p.stat().st_size == st.st_size
+    os.utime(p, ns=(st.st_atime_ns, st.st_mtime_ns + 1))  # the same size: the time stamp differs
+    assert get_path(load_config(p).raw, "controller.Kd") == 66.0

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import copy
 import math
+import pickle
 import re
 import tomllib
 from dataclasses import dataclass
@@ -371,14 +372,32 @@ def validate(raw: dict, origin: str = "") -> Config:
     return cfg
 
 
+#: The parsed TOML of the config files read lately, by resolved path, modification time (ns) and
+#: size: the designer's server and its side processes load the same file again at every slider
+#: event.  A file changed since is parsed again; each caller gets its own copy.
+_TOML: dict = {}
+
+
 def _read_toml(path: Path) -> dict:
     from .textfile import read_text
 
+    try:
+        st = path.stat()
+        key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    except OSError:
+        key = None  # read_text says what is wrong
+    if key is not None and key in _TOML:
+        return pickle.loads(_TOML[key])
     text = read_text(path, "CONFIG", "config file", ConfigError)
     try:
-        return tomllib.loads(text)
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path} is not valid TOML: {e}", "CONFIG") from None
+    if key is not None:
+        if len(_TOML) >= 64:
+            _TOML.clear()
+        _TOML[key] = pickle.dumps(raw)
+    return raw
 
 
 def _part_message(e: ConfigError, key: str) -> str:
