@@ -87,4 +87,4 @@ def test_bucket_extrema_are_those_of_each_bucket_one_by_one():
                 seg_hi, seg_lo = list(y_hi[s0:s0 + size]), list(y_lo[s0:s0 + size])
                 want.add(s0 + seg_hi.index(max(seg_hi)))
                 want.add(s0 + seg_lo.index(min(seg_lo)))
-        assert list(_bucket_extrema(n, b, list(ys))) == sorted(want)
+        assert list(_bucket_extrema(n, b, list(zip(hi, lo)))) == sorted(want)

@@ -148,15 +148,20 @@ def _thin(n: int, m: int, ys=()) -> np.ndarray:
     """Indices of at most ``m`` of ``n`` samples for drawing: the first and the last, the start
     of each of ``b`` equal buckets, and in each bucket the smallest and the largest sample of
     every curve in ``ys`` (so no peak or trough of a curve is lost; a chart a few hundred pixels
-    wide shows no more).  ``b`` shrinks until the union has at most ``m`` indices (with more
-    curves than ``m / 4``, evenly spaced samples)."""
+    wide shows no more; a value that is not finite is never an extremum).  ``b`` shrinks until
+    the union has at most ``m`` indices (with more curves than ``m / 4``, evenly spaced samples)."""
     if n <= m:
         return np.arange(n)
-    arrays = [np.asarray(y, float).ravel() for y in ys]
-    arrays = [y for y in arrays if y.size == n]
+    curves = []  # (for the maxima, for the minima) of each curve: views of it when all finite
+    for y in ys:
+        y = np.asarray(y, float).ravel()
+        if y.size != n:
+            continue
+        fin = np.isfinite(y)
+        curves.append((y, y) if fin.all() else (np.where(fin, y, -np.inf), np.where(fin, y, np.inf)))
     b = max(2, m // 3)
     while True:
-        idx = _bucket_extrema(n, b, arrays)
+        idx = _bucket_extrema(n, b, curves)
         if idx.size <= m:
             return idx
         if b <= 2:
@@ -164,20 +169,25 @@ def _thin(n: int, m: int, ys=()) -> np.ndarray:
         b = max(2, int(b * m / idx.size * 0.95))
 
 
-def _bucket_extrema(n: int, b: int, arrays) -> np.ndarray:
-    size = -(-n // b)  # samples per bucket (the last one may be short)
+def _bucket_extrema(n: int, b: int, curves) -> np.ndarray:
+    """The sorted union of the first and last sample, each bucket's start and, per curve
+    ``(hi, lo)``, the index of the largest value of ``hi`` and of the smallest of ``lo`` in each
+    bucket (the first such), for the buckets of ``ceil(n / b)`` samples (the last one may be
+    short).  The full buckets as a reshaped view of each curve, the short one on its own: no
+    copy of a curve (a few copies of a run's signals cost more than the search)."""
+    size = -(-n // b)  # samples per bucket
     starts = np.arange(0, n, size)
-    keep = [starts, np.array([n - 1])]
-    pad = starts.size * size - n
-    for y in arrays:
-        hi = np.where(np.isfinite(y), y, -np.inf)
-        lo = np.where(np.isfinite(y), y, np.inf)
-        hi = np.concatenate([hi, np.full(pad, -np.inf)]).reshape(-1, size)
-        lo = np.concatenate([lo, np.full(pad, np.inf)]).reshape(-1, size)
-        keep += [starts + np.argmax(hi, axis=1), starts + np.argmin(lo, axis=1)]
+    full = n // size  # buckets of ``size`` samples; one more, shorter, when n is not a multiple
+    end = full * size
     mark = np.zeros(n + size, bool)  # the sorted union, by marking (no sort)
-    for i in keep:
-        mark[i] = True
+    mark[starts] = True
+    mark[n - 1] = True
+    for hi, lo in curves:
+        mark[starts[:full] + np.argmax(hi[:end].reshape(full, size), axis=1)] = True
+        mark[starts[:full] + np.argmin(lo[:end].reshape(full, size), axis=1)] = True
+        if end < n:
+            mark[end + int(np.argmax(hi[end:]))] = True
+            mark[end + int(np.argmin(lo[end:]))] = True
     return np.flatnonzero(mark[:n])
 
 
