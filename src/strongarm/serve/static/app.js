@@ -1,8 +1,8 @@
 // strongarm designer page: sliders -> WebSocket requests -> panels.  Plain JS, no build step.
 // Every reply carries the id of its request; a panel draws a reply only when that id is the newest
 // request sent for its op, and is greyed ("stale") until then, so no panel ever shows an answer for
-// parameters other than those on screen.  The cheap reply comes in parts (verdicts first), drawn
-// in two frames (the verdicts, then the rest with the final part); a heavy panel is recomputed on
+// parameters other than those on screen.  The cheap reply comes in parts, all drawn in one frame
+// when the last (final) part has come; a heavy panel is recomputed on
 // release only when a value it depends on has changed (the delay map does not depend on the delays,
 // a locus not on its own key), and a heavy task still running for values no longer on screen is
 // cancelled at the next change.
@@ -97,11 +97,12 @@ function markStale(op, on) {
   for (const e of els) { const el = $(e); if (el) el.classList.toggle("stale", on); }
 }
 
-// A cheap reply is drawn in two frames: the verdicts (the first part) at once, every other part with
-// the final one, which follows the last of them within milliseconds.  A frame costs the browser about
-// 10 ms of CPU (layout, paint, commit, software compositing), and one per part made four or five per
-// slider event, on the cores the server computes the next parts on.
-const DRAW_AT_ONCE = new Set(["stability", "final"]);
+// A cheap reply is drawn in one frame, when its final part has come: every panel changes at once,
+// consistent with the others.  A frame costs the browser about 10 ms of CPU (layout, paint, commit,
+// software compositing), taken from the cores the server computes the rest of the reply on: on two
+// cores a frame for the verdicts (the first part) delayed the last part by as much (p95 of all
+// cheap panels 66 -> 51 ms without it, in one period).
+const DRAW_AT_ONCE = new Set(["final"]);
 function onCheapPart(r) {  // the part's data now; its drawing in the next animation frame, with the others arrived by then
   (S.perf.arrived[r.part] = S.perf.arrived[r.part] || {})[r.id] = performance.now();
   if (!S.cur || S.cur.id !== r.id) { S.cur = { id: r.id, analysis: {}, parts: new Set() }; S.toDraw = []; }
