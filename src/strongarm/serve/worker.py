@@ -224,7 +224,8 @@ class Side:
 
 
 #: The niceness the simulation's side process adds: with three busy processes on two cores it
-#: yields to the server and the delay study, whose panels come first.
+#: yields to the server and the delay study.  (The page draws the reply when all of it has come;
+#: niceness 0 was measured no faster then.)
 SIM_NICE = 5
 
 #: How many idle children :class:`Background` keeps started ahead of the tasks.
