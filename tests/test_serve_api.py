@@ -543,7 +543,7 @@ def test_a_sequence_of_slider_moves_gets_the_cli_numbers_each_time(gadi_client, 
             r = ask(ws, {"id": i + 1, "op": "cheap", "params": params})
             assert r["ok"] and r["id"] == i + 1, r
             served.append(r["data"])
-    monkeypatch.setattr(_freqgrid, "_roots", _poly.roots)  # the CLI's numbers from scratch
+    monkeypatch.setattr(_freqgrid, "_roots", lambda c: _poly.roots(c, polish=0))  # the CLI's numbers, unmemoised
     for params, data in zip(moves, served):
         cli = cli_json("analyze", nogain, *sets(params), "--json", "--no-variants")
         assert same_but_source(data["analysis"], cli), params

@@ -50,11 +50,12 @@ def test_compiled_response_is_freqresp_bit_for_bit(name, sets, variant):
 
 def test_memoised_roots_are_keyed_on_the_exact_coefficients():
     c = np.array([1.0, 0.3, 40.0, 2.0])
-    r = FG._roots(c)
-    assert same_bits(r, _poly.roots(c)) and FG._roots(c.copy()) is r
+    r = FG._roots(c)  # unpolished: only where the grid's points go depends on them
+    assert same_bits(r, _poly.roots(c, polish=0)) and FG._roots(c.copy()) is r
+    assert np.allclose(np.sort_complex(r), np.sort_complex(_poly.roots(c)), rtol=1e-12, atol=0)
     d = c.copy()
     d[2] = np.nextafter(d[2], 1e3)  # one ulp: a different polynomial, a different entry
-    assert FG._roots(d) is not r and same_bits(FG._roots(d), _poly.roots(d))
+    assert FG._roots(d) is not r and same_bits(FG._roots(d), _poly.roots(d, polish=0))
     with pytest.raises(ValueError):
         FG._roots(c)[0] = 0.0  # shared: read-only
 
@@ -97,7 +98,7 @@ def test_small_gain_results_equal_the_plain_evaluation(monkeypatch, name, sets, 
     fast = SG.small_gain(build(cfg))
     fast_again = SG.small_gain(build(cfg))  # roots from the memo now
     monkeypatch.setattr(SG, "FrequencyResponse", _Plain)
-    monkeypatch.setattr(FG, "_roots", _poly.roots)
+    monkeypatch.setattr(FG, "_roots", lambda c: _poly.roots(c, polish=0))  # unmemoised
     plain = SG.small_gain(build(cfg))
     for r in (fast, fast_again):
         assert (r.holds, r.inequality_holds, r.premise_holds, r.form, r.notes) == \

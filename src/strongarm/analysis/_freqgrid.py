@@ -136,12 +136,15 @@ ROOT_CACHE_SIZE = 2048
 
 
 def _roots(c) -> np.ndarray:
-    """``_poly.roots(c)`` (a read-only array), memoised on the exact coefficients."""
+    """``_poly.roots(c, polish=0)`` (a read-only array), memoised on the exact coefficients.  Only
+    where the grid's points go depends on them (a root's magnitude and damping, to a relative
+    1e-12 or so without Newton's polish, which would take three quarters of the time; the
+    supremum is refined on the functions themselves)."""
     c = np.asarray(c)
     key = (c.dtype.str, c.tobytes())
     r = _ROOTS.get(key)
     if r is None:
-        r = _poly.roots(c)
+        r = _poly.roots(c, polish=0)
         r.flags.writeable = False
         if len(_ROOTS) >= ROOT_CACHE_SIZE:
             _ROOTS.clear()
