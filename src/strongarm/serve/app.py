@@ -333,8 +333,10 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                     step = await asyncio.to_thread(_parts, req, delay, known)  # the values validated first
                     while (got := await asyncio.to_thread(step)) is not None:  # the delay part: from the side
                         part, text = got
-                        if side_task is None:  # the verdicts (first) had the cores to themselves (the
-                            # first paint 6 ms sooner); the run takes its reference root from them
+                        if side_task is None:  # the verdicts (first) had the cores to themselves; the run
+                            # takes its reference root from them (starting the side processes with the
+                            # request, the root sent on later, was measured no faster: 35-39 against 34-38 ms
+                            # to the final part, median, interleaved)
                             side_task = asyncio.create_task(side(req, box, known.get("stability")))
                         if part == "final":
                             await side_task  # the reply is complete when the last part is
