@@ -364,6 +364,8 @@ ZOOM_POINTS = 33
 #: :func:`_zoom` stops when every bracket is narrower than this (in ``log10 w``, times
 #: ``max(1, |log10 w|)``): the magnitude is then flat to rounding around a smooth maximum.
 ZOOM_XTOL = 1e-13
+#: A bound on :func:`_zoom`'s rounds, which the tolerance reaches long before (a guard only).
+ZOOM_MAX_ROUNDS = 40
 
 
 def _zoom(fn, brackets) -> list[tuple[float, float]]:
@@ -384,7 +386,7 @@ def _zoom(fn, brackets) -> list[tuple[float, float]]:
     best = np.full(len(brackets), -np.inf)
     xbest = la.copy()
     tol = ZOOM_XTOL * np.maximum(1.0, np.abs(la))
-    while True:
+    for _ in range(ZOOM_MAX_ROUNDS):  # 16-fold a round: 13 rounds take 1e3 decades to 1e-13
         x = la[:, None] + (lb - la)[:, None] * t[None, :]
         v = np.asarray(fn(10.0**x.ravel()), float).reshape(x.shape)
         v = np.where(np.isnan(v), np.inf, v)
