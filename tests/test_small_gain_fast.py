@@ -130,3 +130,42 @@ def test_the_nominal_loop_is_kept_by_value_across_config_loads(monkeypatch):
     fresh = sg._nominal_stable(c)
     assert fresh[0] == rc[0] and np.array_equal(fresh[2], rc[2])
     assert sg.small_gain(b).holds == sg.small_gain(build_system(load_config("gadi2013", [("controller.KA", 130.0)]))).holds
+
+
+@pytest.mark.parametrize("zeta", [0.3, 0.05, 0.003, 1e-5])
+def test_the_zoom_finds_a_resonance_peak_as_its_closed_form_gives_it(zeta):
+    """The vectorised zoom of the peaks (all brackets at once) against the closed form of a
+    second-order resonance, ``max |1 / (1 - r^2 + 2 j zeta r)| = 1 / (2 zeta sqrt(1 - zeta^2))`` at
+    ``r = sqrt(1 - 2 zeta^2)``, and against scipy's bounded Brent on the same bracket; brackets given
+    together give what each gives alone."""
+    from scipy.optimize import minimize_scalar
+
+    w0 = 37.0
+    calls = []
+
+    def fn(w):
+        calls.append(np.size(w))
+        r = np.asarray(w) / w0
+        return 1.0 / np.abs(1.0 - r * r + 2j * zeta * r)
+
+    peak, w_peak = 1.0 / (2 * zeta * np.sqrt(1 - zeta**2)), w0 * np.sqrt(1 - 2 * zeta**2)
+    brackets = [(w0 / 3, 3 * w0), (w_peak * (1 - zeta), w_peak * (1 + 0.5 * zeta)), (1e-3, 1e5)]
+    got = FG._zoom(fn, brackets)
+    assert len(calls) < 20  # one call a round, every bracket in it
+    for val, w in got:
+        assert val == pytest.approx(peak, rel=1e-12) and val <= peak * (1 + 1e-14)
+        assert w == pytest.approx(w_peak, rel=1e-6)
+    alone = [FG._zoom(fn, [b])[0] for b in brackets]
+    assert [v for v, _ in alone] == [v for v, _ in got]
+    brent = minimize_scalar(lambda x: -fn(10.0**x), bounds=(np.log10(w0 / 3), np.log10(3 * w0)), method="bounded",
+                            options={"xatol": 1e-13})
+    assert got[0][0] >= -brent.fun * (1 - 1e-12)
+
+
+def test_the_zoom_takes_a_value_it_cannot_evaluate_as_unbounded():
+    def fn(w):
+        v = 1.0 / (1.0 + (np.asarray(w) - 5.0) ** 2)
+        return np.where(np.abs(np.asarray(w) - 8.0) < 1.0, np.nan, v)  # wider than a first-round spacing
+    (a, _), (b, wb) = FG._zoom(fn, [(1.0, 20.0), (3.0, 7.0)])
+    assert a == np.inf  # the NaN near w = 8 is sampled: the conservative answer
+    assert b == pytest.approx(1.0, rel=1e-12) and wb == pytest.approx(5.0, rel=1e-6)
