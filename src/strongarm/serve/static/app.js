@@ -102,8 +102,7 @@ function markStale(op, on) {
 // software compositing), taken from the cores the server computes the rest of the reply on: on two
 // cores a frame for the verdicts (the first part) delayed the last part by as much (p95 of all
 // cheap panels 66 -> 51 ms without it, in one period).
-const DRAW_AT_ONCE = new Set(["final"]);
-function onCheapPart(r) {  // the part's data now; its drawing in the next animation frame, with the others arrived by then
+function onCheapPart(r) {  // the part's data now; every part drawn in the frame after the final one
   (S.perf.arrived[r.part] = S.perf.arrived[r.part] || {})[r.id] = performance.now();
   if (!S.cur || S.cur.id !== r.id) { S.cur = { id: r.id, analysis: {}, parts: new Set() }; S.toDraw = []; }
   const c = S.cur, d = r.data;
@@ -112,7 +111,7 @@ function onCheapPart(r) {  // the part's data now; its drawing in the next anima
   c.parts.add(r.part);
   if (r.part === "final") c.analysis = d.analysis;
   S.toDraw.push(r.part);
-  if (!S.frame && DRAW_AT_ONCE.has(r.part)) S.frame = requestAnimationFrame(drawArrived);
+  if (!S.frame && r.part === "final") S.frame = requestAnimationFrame(drawArrived);
 }
 
 function drawArrived() {  // one frame for every part arrived since the last: fewer frames per slider event
