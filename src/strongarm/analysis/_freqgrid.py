@@ -386,7 +386,7 @@ def _zoom(fn, brackets) -> list[tuple[float, float]]:
     best = np.full(len(brackets), -np.inf)
     xbest = la.copy()
     tol = ZOOM_XTOL * np.maximum(1.0, np.abs(la))
-    for _ in range(ZOOM_MAX_ROUNDS):  # 16-fold a round: 13 rounds take 1e3 decades to 1e-13
+    for _ in range(ZOOM_MAX_ROUNDS):  # 16-fold a round: 14 rounds take 1e3 decades below 1e-13
         x = la[:, None] + (lb - la)[:, None] * t[None, :]
         v = np.asarray(fn(10.0**x.ravel()), float).reshape(x.shape)
         v = np.where(np.isnan(v), np.inf, v)
