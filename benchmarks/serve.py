@@ -243,10 +243,11 @@ def main():
         if xs:
             row(f"  event -> {names[k]}", xs)
     row("cheap panels, all (event -> repainted)", cheap)
-    if cheap:  # the latencies come in frames (16.7 ms): where the tail lies
+    if cheap:  # the latencies come in frames (60 Hz): where the tail lies
+        two = 2 * 1000.0 / 60
         print("  event -> all cheap panels, percentiles 50 / 80 / 90 / 95 / 99: "
               + " / ".join(f"{pct(cheap, q):.1f}" for q in (0.5, 0.8, 0.9, 0.95, 0.99))
-              + f"; within 33.4 ms {sum(x <= 33.4 for x in cheap) / len(cheap):.0%}, within 50 ms "
+              + f"; within two frames ({two:.1f} ms) {sum(x <= two for x in cheap) / len(cheap):.0%}, within 50 ms "
               f"{sum(x < 50 for x in cheap) / len(cheap):.0%}")
     print("  event -> each part's message handled by the page (median / p95 ms): " + ", ".join(
         f"{k} {statistics.median(v):.1f} / {pct(v, 0.95):.1f}" for k, v in arrived.items() if v))
