@@ -307,6 +307,10 @@ def test_undo_redo_and_a_link_reopen_the_design(page_of, part2_server):
 
 def test_a_bad_typed_value_shows_the_cli_message_on_its_field(page_of, part2_server):
     pg = page_of(part2_server)
+    # every text the field's message shows from now on
+    pg.evaluate("""() => { const el = document.querySelector('.slider[data-key="compensator.tau"] .err');
+        window.__texts = []; new MutationObserver(() => window.__texts.push(el.textContent))
+            .observe(el, { childList: true, characterData: true, subtree: true }); }""")
     num = pg.locator('.slider[data-key="compensator.tau"] input[type=number]')
     num.fill("-0.3")
     num.press("Enter")
@@ -317,6 +321,13 @@ def test_a_bad_typed_value_shows_the_cli_message_on_its_field(page_of, part2_ser
     with contextlib.redirect_stderr(err):
         assert main(["analyze", "kazerooni_part2", "--set", "compensator.tau=-0.3"]) == 2
     assert msg == err.getvalue().strip().removeprefix("strongarm: error: ")
+    # the heavy panels asked for on the change answer with errors too, in any order: the field keeps
+    # its message throughout, never blanked by one of them
+    pg.wait_for_function("() => ['map', 'locus', 'intervals', 'analysis'].every(op => !window.__sa.inflight[op])",
+                         timeout=WAIT_MS)
+    texts = pg.evaluate("() => window.__texts")
+    assert texts[texts.index(msg):] == [msg] * (len(texts) - texts.index(msg)), texts
+    assert pg.locator('.slider[data-key="compensator.tau"] .err').inner_text() == msg
 
 
 def test_design_panel_runs_in_the_background_and_applies_its_design(page_of, strut_server, tmp_path):

@@ -65,13 +65,15 @@ function onReply(r) {
   }
   if (r.op === "map") afterMap();
   markStale(r.op, false);
-  clearFieldErrors();
+  // an answer is for the values on screen (an older one is never drawn): if it is not an error, none
+  // of them is wrong; an error of one panel leaves the field messages the others have shown
+  if (r.ok) clearFieldErrors();
   if (!r.ok) {
     if (r.op === "design") { designDone(); $("design-result").textContent = r.error.text; return; }
     if (r.op === "analysis") { showError(r.error); return; }  // e.g. contradictory verdicts: none is shown
     if (r.op === "locus" || r.op === "map") {  // a heavy panel says why it has nothing to show
       S[r.op] = null; const cv = $(r.op); cv.getContext("2d").clearRect(0, 0, cv.width, cv.height);
-      $(`note-${r.op}`).textContent = r.error.text; return;
+      $(`note-${r.op}`).textContent = r.error.text; fieldError(r.error); return;
     }
     showError(r.error); if (r.op === "cheap") { S.cheap = null; S.cur = null; } return;
   }
@@ -146,12 +148,13 @@ function drawArrived() {  // one frame for every part arrived since the last: fe
 }
 function curAnalysis() { return (S.cur && S.cur.analysis.poles) ? S.cur.analysis : (S.cheap && S.cheap.analysis); }
 
-function showError(err) {
+function fieldError(err) {  // the message on its field, if it names a slider's key: true if shown
   const key = err && err.field;
   const row = key && document.querySelector(`.slider[data-key="${CSS.escape(key)}"]`);
   if (row) { row.classList.add("bad"); row.querySelector(".err").textContent = err.text; }
-  else showGlobalError(err ? err.text : "error");
+  return Boolean(row);
 }
+function showError(err) { if (!fieldError(err)) showGlobalError(err ? err.text : "error"); }
 function clearFieldErrors() {
   for (const row of document.querySelectorAll(".slider.bad")) { row.classList.remove("bad"); row.querySelector(".err").textContent = ""; }
 }
