@@ -353,3 +353,166 @@ def test_design_panel_runs_in_the_background_and_applies_its_design(page_of, str
     pg.wait_for_function("() => document.getElementById('design-result').textContent === 'cancelled' || "
                          "!document.getElementById('design-run').disabled", timeout=WAIT_MS)
     assert not pg.locator("#design-run").is_disabled()
+
+
+# ---------------------------------------------------------------- what the page shows is for the values on screen
+# Replies of different ops arrive in any order; some of these tests hand the page a reply of their
+# own (``onReply`` with the newest id of its op), so that the order that matters is certain.
+
+CHEAP_ELS = ["badge-stable", "badge-sg", "badge-delay", "badge-sampled", "badge-amp", "panel-amp", "panel-bound",
+             "panel-sim", "panel-locus"]
+
+
+def stale(pg):
+    return set(pg.evaluate("() => [...document.querySelectorAll('.stale')].map(e => e.id)"))
+
+
+def field_message(pg, key):
+    return pg.locator(f'.slider[data-key="{key}"] .err').inner_text()
+
+
+def type_value(pg, key, value):
+    num = pg.locator(f'.slider[data-key="{key}"] input[type=number]')
+    num.fill(str(value))
+    num.press("Enter")
+
+
+def wait_heavy_done(pg):
+    pg.wait_for_function("() => ['map', 'locus', 'intervals', 'analysis'].every(op => !window.__sa.inflight[op])",
+                         timeout=WAIT_MS)
+
+
+def test_a_bad_value_keeps_the_old_answer_greyed(page_of, part2_server):
+    pg = page_of(part2_server)
+    wait_painted(pg, "locus")  # the locus panel is greyed while its locus is computed, too
+    assert not stale(pg) & set(CHEAP_ELS)
+    type_value(pg, "compensator.Kh", -5)
+    pg.wait_for_function("() => document.querySelector('.slider[data-key=\"compensator.Kh\"] .err').textContent",
+                         timeout=WAIT_MS)
+    wait_heavy_done(pg)
+    # the badges still say what they said for Kh = 15: greyed, never shown as the verdict for -5
+    assert set(CHEAP_ELS) <= stale(pg)
+    assert "STABLE" in badge(pg, "stable")
+    type_value(pg, "compensator.Kh", 20)
+    wait_painted(pg, "cheap")  # the locus is over Kh: not asked again
+    assert not stale(pg) & set(CHEAP_ELS)
+    assert field_message(pg, "compensator.Kh") == ""
+    check_against_cli(pg, "kazerooni_part2", ["compensator.Kh"])
+
+
+def test_a_message_stays_until_its_own_op_answers(page_of, part2_server):
+    pg = page_of(part2_server)
+    wait_painted(pg, "locus")
+    # a bad value: the cheap reply's message on the field; the locus (over Kh itself) is not asked again
+    type_value(pg, "compensator.Kh", -5)
+    pg.wait_for_function("() => document.querySelector('.slider[data-key=\"compensator.Kh\"] .err').textContent",
+                         timeout=WAIT_MS)
+    msg = field_message(pg, "compensator.Kh")
+    wait_heavy_done(pg)
+    # an answer of the locus that was still running (for the other values, which did not change)
+    pg.evaluate("() => onReply({ id: window.__sa.latest.locus, op: 'locus', ok: true, data: window.__sa.locus })")
+    assert field_message(pg, "compensator.Kh") == msg
+    # a message without a field (above the panels) from one op, then another op's answer
+    pg.evaluate("""() => { const S = window.__sa; S.latest.analysis = 10**9;
+        onReply({ id: 10**9, op: 'analysis', ok: false, error: { field: null, text: 'the verdicts contradict' } });
+        onReply({ id: S.latest.locus, op: 'locus', ok: true, data: S.locus }); }""")
+    assert pg.locator("#global-error").is_visible()
+    assert pg.locator("#global-error").inner_text() == "the verdicts contradict"
+    pg.evaluate("() => onReply({ id: 10**9, op: 'analysis', ok: true, data: { analysis: {} } })")
+    assert not pg.locator("#global-error").is_visible()
+    assert field_message(pg, "compensator.Kh") == msg
+    type_value(pg, "compensator.Kh", 15)
+    wait_painted(pg, "cheap")
+    assert field_message(pg, "compensator.Kh") == ""
+
+
+def test_intervals_are_greyed_while_another_value_differs(page_of, part2_server):
+    pg = page_of(part2_server)
+    # the intervals come key by key, the moved key first, then in the sliders' order
+    first, second = pg.evaluate("() => window.__sa.init.tunables.slice(0, 2).map(t => t.key)")
+    pg.wait_for_function("([a, b]) => { const S = window.__sa; return S.intervals && a in S.intervals && b in S.intervals; }",
+                         arg=[first, second], timeout=WAIT_MS)
+    rows = "() => [...document.querySelectorAll('.slider.iv-stale')].map(r => r.dataset.key)"
+    assert not {first, second} & set(pg.evaluate(rows))
+    value = pg.evaluate("(k) => window.__sa.values[k]", second) * 1.1
+    pg.evaluate("([k, v]) => { window.__sa.values[k] = v; onChange(); }", [second, value])
+    greyed = set(pg.evaluate(rows))
+    keys = set(pg.evaluate("() => window.__sa.init.tunables.map(t => t.key)"))
+    # the moved key's own interval holds (the others did not change); every other one was computed
+    # for its old value (or is not computed yet)
+    assert greyed == keys - {second}
+    assert pg.locator(f'.slider[data-key="{first}"] input[type=range]').evaluate(
+        "e => getComputedStyle(e).backgroundImage") == "none"
+    pg.evaluate("() => release()")
+    pg.wait_for_function("""([a, b, v]) => { const S = window.__sa; return S.intervalsValues && S.intervalsValues[b] === v
+        && a in S.intervals && b in S.intervals; }""", arg=[first, second, value], timeout=WAIT_MS)
+    assert not {first, second} & set(pg.evaluate(rows))
+
+
+def test_store_for_compare_stores_the_answer_for_the_values_on_screen(page_of, part2_server):
+    pg = page_of(part2_server)
+    num = pg.locator('.slider[data-key="compensator.Kr"] input[type=number]')
+    num.fill("0.004")
+    pg.click("#store")  # the field's change (on blur) sends the request; the click comes before its reply
+    pg.wait_for_function("() => window.__sa.compare", timeout=WAIT_MS)
+    got = pg.evaluate("() => [window.__sa.compare.values['compensator.Kr'], window.__sa.compare.cheap.analysis.rightmost_root,"
+                      " window.__sa.cheap.analysis.rightmost_root]")
+    assert got[0] == 0.004
+    cli = cli_json("analyze", "kazerooni_part2", "--set", "compensator.Kr=0.004", "--json", "--no-variants")
+    assert got[1] == pytest.approx(cli["rightmost_root"], rel=1e-9) and got[1] == got[2]
+
+
+def test_panels_without_an_answer_to_wait_for_are_not_greyed(page_of, part2_server):
+    pg = page_of(part2_server)  # two delays are needed for a map: this config has none
+    type_value(pg, "compensator.Kr", 0.003)
+    wait_painted(pg, "cheap")
+    assert "panel-map" not in stale(pg)
+    # a locus error, then the locus for good values: the note is the panel's own again
+    type_value(pg, "human.gamma", -1)
+    pg.wait_for_function("() => document.getElementById('note-locus').textContent.includes('human.gamma')",
+                         timeout=WAIT_MS)
+    type_value(pg, "human.gamma", 0.36)
+    wait_painted(pg, "locus")
+    wait_painted(pg, "cheap")
+    assert pg.locator("#note-locus").inner_text() == "Drag a red pole along the locus to set the gain."
+
+
+def test_a_frame_never_draws_a_newer_reply_before_its_final_part(page_of, part2_server):
+    pg = page_of(part2_server)
+    shown_root = badge(pg, "stable")
+    # reply N complete (its frame requested), then the first part of N+1 before that frame runs
+    pg.evaluate("""() => { const S = window.__sa, a = S.cheap.analysis;
+        S.latest.cheap = 10**9;
+        onCheapPart({ id: 10**9, op: 'cheap', ok: true, part: 'final', data: { analysis: a } });
+        S.latest.cheap = 10**9 + 1;
+        onCheapPart({ id: 10**9 + 1, op: 'cheap', ok: true, part: 'stability',
+                      data: { analysis: Object.assign({}, a, { rightmost_root: [-123.0, 0.0] }) } }); }""")
+    pg.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+    assert "-123" not in badge(pg, "stable") and badge(pg, "stable") == shown_root
+    assert pg.evaluate("() => (window.__sa.perf.painted.cheap || {})[10**9 + 1] === undefined")
+
+
+def test_a_cancelled_map_lets_the_other_heavy_panels_start(page_of, gadi_server):
+    pg = page_of(gadi_server)
+    started = pg.evaluate("""() => { const S = window.__sa; let ran = false; S.afterMap = () => { ran = true; };
+        S.latest.map = 10**9; onReply({ id: 10**9, op: 'map', ok: false, cancelled: true }); return ran; }""")
+    assert started
+
+
+def test_a_design_for_other_values_is_greyed(page_of, strut_server):
+    pg = page_of(strut_server)
+    pg.fill("#design-tune", "compensator.Kh=1:200")
+    pg.click("#design-run")
+    type_value(pg, "environment.K", 2500)  # while it runs, most likely: a value it does not tune
+    pg.wait_for_function("() => window.__sa.design", timeout=WAIT_MS)
+    assert "panel-design" in stale(pg)
+    type_value(pg, "environment.K", 2100)  # back to the values it ran for
+    assert "panel-design" not in stale(pg)
+    type_value(pg, "compensator.Kh", 40)  # a value it tunes: the design still holds
+    assert "panel-design" not in stale(pg)
+    # a second run, cancelled: nothing of the first design is left to apply
+    pg.click("#design-run")
+    assert pg.locator("#design-apply").is_hidden()
+    pg.click("#design-cancel")
+    pg.wait_for_function("() => !document.getElementById('design-run').disabled", timeout=WAIT_MS)
+    assert pg.locator("#design-apply").is_hidden()

@@ -15,6 +15,9 @@ const S = {
   cheap: null, cur: null, locus: null, map: null, intervals: null,
   ws: null, queue: [], plots: {}, drag: null,
   inflight: {}, heavyFor: {},  // heavy op -> id still running; -> the inputs its answer is for
+  sentFor: {},  // op -> { values, rate } of its newest request (what its answer, when drawn, is for)
+  errors: {},  // source (an op, "rate", "type:KEY", "save", "connection") -> the error it shows
+  staleBy: {},  // element id -> the set of ops whose answer it shows is not for the values on screen
   // op -> id -> performance.now(), read by benchmarks/serve.py: sent, painted (complete), parts
   // (cheap: part -> id -> first drawn), arrived (cheap: part -> id -> its message handled), coarse
   // (map: first drawing), released (map: the release that asked for it)
@@ -32,12 +35,13 @@ function connect() {
   S.ws = ws;
   ws.onopen = () => { for (const m of S.queue) ws.send(JSON.stringify(m)); S.queue = []; };
   ws.onmessage = (ev) => onReply(JSON.parse(ev.data));
-  ws.onclose = () => showGlobalError("connection to the server closed; reload the page when it runs again");
+  ws.onclose = () => setError("connection", { field: null, text: "connection to the server closed; reload the page when it runs again" });
 }
 
 function send(op, extra = {}) {
   const id = S.next++;
   S.latest[op] = id;
+  S.sentFor[op] = { values: Object.assign({}, S.values), rate: S.rate };
   const msg = Object.assign({ id, op, params: Object.assign({}, S.values), rate_hz: S.rate }, extra);
   S.perf.sent[op] = S.perf.sent[op] || {};
   S.perf.sent[op][id] = performance.now();
@@ -48,14 +52,18 @@ function send(op, extra = {}) {
 
 function onReply(r) {
   if (r.id !== S.latest[r.op]) return;  // superseded: never drawn
-  if (r.op === "cheap" && r.ok && r.part) { onCheapPart(r); return; }
+  if (r.op === "cheap") { if (r.ok && r.part) onCheapPart(r); else if (!r.ok) onCheapError(r); return; }
   if (!r.progress) S.inflight[r.op] = null;
-  if (r.cancelled) { if (r.op === "design") { designDone(); $("design-result").textContent = "cancelled"; } return; }
+  if (r.cancelled) {
+    if (r.op === "design") { designDone(); $("design-result").textContent = "cancelled"; }
+    if (r.op === "map") afterMap();  // the panels that wait for the map's first drawing
+    return;
+  }
   if (r.progress && r.op === "design") {
     const b = $("design-progress"); b.hidden = false; b.max = r.progress[1] || 1; b.value = r.progress[0]; return;
   }
   if (r.progress) {  // intervals arrive key by key; the map's curves and stable set before its grid
-    if (r.op === "intervals") { S.intervals = Object.assign(S.intervalsFor === r.id ? S.intervals : {}, r.partial); S.intervalsFor = r.id; paintIntervals(); }
+    if (r.op === "intervals") { S.intervals = Object.assign(S.intervalsFor === r.id ? S.intervals : {}, r.partial); S.intervalsFor = r.id; S.intervalsValues = S.sentFor.intervals.values; paintIntervals(); }
     if (r.op === "map" && r.partial) {
       S.map = r.partial; drawMap(); markStale("map", false);
       S.perf.coarse.map = S.perf.coarse.map || {}; S.perf.coarse.map[r.id] = performance.now();
@@ -65,21 +73,20 @@ function onReply(r) {
   }
   if (r.op === "map") afterMap();
   markStale(r.op, false);
-  // an answer is for the values on screen (an older one is never drawn): if it is not an error, none
-  // of them is wrong; an error of one panel leaves the field messages the others have shown
-  if (r.ok) clearFieldErrors();
   if (!r.ok) {
-    if (r.op === "design") { designDone(); $("design-result").textContent = r.error.text; return; }
-    if (r.op === "analysis") { showError(r.error); return; }  // e.g. contradictory verdicts: none is shown
+    if (r.op === "design") { designDone(); S.design = null; $("design-apply").hidden = true; $("design-result").textContent = r.error.text; return; }
+    // the op's message stays (on its field, else above the panels) until the op answers again or is
+    // cancelled: an answer of another op for the same values never hides it
+    setError(r.op, r.error);
     if (r.op === "locus" || r.op === "map") {  // a heavy panel says why it has nothing to show
       S[r.op] = null; const cv = $(r.op); cv.getContext("2d").clearRect(0, 0, cv.width, cv.height);
-      $(`note-${r.op}`).textContent = r.error.text; fieldError(r.error); return;
+      $(`note-${r.op}`).textContent = r.error.text;
     }
-    showError(r.error); if (r.op === "cheap") { S.cheap = null; S.cur = null; } return;
+    return;  // analysis: e.g. contradictory verdicts (none is shown); intervals: the old ones stay greyed
   }
-  if (r.op !== "analysis") hideGlobalError();
+  if (r.op !== "design") setError(r.op, null);
   if (r.op === "analysis") { S.full = r.data.analysis; }
-  else if (r.op === "intervals") { S.intervals = r.data; S.intervalsFor = r.id; paintIntervals(); }
+  else if (r.op === "intervals") { S.intervals = r.data; S.intervalsFor = r.id; S.intervalsValues = S.sentFor.intervals.values; paintIntervals(); }
   else if (r.op === "locus") { S.locus = r.data; drawLocus(); }
   else if (r.op === "map") { S.map = r.data; drawMap(); }
   else if (r.op === "design") { S.design = r.data; drawDesign(); }
@@ -88,15 +95,24 @@ function onReply(r) {
   if (S.onPainted) S.onPainted(r.op, r.id);
 }
 
-// the elements each part of the cheap reply redraws
+// the elements each part of the cheap reply redraws (the locus panel: its current poles)
 const PART_ELS = {
-  stability: ["badge-stable", "badge-amp", "panel-amp"], small_gain: ["badge-sg", "panel-bound"],
+  stability: ["badge-stable", "badge-amp", "panel-amp", "panel-locus"], small_gain: ["badge-sg", "panel-bound"],
   delay: ["badge-delay"], sampled: ["badge-sampled"], simulation: ["panel-sim"],
 };
-function markStale(op, on) {
-  const els = op in PART_ELS ? PART_ELS[op] : op === "cheap" ? [].concat(...Object.values(PART_ELS))
-    : { locus: ["panel-locus"], map: ["panel-map"], intervals: [], design: [] }[op] || [];
-  for (const e of els) { const el = $(e); if (el) el.classList.toggle("stale", on); }
+const STALE_ELS = { cheap: [].concat(...Object.values(PART_ELS)), locus: ["panel-locus"], map: ["panel-map"] };
+// An element is greyed while any op whose answer it shows is waiting for the answer for the values
+// on screen (the locus panel shows the locus and the cheap reply's poles: either can be old).
+function markStale(op, on, els = STALE_ELS[op] || []) {
+  for (const e of els) {
+    const by = S.staleBy[e] || (S.staleBy[e] = new Set());
+    if (on) by.add(op); else by.delete(op);
+    const el = $(e); if (el) el.classList.toggle("stale", by.size > 0);
+  }
+}
+function onCheapError(r) {  // nothing of this request is drawn: the panels keep the old answer, greyed
+  S.cheap = null; S.cur = null; S.storeWanted = false;
+  setError("cheap", r.error);
 }
 
 // A cheap reply is drawn in one frame, when its final part has come: every panel changes at once,
@@ -118,11 +134,13 @@ function onCheapPart(r) {  // the part's data now; every part drawn in the frame
 
 function drawArrived() {  // one frame for every part arrived since the last: fewer frames per slider event
   S.frame = null;
-  const c = S.cur, parts = S.toDraw || [];
+  const c = S.cur;
+  // a newer request was sent meanwhile: never drawn; its parts so far wait for its own final part
+  if (!c || c.id !== S.latest.cheap || !c.parts.has("final")) return;
+  const parts = S.toDraw || [];
   S.toDraw = [];
-  if (!c || c.id !== S.latest.cheap) return;  // a newer request was sent meanwhile: never drawn
   for (const part of parts) {
-    if (part === "stability") { clearFieldErrors(); hideGlobalError(); drawStability(c); }
+    if (part === "stability") drawStability(c);
     else if (part === "small_gain") drawSmallGain(c);
     else if (part === "delay") drawDelayBadge(c.analysis);
     else if (part === "simulation") drawSim(c);
@@ -130,14 +148,16 @@ function drawArrived() {  // one frame for every part arrived since the last: fe
     else if (part === "final") {
       S.cheap = { analysis: c.analysis, bound: c.bound, amplification_curve: c.amplification_curve,
                   simulation: c.simulation, simulation_error: c.simulation_error };
+      S.cheapId = c.id; S.cheapFor = S.sentFor.cheap;
+      setError("cheap", null);
       // panels without a part of their own (no blocks, no delays, no rate) are drawn from the final object
       if (!c.parts.has("small_gain")) drawSmallGain(c);
       if (!c.parts.has("delay")) drawDelayBadge(c.analysis);
       if (!c.parts.has("sampled")) drawSampledBadge(c.analysis);
       if (!c.parts.has("simulation")) drawSim(c);
       markStale("cheap", false);
+      storeIfDrawn();
     }
-    if (part in PART_ELS) markStale(part, false);
   }
   const now = performance.now();
   for (const part of parts) {
@@ -148,18 +168,27 @@ function drawArrived() {  // one frame for every part arrived since the last: fe
 }
 function curAnalysis() { return (S.cur && S.cur.analysis.poles) ? S.cur.analysis : (S.cheap && S.cheap.analysis); }
 
-function fieldError(err) {  // the message on its field, if it names a slider's key: true if shown
-  const key = err && err.field;
-  const row = key && document.querySelector(`.slider[data-key="${CSS.escape(key)}"]`);
-  if (row) { row.classList.add("bad"); row.querySelector(".err").textContent = err.text; }
-  return Boolean(row);
+// Every message shown has a source; it is shown until that source answers without error (or is
+// cancelled), whatever the other sources answer meanwhile: on its field if it names a slider's key,
+// else above the panels.
+function setError(source, err) {
+  if (err) S.errors[source] = err;
+  else if (source in S.errors) delete S.errors[source];
+  else return;
+  const fields = {}, global = [];
+  for (const e of Object.values(S.errors)) {
+    const row = e.field && document.querySelector(`.slider[data-key="${CSS.escape(e.field)}"]`);
+    if (row) { if (!(e.field in fields)) fields[e.field] = e.text; } else if (!global.includes(e.text)) global.push(e.text || "error");
+  }
+  for (const row of document.querySelectorAll(".slider")) {
+    const m = fields[row.dataset.key] || "", el = row.querySelector(".err");
+    row.classList.toggle("bad", Boolean(m));
+    if (el.textContent !== m) el.textContent = m;
+  }
+  const g = $("global-error");
+  if (g.textContent !== global.join(" · ")) g.textContent = global.join(" · ");
+  g.hidden = !global.length;
 }
-function showError(err) { if (!fieldError(err)) showGlobalError(err ? err.text : "error"); }
-function clearFieldErrors() {
-  for (const row of document.querySelectorAll(".slider.bad")) { row.classList.remove("bad"); row.querySelector(".err").textContent = ""; }
-}
-function showGlobalError(t) { const e = $("global-error"); e.textContent = t; e.hidden = false; }
-function hideGlobalError() { $("global-error").hidden = true; }
 
 // ------------------------------------------------------------------ sliders
 const POS = 1000;
@@ -186,7 +215,7 @@ function buildSliders() {
     range.addEventListener("change", () => release());
     num.addEventListener("change", () => {
       const v = Number(num.value);
-      if (num.value.trim() === "" || !Number.isFinite(v)) { showError({ field: t.key, text: `${t.key}: must be a number` }); return; }
+      if (num.value.trim() === "" || !Number.isFinite(v)) { setError(`type:${t.key}`, { field: t.key, text: `${t.key}: must be a number` }); return; }
       fit(t, v); setValue(t.key, v, "type"); release();
     });
   }
@@ -214,12 +243,13 @@ function syncSlider(t) {
 
 function setValue(key, v, how) {
   S.values[key] = v; S.lastKey = key;
+  setError(`type:${key}`, null);  // the field holds a number again
   const t = tun(key); if (t) syncSlider(t);
   onChange();
 }
 
 function onChange() {
-  if (S.design) $("panel-design").classList.add("stale");  // the shown design was made for other values
+  markDesign();
   writeUrlSoon();
   updateCli();
   send("cheap");
@@ -228,7 +258,9 @@ function onChange() {
   for (const op of HEAVY) if (S.heavyFor[op] !== undefined && S.heavyFor[op] !== heavyInputs(op)) {
     if (S.inflight[op]) send("cancel", { key: op });
     S.inflight[op] = null; S.latest[op] = -1; S.heavyFor[op] = undefined; markStale(op, true);
+    setError(op, null);  // its message was about values no longer on screen
   }
+  markIntervals();
   drawPoints();
 }
 
@@ -306,6 +338,17 @@ function paintIntervals() {
     else if (e.exact) layers.push("#ef9a9a");
     t.range.style.background = layers.length ? layers.join(", ") : bg;
   }
+  markIntervals();
+}
+// A slider's intervals (over its own key, the others fixed) hold while every other value is the one
+// they were computed for: greyed, the track unpainted, as soon as another value differs.
+function markIntervals() {
+  const at = S.intervalsValues;
+  for (const t of S.init.tunables) {
+    const fresh = Boolean(at && S.intervals && t.key in S.intervals)
+      && Object.keys(S.values).every(k => k === t.key || at[k] === S.values[k]);
+    t.row.classList.toggle("iv-stale", !fresh);
+  }
 }
 function ivText(r, closed, none) {
   if (!r) return `none (${none})`;
@@ -349,6 +392,13 @@ function badge(id, state, val, margin) {
   b.querySelector(".val").textContent = val; b.querySelector(".margin").textContent = margin || "";
 }
 
+function storeIfDrawn() {  // "store for compare", once the reply for the values on screen is drawn
+  if (!S.storeWanted || !S.cheap || S.cheapId !== S.latest.cheap) return;
+  S.storeWanted = false;
+  S.compare = { values: Object.assign({}, S.cheapFor.values), cheap: S.cheap };
+  $("clear-compare").disabled = false;
+  drawCheap();
+}
 function drawCheap() {  // every cheap panel from the last complete reply (store / clear compare)
   const c = S.cheap; if (!c) return;
   drawStability(c); drawSmallGain(c); drawDelayBadge(c.analysis); drawSampledBadge(c.analysis); drawSim(c);
@@ -489,11 +539,7 @@ function requestLocus() {
   const key = $("locus-key").value;
   if (!key) return;
   const t = tun(key);
-  const ca = curAnalysis();
   S.heavyFor.locus = heavyInputs("locus");
-  if (ca && ca.delay && Object.values(ca.delay.configured_delays_s || {}).some(v => v > 0)) {
-    $("note-locus").textContent = "the configured delays are non-zero: infinitely many poles, no root locus (see the delay map)";
-  }
   S.inflight.locus = send("locus", { key, lo: t.min, hi: t.max, points: 200, scale: t.scale });
 }
 
@@ -529,6 +575,10 @@ function drawLocus() {  // the locus into an offscreen canvas (again only when i
   const L = S.locus; if (!L) { S.locusBg = null; return; }
   const pts = []; for (const r of L.roots) for (const z of r) pts.push(z);
   const ca = curAnalysis(), cur = (ca && ca.poles) || [];
+  const note = ca && ca.delay && Object.values(ca.delay.configured_delays_s || {}).some(v => v > 0)
+    ? "the configured delays are non-zero: infinitely many poles, no root locus (see the delay map)"
+    : "Drag a red pole along the locus to set the gain.";
+  if ($("note-locus").textContent !== note) $("note-locus").textContent = note;
   const all = pts.concat(cur);
   // clip the view to where the poles are: the locus may run off to large |s|
   const re = all.map(z => z[0]), im = all.map(z => z[1]);
@@ -599,8 +649,8 @@ function delayKeys() {
 
 function requestMap() {  // the id of the request, or null when there is no map to ask for
   const hasTwo = S.init.tunables.filter(t => t.delay).length >= 2;
-  S.heavyFor.map = heavyInputs("map");
   if (!hasTwo) { $("note-map").textContent = "this config has fewer than two reflex delays: no two-delay map"; return null; }
+  S.heavyFor.map = heavyInputs("map");
   const d = S.mapBox || {};
   return (S.inflight.map = send("map", { d1_max: d.d1_max || null, d2_max: d.d2_max || null, points: 40, curve_points: 200 }));
 }
@@ -696,7 +746,7 @@ async function save(overwrite = false) {
   const path = $("save-name").value.trim();
   if (!overwrite) {  // ask before replacing a file (the server refuses it without this confirmation)
     const e = await (await fetch(`/api/exists?path=${encodeURIComponent(path)}`)).json();
-    if (!e.ok) { showError(e.error); return; }
+    if (!e.ok) { setError("save", e.error); return; }
     if (e.exists) {
       if (window.confirm(`${path} exists. Overwrite it?`)) return save(true);
       $("save-status").textContent = "not saved"; return;
@@ -708,7 +758,8 @@ async function save(overwrite = false) {
     if (window.confirm(`${path} exists. Overwrite it?`)) return save(true);
     $("save-status").textContent = "not saved"; return;
   }
-  if (!j.ok) { $("save-status").textContent = ""; showError(j.error); return; }
+  if (!j.ok) { $("save-status").textContent = ""; setError("save", j.error); return; }
+  setError("save", null);
   $("save-status").textContent = `saved ${j.path} — analyse it with: strongarm analyze ${j.path}`;
 }
 
@@ -719,12 +770,15 @@ function setupTools() {
     if (!(e.ctrlKey || e.metaKey) || e.target.tagName === "INPUT" && e.target.type !== "range") return;
     if (e.key === "z") { e.preventDefault(); $("undo").click(); } else if (e.key === "y") { e.preventDefault(); $("redo").click(); }
   });
-  $("store").addEventListener("click", () => { S.compare = { values: Object.assign({}, S.values), cheap: S.cheap }; $("clear-compare").disabled = false; if (S.cheap) drawCheap(); });
+  // the answer stored is the one for the values on screen: if it has not been drawn yet (a value typed
+  // and the button clicked at once), it is stored when it is; an error stores nothing
+  $("store").addEventListener("click", () => { S.storeWanted = true; storeIfDrawn(); });
   $("clear-compare").addEventListener("click", () => { S.compare = null; $("clear-compare").disabled = true; if (S.cheap) drawCheap(); });
   $("save").addEventListener("click", () => save(false));
   $("rate").addEventListener("change", () => {
     const r = $("rate").value.trim() === "" ? null : Number($("rate").value);
-    if (r !== null && !(r > 0)) { showGlobalError("--rate: must be > 0"); return; }
+    if (r !== null && !(r > 0)) { setError("rate", { field: null, text: "--rate: must be > 0" }); return; }
+    setError("rate", null);
     S.rate = r; onChange(); release();
   });
 }
@@ -742,9 +796,18 @@ function designOptions() {
   return o;
 }
 function designDone() { $("design-run").disabled = false; $("design-cancel").disabled = true; $("design-progress").hidden = true; }
+// A design holds for the values it does not tune (and the rate it was asked for): greyed when one of
+// them differs from the screen.
+function designInputs(tuned, withRate) {
+  const v = {}; for (const [k, x] of Object.entries(S.values)) if (!tuned.includes(k)) v[k] = x;
+  return JSON.stringify([v, withRate ? S.rate : null]);
+}
+function markDesign() {
+  const d = S.designRun;
+  $("panel-design").classList.toggle("stale", Boolean(S.design && d && designInputs(d.tuned, d.withRate) !== d.inputs));
+}
 function drawDesign() {
   designDone();
-  $("panel-design").classList.remove("stale");
   const d = S.design, box = $("design-result");
   const esc = (t) => String(t).replace(/[&<>]/g, c => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;" }[c]));
   const rows = d.requirements.map(q => `<tr><td>${esc(q.name)}</td><td>${q.holds ? "holds" : "FAILS"}</td><td>${fmt(q.margin)}</td><td>${esc(q.method)}</td></tr>`).join("");
@@ -754,13 +817,19 @@ function drawDesign() {
     `<table><tr><th>requirement</th><th></th><th>margin</th><th>method</th></tr>${rows}</table>` +
     `<div>re-verified: spectral ${v.spectral === undefined ? "n/a" : esc(JSON.stringify(v.spectral)).slice(0, 120)}; simulated ${sim.unstable ?? "?"} unstable of ${sim.samples ?? "?"}</div>`;
   $("design-apply").hidden = false;
+  markDesign();
 }
 function setupDesign() {
   const g = S.init.gain, t = g && tun(g);
   if (t) $("design-tune").value = `${g}=${fmt(t.min, 4)}:${fmt(t.max, 4)}`;
   $("design-run").addEventListener("click", () => {
     $("design-run").disabled = true; $("design-cancel").disabled = false; $("design-result").textContent = "running…";
-    send("design", { options: designOptions() });
+    const options = designOptions();
+    const tuned = options.filter((o, i) => i > 0 && options[i - 1] === "--tune").map(o => o.split("=")[0].trim());
+    const withRate = options.includes("--rate");
+    S.design = null; $("design-apply").hidden = true; markDesign();  // the old design is no longer shown
+    S.designRun = { tuned, withRate, inputs: designInputs(tuned, withRate) };
+    send("design", { options });
   });
   $("design-cancel").addEventListener("click", () => send("cancel", { key: "design" }));
   $("design-apply").addEventListener("click", () => {
