@@ -312,7 +312,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 pending["cheap"] = None
                 if req is None:
                     continue
-                side_task = None
+                delay_task = sim_task = None
                 try:  # each part goes to the page as soon as it is computed, here or in the side process
                     key = (tuple(sorted(design.sets(req.params))), req.rate_hz)
                     if key in replies:  # the same values again (back along a drag, undo): the same reply
@@ -330,16 +330,16 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                         return got
 
                     known: dict = {}
+                    # the delay study needs nothing from here: it starts with the request
+                    delay_task = asyncio.create_task(side_delay(req, box))
                     step = await asyncio.to_thread(_parts, req, delay, known)  # the values validated first
                     while (got := await asyncio.to_thread(step)) is not None:  # the delay part: from the side
                         part, text = got
-                        if side_task is None:  # the verdicts (first) had the cores to themselves; the run
-                            # takes its reference root from them (starting the side processes with the
-                            # request, the root sent on later, was measured no faster: 35-39 against 34-38 ms
-                            # to the final part, median, interleaved)
-                            side_task = asyncio.create_task(side(req, box, known.get("stability")))
+                        if sim_task is None:  # the run takes its reference root from the verdicts (first)
+                            sim_task = asyncio.create_task(side_sim(req, known.get("stability")))
                         if part == "final":
-                            await side_task  # the reply is complete when the last part is
+                            await delay_task  # the reply is complete when the last part is
+                            await sim_task
                         await emit(req, part, text)
                         if part == "final":
                             replies[key] = sent.pop(req.id)
@@ -349,9 +349,10 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                     await send({"id": req.id, "op": "cheap", "ok": False, "error": _error(e)})
                 finally:
                     sent.pop(req.id, None)
-                    if side_task is not None:
-                        with contextlib.suppress(Exception):
-                            await side_task
+                    for t in (delay_task, sim_task):
+                        if t is not None:
+                            with contextlib.suppress(Exception):
+                                await t
 
         async def send_part(rid: int, part: str, text: str):
             """A part of a cheap reply, its data already JSON text (ids are ints, parts plain names)."""
@@ -362,33 +363,22 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 sent[req.id].append((part, text))
             await send_part(req.id, part, text)
 
-        async def side(req: Request, box: queue.Queue, stability=None):
-            """The side processes' parts to the page; the delay study also to ``box``.  ``stability``:
-            the config's stability result, computed here, which the run's process then need not
-            compute again for its reference root (2 ms of its 13)."""
+        async def side_delay(req: Request, box: queue.Queue):
+            """The delay study, in its side process, to the page and to ``box`` (where the main part
+            waits for it)."""
             handed = False
 
             async def on_part(part, text):
                 nonlocal handed
-                if part == "delay":
-                    d = json.loads(text)["analysis"]["delay"]
-                    box.put(d)
-                    handed = True
-                    if d is None:
-                        return
-                await emit(req, part, text)
+                d = json.loads(text)["analysis"]["delay"]
+                box.put(d)
+                handed = True
+                if d is not None:
+                    await emit(req, part, text)
 
-            sets = design.sets(req.params)
-            try:  # the delay study and the run each in its own process, at the same time
-                got = await asyncio.gather(
-                    background.side.run("side_parts", design.source, design.variant, sets, {"parts": ["delay"]},
-                                        on_part),
-                    background.sim.run("side_parts", design.source, design.variant, sets,
-                                       {"parts": ["simulation"], "stability": stability}, on_part),
-                    return_exceptions=True)
-                for r in got:
-                    if isinstance(r, BaseException):
-                        raise r
+            try:
+                await background.side.run("side_parts", design.source, design.variant, design.sets(req.params),
+                                          {"parts": ["delay"]}, on_part)
             except Exception as e:  # noqa: BLE001 - to the main part, which reports it
                 if not handed:
                     box.put(e)
@@ -397,6 +387,14 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
             finally:
                 if not handed:
                     box.put(TaskError(None, "internal error: the side process gave no delay study"))
+
+        async def side_sim(req: Request, stability=None):
+            """The run, in its side process, to the page.  ``stability``: the config's stability
+            result, computed here, which the run's process then need not compute again for its
+            reference root (2 ms of its 13)."""
+            await background.sim.run("side_parts", design.source, design.variant, design.sets(req.params),
+                                     {"parts": ["simulation"], "stability": stability},
+                                     lambda part, text: emit(req, part, text))
 
         async def heavy(req: Request):
             async def progress(done, total, partial):
