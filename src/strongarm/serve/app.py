@@ -12,8 +12,9 @@ where ``params`` maps config keys to numbers (applied to the given config as
                "sampled" | "final", "data": ...}``, see
                :func:`strongarm.serve.panels.cheap_parts`): the verdicts and the small-gain
                condition here, the delay study and the run in two other processes
-               (:class:`~strongarm.serve.worker.Side`), started once the verdicts (the
-               first part) are computed; ``final`` (the whole ``analyze``
+               (:class:`~strongarm.serve.worker.Side`): the delay study from the request
+               on, the run once the verdicts (the first part, which give its reference
+               root) are computed; ``final`` (the whole ``analyze``
                object, cross-checked) always last.  The last :data:`CACHED_REPLIES`
                complete replies are kept by the values (and rate) they are for, and sent
                again for the same values (back along a drag, undo);

@@ -250,7 +250,7 @@ class Background:
         self._starting = 0  # spares being started
         self._closed = False
         self.side = Side(self._ctx)  # the delay study of a cheap request
-        # its simulated run, meanwhile, yielding to the verdicts (the first panels) for a core
+        # its simulated run, meanwhile, yielding to the others for a core
         self.sim = Side(self._ctx, nice=SIM_NICE)
 
     def warm(self) -> None:
