@@ -18,6 +18,7 @@ import asyncio
 import contextlib
 import multiprocessing as mp
 import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import orjson
@@ -161,6 +162,9 @@ class Side:
         self._n = 0
         self._lock = None  # an asyncio.Lock, made in the loop that uses it
         self._start = threading.Lock()
+        # its own thread reads the pipe: never one of the event loop's default pool, where the
+        # server's cheap parts may all be waiting for this very process's delay study
+        self._reader = ThreadPoolExecutor(max_workers=1, thread_name_prefix="side-reader")
 
     def _ensure(self):
         with self._start:
@@ -198,7 +202,7 @@ class Side:
             conn.send((tid, fn_name, source, variant, list(sets), dict(kwargs)))
             while True:
                 try:
-                    msg = await loop.run_in_executor(None, conn.recv)
+                    msg = await loop.run_in_executor(self._reader, conn.recv)
                 except (EOFError, OSError):
                     self._kill()
                     raise TaskError(None, "internal error: the side process stopped") from None
@@ -221,6 +225,7 @@ class Side:
                 self._conn.send(None)
             self._proc.join(1.0)
         self._kill()
+        self._reader.shutdown(wait=False)
 
 
 #: The niceness the simulation's side process adds: with three busy processes on two cores it
@@ -249,6 +254,9 @@ class Background:
         self._spares: list = []  # (process, connection) started ahead, idle
         self._starting = 0  # spares being started
         self._closed = False
+        # the threads that wait on the children's pipes (one per running task): not the event
+        # loop's default pool, which the cheap parts need
+        self._readers = ThreadPoolExecutor(max_workers=16, thread_name_prefix="task-reader")
         self.side = Side(self._ctx)  # the delay study of a cheap request
         # its simulated run, meanwhile, yielding to the others for a core
         self.sim = Side(self._ctx, nice=SIM_NICE)
@@ -325,6 +333,7 @@ class Background:
             self.cancel(slot)
         self.side.close()
         self.sim.close()
+        self._readers.shutdown(wait=False)
 
     async def run(self, slot: str, fn_name: str, source: str, variant, sets, kwargs: dict, on_progress=None):
         self.cancel(slot)
@@ -343,7 +352,7 @@ class Background:
         try:
             while True:
                 try:
-                    msg = await loop.run_in_executor(None, recv.recv)
+                    msg = await loop.run_in_executor(self._readers, recv.recv)
                 except (EOFError, OSError):
                     raise Cancelled() from None
                 if msg[0] == "progress":
