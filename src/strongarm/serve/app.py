@@ -51,7 +51,9 @@ import collections
 import contextlib
 import json
 import math
+import os
 import queue
+import threading
 import warnings
 from importlib import resources
 from pathlib import Path
@@ -81,16 +83,16 @@ class _Msg(BaseModel):
 class Request(_Msg):
     """One message from the page."""
 
-    id: int = Field(ge=0)
+    id: int = Field(ge=0, le=2**53 - 1)  # the page's request counter (a JavaScript safe integer)
     op: Literal["cheap", "analysis", "intervals", "locus", "map", "design", "cancel"]
-    params: dict[str, float] = Field(default_factory=dict)
+    params: dict[str, object] = Field(default_factory=dict, max_length=2000)  # checked by _Design.sets
     rate_hz: float | None = None
     key: str | None = None  # locus: the parameter; intervals: the key to do first; cancel: the slot
     keys: list[str] | None = Field(default=None, max_length=500)  # intervals: these keys only (default: all)
     lo: float | None = None
     hi: float | None = None
-    points: int | None = None
-    curve_points: int | None = None  # map: points per crossing curve
+    points: int | None = Field(default=None, ge=1)
+    curve_points: int | None = Field(default=None, ge=1)  # map: points per crossing curve
     scale: Literal["log", "linear"] = "log"
     d1_max: float | None = None
     d2_max: float | None = None
@@ -100,9 +102,26 @@ class Request(_Msg):
 class SaveRequest(_Msg):
     """``POST /api/save``: write the page's design as a new config file."""
 
-    params: dict[str, float] = Field(default_factory=dict)
+    params: dict[str, object] = Field(default_factory=dict, max_length=2000)
     path: str
     overwrite: bool = False
+
+
+def _own_hosts(server) -> set | None:
+    """The ``host[:port]`` names of a server listening on ``server`` (host, port): its address
+    and the loopback names; None when it listens beyond loopback (``--host``, warned), where the
+    name a client uses cannot be known."""
+    import ipaddress
+
+    host, port = server[0], server[1]
+    try:
+        loop = host == "localhost" or ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        loop = False
+    if not loop:
+        return None
+    names = {host if ":" not in host or host.startswith("[") else f"[{host}]", "127.0.0.1", "localhost", "[::1]"}
+    return {f"{h}:{port}" for h in names} | (names if port == 80 else set())
 
 
 def _error(e: Exception) -> dict:
@@ -124,32 +143,84 @@ def _error(e: Exception) -> dict:
     return {"field": None, "message": msg, "text": msg}
 
 
+#: Largest message the page sends (its values and options are a few kB).
+MAX_MESSAGE_CHARS = 1_000_000
+
+
+def _parse(got: dict):
+    """A WebSocket message as JSON, or the :class:`ConfigError` that says why it is not one (a
+    binary frame, text that is not JSON, numbers or nesting past what JSON readers take)."""
+    text = got.get("text")
+    if text is None:
+        return ConfigError("must be a JSON text message, not binary", "message")
+    if len(text) > MAX_MESSAGE_CHARS:
+        return ConfigError(f"too long ({len(text)} characters, at most {MAX_MESSAGE_CHARS})", "message")
+    try:
+        return json.loads(text)
+    except (ValueError, RecursionError) as e:
+        return ConfigError(f"not JSON ({type(e).__name__}: {str(e)[:120]})", "message")
+
+
 class _Design:
-    """The config the server was started with, and how page values become a config."""
+    """The config the server was started with, and how page values become a config.  The file is
+    read again when it changes on disk (its modification time or size): the values a page sends
+    are then overrides of the file as it is now, and :attr:`stamp` tells replies apart."""
 
     def __init__(self, source: str, variant: str | None, root: Path):
-        base = load_config(source, (), variant)
-        self.source = base.source
         self.name = source
         self.variant = variant
         self.root = root.resolve()
-        self.base = base
-        self.tunables = panels.tunables(base)
-        self.keys = {t["key"] for t in self.tunables}
-        self.base_values = {t["key"]: t["value"] for t in self.tunables}
+        self._lock = threading.Lock()
+        self.stamp = None
+        self.source = load_config(source, (), variant).source
+        self.refresh()
+
+    def _stat(self):
+        try:
+            st = os.stat(self.source)
+            return (st.st_mtime_ns, st.st_size)
+        except OSError:
+            return None
+
+    def refresh(self) -> None:
+        """Read the config again if its file changed since it was last read."""
+        with self._lock:
+            st = self._stat()
+            if st == self.stamp and self.stamp is not None:
+                return
+            base = load_config(self.source, (), self.variant)
+            self.base = base
+            self.tunables = panels.tunables(base)
+            self.keys = {t["key"] for t in self.tunables}
+            self.base_values = {t["key"]: t["value"] for t in self.tunables}
+            self.stamp = st
 
     def sets(self, params: dict) -> list:
+        """The page's values as ``--set`` overrides of the config (those that differ from it),
+        each checked as the CLI checks a ``--set`` value (the same messages)."""
+        self.refresh()
+        out = []
         for k, v in params.items():
             if k not in self.keys:
                 raise ConfigError("not a tunable parameter of this config", k)
-            if not math.isfinite(v):
-                raise ConfigError(f"must be a finite number (got {v})", k)
-        return [(k, float(v)) for k, v in params.items() if self.base_values.get(k) != float(v)]
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ConfigError(f"must be a number (got {v!r})", k)
+            try:
+                x = float(v)
+            except OverflowError:
+                x = math.inf
+            if not math.isfinite(x):
+                raise ConfigError(f"must be a finite number (NaN and inf are not allowed) (got {v})", k)
+            if self.base_values.get(k) != x:
+                out.append((k, x))
+        return out
 
     def config(self, params: dict):
         return load_config(self.source, self.sets(params), self.variant)
 
     def save_path(self, text: str) -> Path:
+        if "\0" in text:
+            raise ConfigError("a file name cannot hold a NUL character", "path")
         p = Path(text)
         if p.is_absolute() or ".." in p.parts or not p.parts:
             raise ConfigError("give a file name inside the folder the server was started in", "path")
@@ -166,6 +237,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
     # the last complete cheap replies, by the values they are for: the computations are
     # deterministic, so the same values get the same reply (newest last)
     replies: collections.OrderedDict = collections.OrderedDict()
+    conn_no = [0]  # sockets accepted so far
     static = resources.files("strongarm.serve") / "static"
     @contextlib.asynccontextmanager
     async def lifespan(app):
@@ -179,12 +251,34 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
     app.state.background = background
     app.mount("/static", StaticFiles(directory=str(static)), name="static")
 
+    @app.middleware("http")
+    async def own_host_only(request, call_next):
+        """On a loopback address, every HTTP request must name this server as its Host (a page
+        of another site whose name was made to resolve to 127.0.0.1, DNS rebinding, cannot read
+        or save), and a request that changes something must come from the server's own page
+        (Origin, when the browser sends one)."""
+        server = request.scope.get("server") or ("127.0.0.1", 80)
+        own = _own_hosts(server)
+        host = request.headers.get("host", "")
+        if own is not None and host not in own:
+            return JSONResponse(status_code=403, content={"ok": False, "error": {
+                "field": "Host", "message": f"not this server ({host!r})", "text": f"Host: not this server ({host!r})"}})
+        origin = request.headers.get("origin")
+        if own is None:  # beyond loopback: the page's own origin is the host it was asked by
+            own = {host, host.removesuffix(":80"), f"{host}:80"}
+        if request.method not in ("GET", "HEAD") and origin is not None and origin.removeprefix("http://") not in own:
+            return JSONResponse(status_code=403, content={"ok": False, "error": {
+                "field": "Origin", "message": f"not this server's page ({origin!r})",
+                "text": f"Origin: not this server's page ({origin!r})"}})
+        return await call_next(request)
+
     @app.get("/")
     def index():
         return FileResponse(str(static / "index.html"), media_type="text/html")
 
     @app.get("/api/init")
     def init():
+        design.refresh()
         cfg = design.base
         sm = cfg.model.simulation
         return clean({
@@ -213,7 +307,8 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                     "field": "path", "message": f"{body.path} exists", "text": f"path: {body.path} exists"}})
             header = (f"Saved by the strongarm designer from {design.name}"
                       + (f" (variant {design.variant})" if design.variant else "") + ".\n"
-                      + "Equivalent: " + panels.cli_line(design.name, body.params, design.base_values))
+                      + "Equivalent: " + panels.cli_line(design.name, body.params, design.base_values,
+                                                         variant=design.variant))
             raw = {k: v for k, v in cfg.raw.items()}
             write(raw, path, force=body.overwrite, header=header, field="path")
         except (StrongarmError, ValidationError) as e:
@@ -234,9 +329,10 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
             if not isinstance(p, dict):
                 raise ConfigError("must be a JSON object", "params")
             design.sets(p)
+            line = panels.cli_line(design.name, p, design.base_values, rate_hz, design.variant)
         except (StrongarmError, ValueError) as e:
             return JSONResponse(status_code=422, content={"ok": False, "error": _error(e)})
-        return {"ok": True, "line": panels.cli_line(design.name, p, design.base_values, rate_hz)}
+        return {"ok": True, "line": line}
 
     def _allowed(ws: WebSocket) -> bool:
         origin = ws.headers.get("origin")
@@ -289,6 +385,8 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
             await ws.close(code=1008)
             return
         await ws.accept()
+        conn_no[0] += 1
+        mine = f"ws{conn_no[0]}:"  # this socket's heavy slots: another page's tasks are not its to stop
         pending: dict = {"cheap": None}
         sent: dict[int, list] = {}  # request id -> the parts sent so far
         wake = asyncio.Event()
@@ -315,7 +413,8 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                     continue
                 delay_task = sim_task = None
                 try:  # each part goes to the page as soon as it is computed, here or in the side process
-                    key = (tuple(sorted(design.sets(req.params))), req.rate_hz)
+                    # the config file as it is now (read again if it changed), then the values
+                    key = (tuple(sorted(design.sets(req.params))), design.stamp, req.rate_hz)
                     if key in replies:  # the same values again (back along a drag, undo): the same reply
                         replies.move_to_end(key)
                         for part, text in replies[key]:
@@ -404,7 +503,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
             try:
                 fn, kwargs = _heavy_args(req)
                 sets = design.sets(req.params)
-                data = await background.run(req.op, fn, design.source, design.variant, sets, kwargs,
+                data = await background.run(mine + req.op, fn, design.source, design.variant, sets, kwargs,
                                             on_progress=progress if req.op in ("intervals", "design", "map") else None)
                 await send({"id": req.id, "op": req.op, "ok": True, "data": data})
             except Cancelled:
@@ -415,12 +514,19 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
         loop_task = asyncio.create_task(cheap_loop())
         try:
             while True:
-                raw = await ws.receive_json()
+                got = await ws.receive()
+                if got.get("type") == "websocket.disconnect":
+                    break
+                raw = _parse(got)
                 try:
+                    if isinstance(raw, ConfigError):
+                        raise raw
                     req = Request.model_validate(raw)
-                except ValidationError as e:
-                    rid = raw.get("id") if isinstance(raw, dict) else None
-                    await send({"id": rid, "op": raw.get("op") if isinstance(raw, dict) else None,
+                except (ValidationError, ConfigError) as e:
+                    # the id and op echoed only when they are what the page sends (a number, a name)
+                    rid, op = (raw.get("id"), raw.get("op")) if isinstance(raw, dict) else (None, None)
+                    await send({"id": rid if isinstance(rid, int) and 0 <= rid < 2**53 else None,
+                                "op": op if isinstance(op, str) and len(op) <= 32 else None,
                                 "ok": False, "error": _error(e)})
                     continue
                 if req.op == "cheap":
@@ -429,17 +535,17 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 elif req.op == "cancel":
                     slot = req.key or ""
                     if slot in tasks and not tasks[slot].done():
-                        background.cancel(slot)
+                        background.cancel(mine + slot)
                 else:
                     old = tasks.get(req.op)
                     if old is not None and not old.done():
-                        background.cancel(req.op)
+                        background.cancel(mine + req.op)
                     tasks[req.op] = asyncio.create_task(heavy(req))
         except WebSocketDisconnect:
             pass
         finally:
             loop_task.cancel()
             for slot in list(tasks):
-                background.cancel(slot)
+                background.cancel(mine + slot)
 
     return app

@@ -449,17 +449,22 @@ def design(cfg, options: list, progress=None) -> dict:
     # start no pool of its own, and the page's cores are the user's
     if args.samples > LIMITS["design_samples"]:
         raise ConfigError(f"at most {LIMITS['design_samples']} in the designer, got {args.samples}", "--samples")
+    if getattr(args, "rate", None) is not None and not args.rate <= LIMITS["rate_hz"]:
+        raise ConfigError(f"at most {LIMITS['rate_hz']:g} in the designer, got {args.rate}", "--rate")
     prob, res, cert, pareto, notes = design_cli.design_from_args(args, progress)
     return design_cli.to_json(prob, res, cert, pareto, notes)
 
 
-def cli_line(source: str, params: dict, base: dict, rate_hz: float | None = None) -> str:
-    """The ``strongarm analyze`` command that reproduces the page's design."""
+def cli_line(source: str, params: dict, base: dict, rate_hz: float | None = None, variant: str | None = None) -> str:
+    """The ``strongarm analyze`` command that reproduces the page's design (``variant``: the
+    config's variant the server was started with)."""
     import shlex
 
+    _check_rate(rate_hz)
     sets = [f"--set {k}={_num(v)}" for k, v in params.items() if base.get(k) != v]
     rate = [f"--rate {_num(rate_hz)}"] if rate_hz else []
-    return " ".join(["strongarm", "analyze", shlex.quote(source)] + sets + rate)
+    var = ["--variant", shlex.quote(variant)] if variant else []
+    return " ".join(["strongarm", "analyze", shlex.quote(source)] + var + sets + rate)
 
 
 def _num(v: float) -> str:

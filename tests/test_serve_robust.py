@@ -1,0 +1,188 @@
+"""The designer's server under what a page should never send, and under several pages at once.
+
+Each message here gets an error naming its field (the socket stays usable), a request costs what
+its limits say, one page's work is never stopped by another's, and an answer is always for the
+config file as it is on disk now.  Found by a review of the server; each test failed before the fix.
+"""
+
+import asyncio
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("fastapi")
+pytest.importorskip("httpx")
+websockets = pytest.importorskip("websockets")
+
+import warnings  # noqa: E402
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", DeprecationWarning)
+    from fastapi.testclient import TestClient  # noqa: E402
+
+import strongarm  # noqa: E402
+from strongarm.serve.app import create_app  # noqa: E402
+from test_serve_api import ORIGIN, EXAMPLES, ask, cli_error, cli_json  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def part2(tmp_path_factory):
+    with TestClient(create_app("kazerooni_part2", root=tmp_path_factory.mktemp("robust"))) as c:
+        yield c
+
+
+def still_answers(ws):
+    r = ask(ws, {"id": 99, "op": "cheap", "params": {"compensator.Kh": 16.0}})
+    assert r["ok"] and r["parts"][-1] == "final"
+
+
+@pytest.mark.parametrize("frame,field", [
+    (b"\x00\x01binary", "message"),
+    ("{not json", "message"),
+    ("1" * 5000, "message"),  # an integer longer than Python's JSON reader takes
+    ("[" * 5000 + "]" * 5000, "message"),  # nesting deeper than it takes
+    (json.dumps({"id": 2 ** 64, "op": "cheap", "params": {"compensator.Kh": -1.0}}), "id"),
+    ('{"id": 1, "op": ' + "[" * 300 + '"cheap"' + "]" * 300 + ', "params": {}}', "op"),  # too deep to echo
+])
+def test_a_malformed_frame_gets_an_error_and_the_socket_goes_on(part2, frame, field):
+    with part2.websocket_connect("/ws", headers=ORIGIN) as ws:
+        if isinstance(frame, bytes):
+            ws.send_bytes(frame)
+        else:
+            ws.send_text(frame)
+        r = ws.receive_json()
+        assert r["ok"] is False and r["error"]["field"] == field, r
+        assert r["id"] is None or (isinstance(r["id"], int) and r["id"] < 2 ** 53)
+        still_answers(ws)
+
+
+@pytest.mark.parametrize("value", ["abc", True, None])
+def test_a_value_that_is_not_a_number_gets_the_cli_message(part2, value):
+    with part2.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, {"id": 3, "op": "cheap", "params": {"compensator.Kh": value}})
+    assert r["ok"] is False and r["error"]["field"] == "compensator.Kh"
+    if value is not None:  # what the CLI says of the same --set value
+        text = "abc" if value == "abc" else "true"
+        assert r["error"]["text"] == cli_error("analyze", "kazerooni_part2", "--set", f"compensator.Kh={text}")
+
+
+def test_the_cli_line_and_saved_header_name_the_variant(tmp_path):
+    with TestClient(create_app("kazerooni_part2", "constrained", root=tmp_path)) as c:
+        r = c.get("/api/cli", params={"params": json.dumps({"compensator.Kh": 40.0})}).json()
+        assert r["line"] == "strongarm analyze kazerooni_part2 --variant constrained --set compensator.Kh=40.0"
+        assert c.post("/api/save", json={"params": {"compensator.Kh": 40.0}, "path": "v.toml"},
+                      headers=ORIGIN).json()["ok"]
+    assert "--variant constrained" in (tmp_path / "v.toml").read_text()
+
+
+@pytest.mark.parametrize("query,field", [
+    ({"params": json.dumps({"compensator.Kh": "abc"})}, "compensator.Kh"),
+    ({"params": json.dumps({"compensator.Kh": None})}, "compensator.Kh"),
+    ({"params": "{}", "rate_hz": "nan"}, "--rate"),
+    ({"params": "{}", "rate_hz": "-5"}, "--rate"),
+])
+def test_the_cli_line_refuses_bad_values_naming_the_field(part2, query, field):
+    r = part2.get("/api/cli", params=query)
+    assert r.status_code == 422 and r.json()["error"]["field"] == field
+
+
+def test_a_nul_in_a_file_name_is_refused(part2):
+    r = part2.get("/api/exists", params={"path": "a\0b.toml"})
+    assert r.status_code == 422 and r.json()["error"]["field"] == "path"
+    r = part2.post("/api/save", json={"params": {}, "path": "a\0b.toml"}, headers=ORIGIN)
+    assert r.status_code == 422 and r.json()["error"]["field"] == "path"
+
+
+def test_zero_points_are_refused_not_taken_for_the_default(part2):
+    with part2.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, {"id": 4, "op": "locus", "params": {}, "key": "compensator.Kh", "lo": 1.0, "hi": 2.0, "points": 0})
+    assert r["ok"] is False and r["error"]["field"] == "points"
+
+
+def test_a_design_rate_beyond_the_limit_is_refused(tmp_path):
+    with TestClient(create_app("kazerooni_part2", "constrained", root=tmp_path)) as c, \
+            c.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, {"id": 5, "op": "design", "params": {},
+                     "options": ["--tune", "compensator.Kh=1:200", "--rate", "1e12"]})
+    assert r["ok"] is False and r["error"]["field"] == "--rate", r
+
+
+def test_on_loopback_http_answers_only_its_own_host_and_page(tmp_path):
+    with TestClient(create_app("kazerooni_part2", root=tmp_path), base_url="http://127.0.0.1:8765") as c:
+        assert c.get("/api/init").status_code == 200
+        # a page of another site whose name resolves to 127.0.0.1 (DNS rebinding)
+        r = c.get("/api/init", headers={"host": "evil.example:8765"})
+        assert r.status_code == 403 and r.json()["error"]["field"] == "Host"
+        r = c.post("/api/save", json={"params": {}, "path": "x.toml"}, headers={"host": "evil.example:8765"})
+        assert r.status_code == 403 and not (tmp_path / "x.toml").exists()
+        r = c.post("/api/save", json={"params": {}, "path": "x.toml"}, headers={"origin": "http://evil.example"})
+        assert r.status_code == 403 and r.json()["error"]["field"] == "Origin"
+        assert not (tmp_path / "x.toml").exists()
+        r = c.post("/api/save", json={"params": {}, "path": "x.toml"}, headers={"origin": "http://127.0.0.1:8765"})
+        assert r.json()["ok"] and (tmp_path / "x.toml").exists()
+
+
+def test_one_pages_heavy_task_is_not_cancelled_by_another_page(tmp_path):
+    with TestClient(create_app("gadi2013", root=tmp_path)) as c, c.websocket_connect("/ws", headers=ORIGIN) as a:
+        a.send_json({"id": 1, "op": "map", "params": {}, "points": 40})
+        with c.websocket_connect("/ws", headers=ORIGIN) as b:  # another tab: its own map, then it closes
+            b.send_json({"id": 1, "op": "map", "params": {"controller.KA": 90.0}, "points": 8})
+        while True:
+            r = a.receive_json()
+            if not r.get("progress"):
+                break
+    assert r["ok"] and not r.get("cancelled"), r
+
+
+def test_an_answer_is_for_the_config_file_as_it_is_now(tmp_path):
+    path = tmp_path / "g.toml"
+    path.write_text((EXAMPLES / "gadi2013.toml").read_text())
+    with TestClient(create_app(str(path), root=tmp_path)) as c, c.websocket_connect("/ws", headers=ORIGIN) as ws:
+        first = ask(ws, {"id": 1, "op": "cheap", "params": {"human.K": 4.0}})
+        assert first["ok"]
+        # the file changes on disk (saved over from the page, or edited): K = 40 there now
+        text = path.read_text().replace("K = 4.0 ", "K = 40.0")
+        assert "K = 40.0" in text
+        path.write_text(text)
+        st = path.stat()
+        os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 10 ** 9))
+        again = ask(ws, {"id": 2, "op": "cheap", "params": {"human.K": 4.0}})
+    cli = cli_json("analyze", str(path), "--set", "human.K=4.0", "--json", "--no-variants")
+    assert again["ok"]
+    assert again["data"]["analysis"]["rightmost_root"] == pytest.approx(cli["rightmost_root"], rel=1e-9)
+    assert again["data"]["analysis"]["rightmost_root"] == pytest.approx(first["data"]["analysis"]["rightmost_root"],
+                                                                       rel=1e-9)
+    assert "human.K=4.0" in again["data"]["analysis"]["overrides"]
+
+
+def test_many_pages_at_once_are_all_answered(tmp_path):
+    """Eight pages each asking at the same moment: every one gets its whole reply (the server's
+    threads waiting for the delay study once left none to read it: no reply ever again)."""
+    source = str(Path(strongarm.__file__).resolve().parents[1])
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([source, os.environ.get("PYTHONPATH", "")]))
+    srv = subprocess.Popen([sys.executable, "-m", "strongarm.cli", "serve", "gadi2013", "--port", "0"], cwd=tmp_path,
+                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
+    try:
+        url = srv.stdout.readline().strip()
+        host = url.split("//")[1].rstrip("/")
+
+        async def page(i):
+            async with websockets.connect(f"ws://{host}/ws", origin=f"http://{host}") as ws:
+                await ws.send(json.dumps({"id": 1, "op": "cheap", "params": {"controller.KA": 100.0 + i}}))
+                while True:
+                    r = json.loads(await ws.recv())
+                    if r.get("part") == "final" or not r.get("ok"):
+                        return r
+
+        async def all_pages():
+            return await asyncio.wait_for(asyncio.gather(*(page(i) for i in range(8))), timeout=600)
+
+        replies = asyncio.run(all_pages())
+    finally:
+        srv.terminate()  # by its PID
+        srv.wait(30)
+    assert all(r["ok"] and r["part"] == "final" for r in replies), replies
