@@ -186,3 +186,24 @@ def test_many_pages_at_once_are_all_answered(tmp_path):
         srv.terminate()  # by its PID
         srv.wait(30)
     assert all(r["ok"] and r["part"] == "final" for r in replies), replies
+
+
+def test_a_heavy_task_whose_process_dies_is_an_error_not_cancelled(tmp_path):
+    import signal
+    import time
+
+    with TestClient(create_app("gadi2013", root=tmp_path)) as c, c.websocket_connect("/ws", headers=ORIGIN) as ws:
+        bg = c.app.state.background
+        ws.send_json({"id": 1, "op": "map", "params": {}, "points": 80})
+        for _ in range(6000):  # until its child runs
+            running = [p for slot, p in list(bg._procs.items()) if slot.endswith(":map")]
+            if running:
+                break
+            time.sleep(0.01)
+        os.kill(running[0].pid, signal.SIGKILL)
+        while True:
+            r = ws.receive_json()
+            if not r.get("progress"):
+                break
+    assert r["ok"] is False and not r.get("cancelled"), r
+    assert "background process stopped" in r["error"]["text"]

@@ -250,6 +250,7 @@ class Background:
         self._ctx = mp.get_context("forkserver")
         self._ctx.set_forkserver_preload(list(PRELOAD))
         self._procs: dict[str, mp.Process] = {}
+        self._stopped: set = set()  # the pids of the children :meth:`cancel` terminated
         self._lock = threading.Lock()
         self._spares: list = []  # (process, connection) started ahead, idle
         self._starting = 0  # spares being started
@@ -312,6 +313,8 @@ class Background:
         """Stop the slot's running task; True if one was running."""
         with self._lock:
             p = self._procs.pop(slot, None)
+            if p is not None:
+                self._stopped.add(p.pid)
         if p is not None and p.is_alive():
             p.terminate()
             p.join(1.0)
@@ -354,7 +357,13 @@ class Background:
                 try:
                     msg = await loop.run_in_executor(self._readers, recv.recv)
                 except (EOFError, OSError):
-                    raise Cancelled() from None
+                    with self._lock:
+                        ours = p.pid in self._stopped
+                    if ours:
+                        raise Cancelled() from None
+                    p.join(1.0)  # it ended by itself: killed, out of memory, a crash in native code
+                    raise TaskError(None, f"internal error: the background process stopped (exit code "
+                                          f"{p.exitcode}) before its answer") from None
                 if msg[0] == "progress":
                     if on_progress is not None:
                         await on_progress(msg[1], msg[2], msg[3])
@@ -365,6 +374,7 @@ class Background:
             with self._lock:
                 if self._procs.get(slot) is p:
                     del self._procs[slot]
+                self._stopped.discard(p.pid)
             p.join(0.5)
             loop.run_in_executor(None, self._replenish)  # for the next task, off the event loop
         if msg[0] == "ok":
