@@ -343,11 +343,12 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
         hosts = {server[0], "127.0.0.1", "localhost", "[::1]"}
         return origin in {f"http://{h}:{port}" for h in hosts}
 
-    def _parts(req: Request, delay, known: dict):
+    def _parts(req: Request, sets: list, delay, known: dict):
         """The cheap parts of ``req`` computed here (a generator: one ``next`` per part, run in a
         thread); the delay study and the simulation come from the side processes (``delay()``).
+        ``sets``: the request's overrides (:meth:`_Design.sets`, checked once per request).
         ``known["stability"]``: the stability result, once computed (for the run's reference)."""
-        cfg = design.config(req.params)
+        cfg = load_config(design.source, sets, design.variant)
         gen = panels.cheap_parts(cfg, req.rate_hz, with_sim=False, delay=delay,
                                  on_stability=lambda r: known.__setitem__("stability", r))
 
@@ -414,7 +415,8 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 delay_task = sim_task = None
                 try:  # each part goes to the page as soon as it is computed, here or in the side process
                     # the config file as it is now (read again if it changed), then the values
-                    key = (tuple(sorted(design.sets(req.params))), design.stamp, req.rate_hz)
+                    sets = design.sets(req.params)  # checked once: every part is for these overrides
+                    key = (tuple(sorted(sets)), design.stamp, req.rate_hz)
                     if key in replies:  # the same values again (back along a drag, undo): the same reply
                         replies.move_to_end(key)
                         for part, text in replies[key]:
@@ -431,12 +433,12 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
 
                     known: dict = {}
                     # the delay study needs nothing from here: it starts with the request
-                    delay_task = asyncio.create_task(side_delay(req, box))
-                    step = await asyncio.to_thread(_parts, req, delay, known)  # the values validated first
+                    delay_task = asyncio.create_task(side_delay(req, sets, box))
+                    step = await asyncio.to_thread(_parts, req, sets, delay, known)
                     while (got := await asyncio.to_thread(step)) is not None:  # the delay part: from the side
                         part, text = got
                         if sim_task is None:  # the run takes its reference root from the verdicts (first)
-                            sim_task = asyncio.create_task(side_sim(req, known.get("stability")))
+                            sim_task = asyncio.create_task(side_sim(req, sets, known.get("stability")))
                         if part == "final":
                             await delay_task  # the reply is complete when the last part is
                             await sim_task
@@ -463,7 +465,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 sent[req.id].append((part, text))
             await send_part(req.id, part, text)
 
-        async def side_delay(req: Request, box: queue.Queue):
+        async def side_delay(req: Request, sets: list, box: queue.Queue):
             """The delay study, in its side process, to the page and to ``box`` (where the main part
             waits for it)."""
             handed = False
@@ -477,8 +479,8 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                     await emit(req, part, text)
 
             try:
-                await background.side.run("side_parts", design.source, design.variant, design.sets(req.params),
-                                          {"parts": ["delay"]}, on_part)
+                await background.side.run("side_parts", design.source, design.variant, sets, {"parts": ["delay"]},
+                                          on_part)
             except Exception as e:  # noqa: BLE001 - to the main part, which reports it
                 if not handed:
                     box.put(e)
@@ -488,11 +490,11 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 if not handed:
                     box.put(TaskError(None, "internal error: the side process gave no delay study"))
 
-        async def side_sim(req: Request, stability=None):
+        async def side_sim(req: Request, sets: list, stability=None):
             """The run, in its side process, to the page.  ``stability``: the config's stability
             result, computed here, which the run's process then need not compute again for its
             reference root (2 ms of its 13)."""
-            await background.sim.run("side_parts", design.source, design.variant, design.sets(req.params),
+            await background.sim.run("side_parts", design.source, design.variant, sets,
                                      {"parts": ["simulation"], "stability": stability},
                                      lambda part, text: emit(req, part, text))
 
