@@ -255,8 +255,9 @@ class Background:
         self._spares: list = []  # (process, connection) started ahead, idle
         self._starting = 0  # spares being started
         self._closed = False
-        # the threads that wait on the children's pipes (one per running task): not the event
-        # loop's default pool, which the cheap parts need
+        # the threads that wait on the children's pipes, one per running task (past 16 at once, a
+        # task's reads wait for one to end; the child then waits on its pipe, it is not lost): not
+        # the event loop's default pool, which the cheap parts need
         self._readers = ThreadPoolExecutor(max_workers=16, thread_name_prefix="task-reader")
         self.side = Side(self._ctx)  # the delay study of a cheap request
         # its simulated run, meanwhile, yielding to the others for a core
