@@ -57,7 +57,8 @@ def part_latencies(pg, part, table="parts"):
 
 
 def process_cpu(server_pid):
-    """CPU seconds so far of the server and its children, and of each kind of chromium process, from
+    """CPU seconds so far of the server and its children, of each kind of chromium process and of
+    the harness (this script and Playwright's driver, which a person's mouse does not need), from
     /proc (Linux): ``{group: s}``, summed over the live processes of each group."""
     import os
 
@@ -80,10 +81,14 @@ def process_cpu(server_pid):
         server.add(p)
         todo += kids.get(p, [])
     for pid, (t, cmd) in stats.items():
-        if pid in server:
-            g = "server (all its processes)"
+        if pid in server:  # the side processes and tasks name themselves (/proc/PID/comm)
+            comm = open(f"/proc/{pid}/comm").read().strip() if os.path.exists(f"/proc/{pid}/comm") else ""
+            g = "server: " + ("main" if pid == server_pid else comm.removeprefix("strongarm-")
+                              if comm.startswith("strongarm-") else "other")
         elif "chromium" in cmd:
             g = "chromium " + (cmd.split("--type=")[1].split()[0] if "--type=" in cmd else "browser")
+        elif pid == os.getpid() or ("playwright" in cmd and "run-driver" in cmd):
+            g = "harness (this script, Playwright's driver)"
         else:
             continue
         out[g] = out.get(g, 0.0) + t
@@ -94,9 +99,41 @@ def load():
     return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip().split("load average:")[-1].strip()
 
 
+#: How long the script waits for one reply before it stops with the page's state (ms).
+WAIT_MS = 120_000
+
+#: The page's state when a reply does not come: what was sent, what arrived and was drawn last.
+STATE = """() => { const S = window.__sa, last = (t) => Object.fromEntries(Object.entries(t || {}).map(
+        ([k, v]) => [k, Object.keys(v).slice(-3)]));
+    return { latest: S.latest, inflight: S.inflight, frame: S.frame, toDraw: S.toDraw,
+             cur: S.cur && { id: S.cur.id, parts: [...S.cur.parts] }, cheapId: S.cheapId,
+             errors: Object.fromEntries(Object.entries(S.errors).map(([k, e]) => [k, e && e.text])),
+             sent: last(S.perf.sent), arrived: last(S.perf.arrived), painted: last(S.perf.painted),
+             hidden: document.hidden, ws: S.ws && S.ws.readyState }; }"""
+
+
+class NoReply(RuntimeError):
+    """A reply was not painted within :data:`WAIT_MS`: the message holds the page's state."""
+
+
+def _no_reply(pg, what, exc):
+    import json
+
+    try:
+        state = json.dumps(pg.evaluate(STATE))
+    except Exception as e:  # noqa: BLE001 - the page itself may be gone
+        state = f"(no state: {e})"
+    errors = "; ".join(getattr(pg, "_sa_errors", [])) or "none"
+    return NoReply(f"{what}: no reply painted in {WAIT_MS / 1e3:.0f} s ({exc}); page state {state}; "
+                   f"JavaScript errors: {errors}")
+
+
 def wait_painted(pg, op):
-    pg.wait_for_function("""(op) => { const S = window.__sa; const id = S && S.latest[op];
-        return id && S.perf.painted[op] && S.perf.painted[op][id]; }""", arg=op, timeout=600_000)
+    try:
+        pg.wait_for_function("""(op) => { const S = window.__sa; const id = S && S.latest[op];
+            return id && S.perf.painted[op] && S.perf.painted[op][id]; }""", arg=op, timeout=WAIT_MS)
+    except Exception as e:  # noqa: BLE001 - Playwright's timeout: say what the page was doing
+        raise _no_reply(pg, f"wait_painted({op!r})", e) from None
 
 
 def arm(pg, op):
@@ -109,14 +146,44 @@ def arm(pg, op):
             S.onPainted = null; resolve(); } }; }); }""", op)
 
 
-def wait_armed(pg, op, timeout_ms=600_000):
+def wait_armed(pg, op, timeout_ms=None):
     """After an event: wait for the promise of :func:`arm` (at once when the event sent nothing); a
-    reply that is never painted (an error) fails after ``timeout_ms``, as :func:`wait_painted` does."""
-    pg.evaluate("""([op, ms]) => { const S = window.__sa; if (S.latest[op] === S.__before) { S.onPainted = null; return; }
-        const P = S.perf.painted[op]; if (P && P[S.latest[op]]) { S.onPainted = null; return; }
+    reply that is never painted (an error) fails after ``timeout_ms`` (:data:`WAIT_MS`), as
+    :func:`wait_painted` does, with the page's state."""
+    ms = WAIT_MS if timeout_ms is None else timeout_ms
+    try:
+        pg.evaluate("""([op, ms]) => { const S = window.__sa; if (S.latest[op] === S.__before) { S.onPainted = null; return; }
+            const P = S.perf.painted[op]; if (P && P[S.latest[op]]) { S.onPainted = null; return; }
+            let timer;
+            const late = new Promise((_, no) => { timer = setTimeout(() => no(new Error(`no ${op} reply painted in ${ms} ms`)), ms); });
+            return Promise.race([S.__painted, late]).finally(() => clearTimeout(timer)); }""", [op, ms])
+    except Exception as e:  # noqa: BLE001
+        raise _no_reply(pg, f"wait_armed({op!r})", e) from None
+
+
+#: ``--drive page``: the drag of ``--drive mouse`` (positions from 10 % to 90 % of the track in
+#: ``n`` equal steps, ``i0`` the first), made by the page itself: each step sets the slider's
+#: position and fires its ``input`` event, as the browser does for a mouse move, and the next
+#: step starts in a task after the frame that painted the reply (``setTimeout``: the new value's
+#: frame is the next one, as after a mouse move).  No round trip to Playwright per event: its
+#: driver and this script cost the page's two cores about 12 ms of CPU per event, which a
+#: person's mouse does not.
+DRIVE = """async ([key, i0, n, from, ms]) => {
+    const S = window.__sa, el = document.querySelector(`.slider[data-key="${key}"] input[type=range]`);
+    const top = +el.max, span = 0.8;
+    for (let i = i0; i <= n; i++) {
+        const before = S.latest.cheap;
         let timer;
-        const late = new Promise((_, no) => { timer = setTimeout(() => no(new Error(`no ${op} reply painted in ${ms} ms`)), ms); });
-        return Promise.race([S.__painted, late]).finally(() => clearTimeout(timer)); }""", [op, timeout_ms])
+        const painted = new Promise((resolve, no) => {
+            S.onPainted = (o, id) => { if (o === "cheap" && id === S.latest.cheap) { S.onPainted = null; resolve(); } };
+            timer = setTimeout(() => no(new Error(`no cheap reply painted in ${ms} ms`)), ms); });
+        el.value = String(Math.round(top * (from + (n ? span * i / n : 0))));
+        el.dispatchEvent(new Event("input", { bubbles: true }));
+        if (S.latest.cheap !== before) await painted;
+        S.onPainted = null; clearTimeout(timer);
+        await new Promise((r) => setTimeout(r, 0));
+    }
+}"""
 
 
 def in_process(config, key, values):
@@ -143,17 +210,24 @@ def in_process(config, key, values):
 
 
 def main():
+    global WAIT_MS
     ap = argparse.ArgumentParser()
     ap.add_argument("--events", type=int, default=200)
     ap.add_argument("--config", default="gadi2013")
     ap.add_argument("--key", default="controller.KA")
     ap.add_argument("--maps", type=int, default=10, help="releases timed for the delay map")
     ap.add_argument("--in-process", type=int, default=40, help="values timed in one process, per panel")
+    ap.add_argument("--drive", choices=("mouse", "page"), default="mouse",
+                    help="who moves the slider: Playwright's mouse, one round trip per event (the harness's "
+                         "CPU shares the cores), or the page's own loop of input events (DRIVE)")
+    ap.add_argument("--timeout", type=float, default=WAIT_MS / 1e3,
+                    help="seconds to wait for one reply before stopping with the page's state")
     ap.add_argument("--wait", choices=("hook", "raf"), default="hook",
                     help="how the script waits for each reply: the page's onPainted hook (no polling), or "
                          "Playwright's wait_for_function, which polls in every animation frame (the baseline "
                          "harness of earlier runs)")
     a = ap.parse_args()
+    WAIT_MS = a.timeout * 1e3
     load0 = load()
     import warnings
 
@@ -173,24 +247,39 @@ def main():
         with sync_playwright() as p:
             b = p.chromium.launch(executable_path="/usr/bin/chromium", args=ARGS)
             pg = b.new_page(viewport={"width": 1400, "height": 1100})
+            pg._sa_errors = []  # the page's JavaScript errors, printed with the figures (none expected)
+            pg.on("pageerror", lambda e: pg._sa_errors.append(f"uncaught: {e}"))
+            pg.on("console", lambda m: m.type == "error" and pg._sa_errors.append(f"console: {m.text}"))
             pg.goto(url)
             wait_painted(pg, "cheap")
+            for op in ("map", "locus", "intervals", "analysis"):  # the page as it stays (and no core busy)
+                if pg.evaluate("(op) => window.__sa.latest[op] > 0", op):
+                    wait_painted(pg, op)
             slider = pg.locator(f'.slider[data-key="{a.key}"] input[type=range]')
+            slider.scroll_into_view_if_needed()
             box = slider.bounding_box()
             y = box["y"] + box["height"] / 2
             x0 = box["x"] + 0.1 * box["width"]
-            # a drag: the button held down, one small move at a time, always rightwards (input
-            # events only, as a person dragging a slider makes them); wait for each reply before
-            # the next move, so each latency is one event's
-            pg.mouse.move(x0, y)
-            pg.mouse.down()
+            if a.drive == "mouse":
+                # a drag: the button held down, one small move at a time, always rightwards (input
+                # events only, as a person dragging a slider makes them); wait for each reply before
+                # the next move, so each latency is one event's
+                pg.mouse.move(x0, y)
+                pg.mouse.down()
+            else:  # the same positions, set by the page's own loop (see DRIVE)
+                pg.evaluate(DRIVE, [a.key, 0, 0, 0.1, WAIT_MS])
             wait_painted(pg, "cheap")
             pg.evaluate("() => { const P = window.__sa.perf; P.painted.cheap = {}; P.parts = {}; }")
             cdp = pg.context.new_cdp_session(pg)
             cdp.send("Performance.enable")
             m0 = {m["name"]: m["value"] for m in cdp.send("Performance.getMetrics")["metrics"]}
             c0 = process_cpu(srv.pid)
-            for i in range(a.events):
+            if a.drive == "page":
+                try:
+                    pg.evaluate(DRIVE, [a.key, 1, a.events, 0.1, WAIT_MS])
+                except Exception as e:  # noqa: BLE001
+                    raise _no_reply(pg, "the page's drag", e) from None
+            for i in range(a.events if a.drive == "mouse" else 0):
                 x0 += 0.8 * box["width"] / a.events
                 if a.wait == "hook":
                     arm(pg, "cheap")
@@ -200,6 +289,9 @@ def main():
                     pg.mouse.move(x0, y)
                     wait_painted(pg, "cheap")
             m1 = {m["name"]: m["value"] for m in cdp.send("Performance.getMetrics")["metrics"]}
+            moved = pg.evaluate("() => Object.keys(window.__sa.perf.painted.cheap || {}).length")
+            if moved < a.events // 2:  # the mouse missed the slider (or the page sent nothing): no figures
+                raise NoReply(f"only {moved} of {a.events} events were answered: did the drag move the slider?")
             c1 = process_cpu(srv.pid)
             procs = {k: 1e3 * (v - c0.get(k, 0.0)) / a.events for k, v in c1.items()}
             browser = {k: 1e3 * (m1[k] - m0[k]) / a.events for k in ("TaskDuration", "ScriptDuration", "LayoutDuration",
@@ -208,7 +300,10 @@ def main():
             parts = {k: part_latencies(pg, k) for k in ("stability", "small_gain", "delay", "simulation", "sampled")}
             arrived = {k: part_latencies(pg, k, "arrived") for k in ("stability", "small_gain", "delay", "simulation",
                                                                      "sampled", "final")}
-            pg.mouse.up()
+            if a.drive == "mouse":
+                pg.mouse.up()
+            else:
+                slider.dispatch_event("change")
             wait_painted(pg, "cheap")
             slider.focus()
             maps, coarse, maps_from_request = [], [], []
@@ -220,6 +315,7 @@ def main():
                 coarse += latencies(pg, "map", "coarse", "released")
                 if not maps:  # a page without these stamps (an older designer): from the request
                     maps_from_request += latencies(pg, "map")
+            errors = list(pg._sa_errors)
             b.close()
     finally:
         srv.terminate()
@@ -234,7 +330,8 @@ def main():
     def row(name, xs):
         if xs:
             print(f"{name:44s}{statistics.median(xs):10.1f}{pct(xs, 0.95):10.1f}{len(xs):6d}")
-    print(f"designer latency, {a.config}, slider {a.key} (ms; measured in the browser; waiting by {a.wait}); "
+    print(f"designer latency, {a.config}, slider {a.key} (ms; measured in the browser; "
+          f"{'moved by the mouse, waiting by ' + a.wait if a.drive == 'mouse' else 'moved by the page itself'}); "
           f"load average {load0} before, {load()} after")
     print(f"{'':44s}{'median':>10s}{'p95':>10s}{'n':>6s}")
     names = {"stability": "verdicts, poles, amplification", "small_gain": "small-gain badge and bound",
@@ -258,7 +355,9 @@ def main():
           + ", ".join(f"{k.replace('Duration', '').lower()} {v:.1f}" for k, v in browser.items()))
     print("  CPU per event of each process group (ms; /proc, during the drag; on 2 cores the sum bounds the latency "
           "from below at half of it): " + ", ".join(f"{k} {v:.1f}" for k, v in sorted(procs.items()) if v >= 0.05)
-          + f"; sum {sum(procs.values()):.1f}")
+          + f"; server (all its processes) {sum(v for k, v in procs.items() if k.startswith('server')):.1f}; "
+          f"sum {sum(procs.values()):.1f}")
+    print(f"  JavaScript errors in the page: {'; '.join(errors) if errors else 'none'}")
     print(f"baseline: one `strongarm analyze --json` process per change: {statistics.median(base):.1f} ms median "
           f"({len(base)} runs)")
     print(f"in one process (ms; {a.in_process} values of {a.key}; load average {load_local} after):")

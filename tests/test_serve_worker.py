@@ -65,6 +65,18 @@ def test_the_delay_study_and_the_run_come_from_two_side_processes_and_stop_with_
         bg.warm()
         procs = [bg.side._proc, bg.sim._proc]
         assert all(p is not None and p.is_alive() for p in procs) and procs[0].pid != procs[1].pid
+        import os
+        import time
+
+        if os.path.exists(f"/proc/{procs[0].pid}/comm"):  # Linux: each says what it is (ps, top, the benchmark)
+            def comm(p):
+                for _ in range(200):  # it names itself as it starts
+                    name = open(f"/proc/{p.pid}/comm").read().strip()
+                    if name.startswith("strongarm-"):
+                        return name
+                    time.sleep(0.01)
+                return name
+            assert [comm(p) for p in procs] == ["strongarm-delay", "strongarm-sim"]
         got = {}
 
         async def on_part(part, text):  # the data as JSON text, forwarded to the page as it is

@@ -97,6 +97,7 @@ def _noop():
 def _spare(conn):
     """A child started before its task (see :class:`Background`): it waits for one task on
     ``conn``, runs it as :func:`_child` does and sends the result on the same pipe."""
+    _name("strongarm-task")
     try:
         task = conn.recv()
     except (EOFError, OSError):
@@ -107,11 +108,20 @@ def _spare(conn):
     _child(conn, *task)
 
 
-def _side_loop(conn, nice: int = 0):
+def _name(name: str) -> None:
+    """Name this process ``name`` where ``ps``, ``top`` and the benchmark see it (Linux's
+    ``/proc/self/comm``, 15 characters; elsewhere nothing)."""
+    with contextlib.suppress(OSError):
+        with open("/proc/self/comm", "w") as f:
+            f.write(name[:15])
+
+
+def _side_loop(conn, nice: int = 0, name: str = "strongarm-side"):
     """A persistent child: runs generator functions of :mod:`strongarm.serve.panels`, one task at a
     time, sending each ``(part, data)`` as it is yielded, ``data`` as JSON text (:func:`encode`: the
     server forwards it to the page as it is, instead of unpickling and encoding it again under the
-    GIL its event loop needs), at ``nice`` more niceness than the server."""
+    GIL its event loop needs), at ``nice`` more niceness than the server; named ``name``
+    (:func:`_name`)."""
     import os
     import warnings
 
@@ -122,6 +132,7 @@ def _side_loop(conn, nice: int = 0):
     from . import panels
 
     warnings.simplefilter("ignore", RuntimeWarning)
+    _name(name)
     if nice:
         os.nice(nice)
     while True:
@@ -154,9 +165,10 @@ class Side:
     a time, in order; a task's messages carry its number, so nothing of an abandoned one is taken
     for a later one's."""
 
-    def __init__(self, ctx, nice: int = 0):
+    def __init__(self, ctx, nice: int = 0, name: str = "strongarm-side"):
         self._ctx = ctx
         self._nice = nice
+        self._name = name
         self._proc = None
         self._conn = None
         self._n = 0
@@ -170,7 +182,7 @@ class Side:
         with self._start:
             if self._proc is None or not self._proc.is_alive():
                 mine, theirs = self._ctx.Pipe(duplex=True)
-                self._proc = self._ctx.Process(target=_side_loop, args=(theirs, self._nice), daemon=True)
+                self._proc = self._ctx.Process(target=_side_loop, args=(theirs, self._nice, self._name), daemon=True)
                 self._proc.start()
                 theirs.close()
                 self._conn = mine
@@ -259,9 +271,9 @@ class Background:
         # task's reads wait for one to end; the child then waits on its pipe, it is not lost): not
         # the event loop's default pool, which the cheap parts need
         self._readers = ThreadPoolExecutor(max_workers=16, thread_name_prefix="task-reader")
-        self.side = Side(self._ctx)  # the delay study of a cheap request
+        self.side = Side(self._ctx, name="strongarm-delay")  # the delay study of a cheap request
         # its simulated run, meanwhile, yielding to the others for a core
-        self.sim = Side(self._ctx, nice=SIM_NICE)
+        self.sim = Side(self._ctx, nice=SIM_NICE, name="strongarm-sim")
 
     def warm(self) -> None:
         """Start the fork server now (it imports strongarm once, seconds on a busy machine), so
