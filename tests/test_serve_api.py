@@ -108,6 +108,20 @@ def same_but_source(a, b):
     return {k: v for k, v in a.items() if k != "config"} == {k: v for k, v in b.items() if k != "config"}
 
 
+def cheap_equals_cli(served, cli):
+    """The cheap reply's final object is ``cli`` (``analyze --json`` without the gain intervals)
+    but for the config it names and, with two delays, the stable square of independent delays:
+    None, its note saying it was not mapped in the quick pass (the ``analysis`` op maps it)."""
+    from strongarm.analysis.delay_study import UNEQUAL_SKIPPED
+
+    served, cli = dict(served), dict(cli)
+    if cli.get("delay") is not None and len(cli["delay"]["delays"]) == 2:
+        d = served["delay"] = dict(served["delay"])
+        assert d.pop("unequal_delays") is None and d.pop("unequal_delays_note") == UNEQUAL_SKIPPED, d
+        cli["delay"] = {k: v for k, v in cli["delay"].items() if k not in ("unequal_delays", "unequal_delays_note")}
+    return same_but_source(served, cli)
+
+
 def test_init_lists_every_model_parameter_with_its_domain(part2_client):
     r = part2_client.get("/api/init")
     assert r.status_code == 200
@@ -143,7 +157,7 @@ def test_cheap_verdicts_equal_the_cli_json(part2_client, params, rate, tmp_path)
     # the cheap path: analyze without the [analysis] gain intervals; on release, analyze in full
     nogain = cli_json("analyze", without_gain("kazerooni_part2", tmp_path), *sets(params), "--json", "--no-variants",
                       *rate_arg)
-    assert same_but_source(r["data"]["analysis"], nogain)
+    assert cheap_equals_cli(r["data"]["analysis"], nogain)
     assert full["data"]["analysis"] == cli_json("analyze", "kazerooni_part2", *sets(params), "--json", "--no-variants",
                                                 *rate_arg)
     # the plotted small-gain sides are the analysis' own: the worst ratio is on the curves
@@ -161,10 +175,27 @@ def test_cheap_on_the_fad_with_delays_and_a_rate_equals_the_cli(gadi_client, tmp
     assert sorted(r["parts"]) == sorted(["stability", "small_gain", "delay", "simulation", "sampled", "final"])
     cli = cli_json("analyze", without_gain("gadi2013", tmp_path), *sets(params), "--json", "--no-variants",
                    "--rate", "1000")
-    assert same_but_source(r["data"]["analysis"], cli)
+    assert cheap_equals_cli(r["data"]["analysis"], cli)
     assert r["data"]["analysis"]["delay"]["critical_delay_s"] is not None
     sim = r["data"]["simulation"]
     assert len(sim["t"]) <= 1500 and set(sim["signals"]) >= {"f_eh", "y_e"}
+
+
+def test_the_square_of_independent_delays_comes_with_the_analysis_on_release(gadi_client):
+    """The slider path leaves out the stable square of independent delays (two thirds of the delay
+    study); the ``analysis`` op, which the page sends on release, has it: the CLI's numbers."""
+    params = {"controller.KA": 100.0}
+    with gadi_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        quick = ask(ws, {"id": 1, "op": "cheap", "params": params})
+        full = ask(ws, {"id": 2, "op": "analysis", "params": params})
+    assert quick["ok"] and full["ok"], (quick, full)
+    cli = cli_json("analyze", "gadi2013", *sets(params), "--json", "--no-variants")
+    sq = cli["delay"]["unequal_delays"]
+    assert sq is not None and sq["stable_square_s"] > 0
+    assert full["data"]["analysis"]["delay"]["unequal_delays"] == sq
+    assert quick["data"]["analysis"]["delay"]["unequal_delays"] is None
+    # what the badge shows in both: the equal-delay margin, the same
+    assert quick["data"]["analysis"]["delay"]["critical_delay_s"] == cli["delay"]["critical_delay_s"]
 
 
 def test_simulation_panel_is_the_cli_run(gadi_client):
@@ -546,7 +577,7 @@ def test_a_sequence_of_slider_moves_gets_the_cli_numbers_each_time(gadi_client, 
     monkeypatch.setattr(_freqgrid, "_roots", lambda c: _poly.roots(c, polish=0))  # the CLI's numbers, unmemoised
     for params, data in zip(moves, served):
         cli = cli_json("analyze", nogain, *sets(params), "--json", "--no-variants")
-        assert same_but_source(data["analysis"], cli), params
+        assert cheap_equals_cli(data["analysis"], cli), params
         sg = small_gain(build_system(load_config("gadi2013", list(params.items()))))
         assert max(v for v in data["bound"]["lhs"] if v is not None) == float(np.nanmax(sg.lhs))
     assert served[0] == served[2]  # the same values, the same reply

@@ -173,6 +173,20 @@ def test_keyboard_moves_a_slider_and_the_verdicts_follow(page_of, gadi_server, t
     for op in ("map", "intervals", "locus", "analysis"):  # every panel drawn for the values shown
         wait_painted(pg, op)
     assert shown(pg, "controller.KA") == after
+    # on release, the full analysis adds the square of independent delays (the CLI's) to the badge
+    sq = cli["delay"]["unequal_delays"]["stable_square_s"]
+    text = badge(pg, "delay").split("independent:")[1]
+    assert numbers(text)[-1] == pytest.approx(sq, rel=1e-3), text
+    # for values other than those the full analysis is for, the square is not shown
+    assert pg.evaluate("""() => { const S = window.__sa, k = "controller.KA", v = S.values[k];
+        S.values[k] = v * 1.01; const t = independentDelays(S.cheap.analysis.delay); S.values[k] = v; return t; }""") \
+        == "; independent delays: on release"
+    pg.keyboard.press("ArrowRight")  # a new value, released: its own square
+    wait_painted(pg, "cheap")
+    wait_painted(pg, "analysis")
+    again = cli_json("analyze", "gadi2013", "--set", f"controller.KA={shown(pg, 'controller.KA')!r}", "--json",
+                     "--no-variants")["delay"]["unequal_delays"]["stable_square_s"]
+    assert again != sq and numbers(badge(pg, "delay").split("independent:")[1])[-1] == pytest.approx(again, rel=1e-3)
     pg.screenshot(path=str(tmp_path / "page.png"), full_page=True)  # the README's picture
 
 

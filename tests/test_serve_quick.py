@@ -37,6 +37,26 @@ def test_quick_equals_analyze_of_the_config_without_its_gain(tmp_path, name, set
     assert analysis_to_json(quick_analyze(cfg, rate)) == full
 
 
+def test_without_the_unequal_square_the_delay_study_is_the_same_but_for_it():
+    from strongarm.analysis.delay_study import UNEQUAL_SKIPPED, delay_study
+    from strongarm.config import build_system
+
+    for sets in ([("controller.KA", 60.0)], [("controller.KA", 300.0), ("human.d1", 0.01)]):
+        system = build_system(load_config("gadi2013", sets))
+        full, quick = delay_study(system).to_json(), delay_study(system, unequal=False).to_json()
+        assert full["unequal_delays"]["stable_square_s"] > 0
+        assert quick["unequal_delays"] is None and quick["unequal_delays_note"] == UNEQUAL_SKIPPED
+        strip = lambda d: {k: v for k, v in d.items() if k not in ("unequal_delays", "unequal_delays_note")}  # noqa: E731
+        assert strip(quick) == strip(full)
+    cfg = load_config("gadi2013", [("controller.KA", 60.0)])
+    a = analysis_to_json(quick_analyze(cfg))
+    b = None
+    for _, x in stages(cfg, unequal=False):
+        b = analysis_to_json(x)
+    assert b["delay"]["unequal_delays"] is None and a["delay"]["unequal_delays"] is not None
+    assert {k: v for k, v in b.items() if k != "delay"} == {k: v for k, v in a.items() if k != "delay"}
+
+
 def test_stages_come_in_order_and_fill_what_they_name():
     cfg = load_config("gadi2013", [("controller.KA", 110.0)])
     seen = []

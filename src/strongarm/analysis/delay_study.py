@@ -158,14 +158,24 @@ def _unequal(q, names, single):
                 "crossing refined on its curve")
 
 
-def delay_study(system, horizon_s: float | None = None) -> DelayStudy:
+#: ``unequal_note`` when :func:`delay_study` was asked not to map independent delays.
+UNEQUAL_SKIPPED = ("independent delays not mapped in this quick pass (the designer's slider path); the full "
+                   "analysis (`analyze`, the designer's on release) maps them")
+
+
+def delay_study(system, horizon_s: float | None = None, unequal: bool = True) -> DelayStudy:
     """All-equal delay margin, switches, stable intervals, rightmost roots at the configured delays,
-    and (two delays) the largest stable square of independent delays."""
+    and (two delays, unless ``unequal`` is False) the largest stable square of independent delays
+    (Gadi et al. Fig. 4: its crossing curves over ``[0, d_c]^2``; two thirds of the study's time).
+    ``unequal=False`` leaves it None and says so in ``unequal_note``."""
     q, names = _q(system)
     single = D.single_delay(q, horizon_s=horizon_s)
     conf = {n: float(system.delays.get(n, 0.0)) for n in q.names}
     rm = D.rightmost_roots(q, conf)
-    sq, note = _unequal(q, names, single)
+    if unequal or len(names) != 2:
+        sq, note = _unequal(q, names, single)
+    else:
+        sq, note = None, UNEQUAL_SKIPPED
     return DelayStudy(tuple(names), single, rm, conf, sq, note)
 
 

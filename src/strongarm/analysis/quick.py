@@ -33,21 +33,25 @@ __all__ = ["STAGES", "stages", "quick_analyze", "delay_part"]
 STAGES = ("stability", "small_gain", "delay", "sampled", "final")
 
 
-def delay_part(system) -> dict | None:
+def delay_part(system, unequal: bool = True) -> dict | None:
     """The delay study of ``system`` as ``analyze`` reports it (``DelayStudy.to_json()``), or None
-    without delays."""
+    without delays.  ``unequal=False``: without the stable square of independent delays
+    (``unequal_delays`` None, ``unequal_delays_note`` says so; see
+    :func:`~strongarm.analysis.delay_study.delay_study`)."""
     from .delay_study import delay_study
 
     if not system.force_characteristic.delay_names_used():
         return None
-    return delay_study(system).to_json()
+    return delay_study(system, unequal=unequal).to_json()
 
 
-def stages(cfg, rate_hz: float | None = None, delay=None):
+def stages(cfg, rate_hz: float | None = None, delay=None, unequal: bool = True):
     """Yield ``(stage, Analysis)`` after each analysis (see :data:`STAGES`).
 
     ``delay``: a callable returning :func:`delay_part` of this config's system computed elsewhere
-    (another process may run it meanwhile); by default it is computed here.
+    (another process may run it meanwhile); by default it is computed here, with the stable square
+    of independent delays unless ``unequal`` is False (then the result equals ``analyze``'s but for
+    ``delay.unequal_delays``, None, and its note).
 
     The ``Analysis`` of a stage holds the results done so far (the others ``None``) and no notes;
     the one of ``"final"`` has them all, with the notes in ``analyze``'s order, and its verdicts
@@ -80,7 +84,7 @@ def stages(cfg, rate_hz: float | None = None, delay=None):
         sg = small_gain(system)
         a = replace(a, small_gain=sg)
         yield "small_gain", a
-    d = delay_part(system) if delay is None else delay()
+    d = delay_part(system, unequal) if delay is None else delay()
     if d is not None:
         a = replace(a, delay=d)
         yield "delay", a

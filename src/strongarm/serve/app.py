@@ -15,11 +15,15 @@ where ``params`` maps config keys to numbers (applied to the given config as
                (:class:`~strongarm.serve.worker.Side`): the delay study from the request
                on, the run once the verdicts (the first part, which give its reference
                root) are computed; ``final`` (the whole ``analyze``
-               object, cross-checked) always last.  The last :data:`CACHED_REPLIES`
+               object, cross-checked) always last.  It is ``analyze --json`` but for the
+               intervals of ``[analysis] gain`` and the stable square of independent delays
+               (``delay.unequal_delays`` None, its note says why): both come with the
+               ``analysis`` op on release.  The last :data:`CACHED_REPLIES`
                complete replies are kept by the values (and rate) they are for, and sent
                again for the same values (back along a drag, undo);
 ``analysis``   the whole ``analyze --json`` object with the intervals of the config's
-               ``[analysis] gain`` (on release, in the background);
+               ``[analysis] gain`` and the stable square of independent delays (on release, in
+               the background);
 ``intervals``  the exact and small-gain interval of every slider key (on release);
 ``locus``      the root locus over one key (on release);
 ``map``        the two-delay map (on release): the crossing curves and the stable set
@@ -349,7 +353,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
         ``sets``: the request's overrides (:meth:`_Design.sets`, checked once per request).
         ``known["stability"]``: the stability result, once computed (for the run's reference)."""
         cfg = load_config(design.source, sets, design.variant)
-        gen = panels.cheap_parts(cfg, req.rate_hz, with_sim=False, delay=delay,
+        gen = panels.cheap_parts(cfg, req.rate_hz, with_sim=False, delay=delay, unequal=False,
                                  on_stability=lambda r: known.__setitem__("stability", r))
 
         def step():  # (part, its data as JSON text), or None after the last
@@ -479,8 +483,8 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                     await emit(req, part, text)
 
             try:
-                await background.side.run("side_parts", design.source, design.variant, sets, {"parts": ["delay"]},
-                                          on_part)
+                await background.side.run("side_parts", design.source, design.variant, sets,
+                                          {"parts": ["delay"], "unequal": False}, on_part)
             except Exception as e:  # noqa: BLE001 - to the main part, which reports it
                 if not handed:
                     box.put(e)

@@ -350,7 +350,8 @@ def _check_rate(rate_hz):
         raise ConfigError(f"must be > 0 and at most {LIMITS['rate_hz']:g}, got {rate_hz}", "--rate")
 
 
-def cheap_parts(cfg, rate_hz: float | None = None, with_sim: bool = True, delay=None, on_stability=None):
+def cheap_parts(cfg, rate_hz: float | None = None, with_sim: bool = True, delay=None, on_stability=None,
+                unequal: bool = True):
     """What the page recomputes on every slider event, one part as soon as it is ready.
 
     Yields ``(part, data)``: ``stability`` (roots and amplification, with the amplification over
@@ -360,18 +361,20 @@ def cheap_parts(cfg, rate_hz: float | None = None, with_sim: bool = True, delay=
     object; then ``final``: that whole object, cross-checked, from
     :func:`strongarm.analysis.quick.stages`.  Left out of it (null) are the intervals of the
     config's ``[analysis] gain`` (``exact``, ``small_gain.range``/``interval``, the amplification
-    slope): the page gets them on release (:func:`analysis`, in the background).
-    ``delay``: see :func:`strongarm.analysis.quick.stages` (the server runs :func:`side_parts`
+    slope), and with ``unequal=False`` the stable square of independent delays: the page gets
+    them on release (:func:`analysis`, in the background).  ``delay``: see :func:`strongarm.analysis.quick.stages` (the server runs :func:`side_parts`
     in two other processes meanwhile).  ``on_stability``: called with the
     :class:`~strongarm.analysis.exact.StabilityResult` once it exists, before the ``stability`` part
-    is yielded (the server hands it to the run's process, :func:`side_parts`).
+    is yielded (the server hands it to the run's process, :func:`side_parts`).  ``unequal``: see
+    :func:`strongarm.analysis.quick.stages` (the server leaves the stable square of independent
+    delays, two thirds of the delay study, to the ``analysis`` op on release).
     """
     from ..analysis.quick import stages
     from ..report.jsonout import analysis_to_json
 
     _check_rate(rate_hz)
     sim_done = not with_sim or cfg.model.model == "quasipolynomial"
-    for stage, a in stages(cfg, rate_hz, delay):
+    for stage, a in stages(cfg, rate_hz, delay, unequal):
         if stage in ("sampled", "final") and not sim_done:
             sim_done = True
             try:
@@ -393,11 +396,11 @@ def cheap_parts(cfg, rate_hz: float | None = None, with_sim: bool = True, delay=
         yield stage, data
 
 
-def side_parts(cfg, parts=("delay", "simulation"), stability=None):
+def side_parts(cfg, parts=("delay", "simulation"), stability=None, unequal: bool = True):
     """The parts of :func:`cheap_parts` that do not need its other results, for other processes:
-    ``delay`` (``data["analysis"]["delay"]`` None without delays) and ``simulation``, those of
-    them named in ``parts``.  ``stability``: the config's
-    :class:`~strongarm.analysis.exact.StabilityResult` if known (see :func:`simulation`)."""
+    ``delay`` (``data["analysis"]["delay"]`` None without delays; ``unequal`` as in
+    :func:`cheap_parts`) and ``simulation``, those of them named in ``parts``.  ``stability``: the
+    config's :class:`~strongarm.analysis.exact.StabilityResult` if known (see :func:`simulation`)."""
     from ..analysis.quick import delay_part
     from ..config import build_system
 
@@ -405,7 +408,7 @@ def side_parts(cfg, parts=("delay", "simulation"), stability=None):
     if unknown:
         raise ConfigError(f"no such side part: {', '.join(sorted(unknown))}", "parts")
     if "delay" in parts:
-        yield "delay", {"analysis": {"delay": delay_part(build_system(cfg))}}
+        yield "delay", {"analysis": {"delay": delay_part(build_system(cfg), unequal)}}
     if "simulation" in parts and cfg.model.model != "quasipolynomial":
         try:
             yield "simulation", {"simulation": simulation(cfg, stability=stability)}

@@ -85,7 +85,10 @@ function onReply(r) {
     return;  // analysis: e.g. contradictory verdicts (none is shown); intervals: the old ones stay greyed
   }
   if (r.op !== "design") setError(r.op, null);
-  if (r.op === "analysis") { S.full = r.data.analysis; }
+  if (r.op === "analysis") {  // the delay badge shows its square of independent delays
+    S.full = r.data.analysis; S.fullFor = S.heavyFor.analysis;
+    if (S.cheap && S.cheapId === S.latest.cheap) drawDelayBadge(S.cheap.analysis);
+  }
   else if (r.op === "intervals") { S.intervals = r.data; S.intervalsFor = r.id; S.intervalsValues = S.sentFor.intervals.values; paintIntervals(); }
   else if (r.op === "locus") { S.locus = r.data; drawLocus(); }
   else if (r.op === "map") { S.map = r.data; drawMap(); }
@@ -428,7 +431,18 @@ function drawDelayBadge(a) {
   if (!dl) { badge("badge-delay", "na", "no delays", ""); return; }
   const cd = dl.critical_delay_s;
   badge("badge-delay", dl.stable_at_configured_delays ? "ok" : "bad", cd === null ? (dl.stable_for_all_delays ? "any delay" : "unstable at 0") : `${fmt(cd)} s`,
-    `equal delays d1 = d2; at the configured delays ${dl.stable_at_configured_delays ? "stable" : "UNSTABLE"}`);
+    `${(dl.delays || []).length > 1 ? "equal " + dl.delays.join(" = ") : "delay " + (dl.delays || [""])[0]}; ${dl.stable_at_configured_delays ? "stable" : "UNSTABLE"} at the configured delays` + independentDelays(dl));
+}
+// Two delays: the largest square of independent delays that stays stable, from the full analysis
+// of the values on screen (the slider path leaves it out: it is two thirds of the delay study);
+// until that analysis has come (on release), the badge says so.
+function independentDelays(dl) {
+  if (!dl.delays || dl.delays.length !== 2) return "";
+  const full = S.full && S.fullFor === heavyInputs("analysis") && S.full.delay;
+  if (!full) return "; independent delays: on release";
+  const u = full.unequal_delays;
+  if (!u || u.stable_square_s === null) return "; independent delays: not mapped here (see the map)";
+  return `; independent: stable for ${dl.delays.join(", ")} ≤ ${fmt(u.stable_square_s)} s`;
 }
 
 function drawSampledBadge(a) {
