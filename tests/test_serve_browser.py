@@ -190,9 +190,71 @@ def test_keyboard_moves_a_slider_and_the_verdicts_follow(page_of, gadi_server, t
     pg.screenshot(path=str(tmp_path / "page.png"), full_page=True)  # the README's picture
 
 
+def test_sliders_stay_put_when_their_intervals_arrive(page_of, part2_server):
+    """A slider never moves under the mouse: its interval line has one height whatever it holds
+    (nothing yet, "computing", intervals too long for the column: cut, the whole in its title).
+    Before, the rows grew as the intervals arrived, and a drag begun then missed its slider."""
+    pg = page_of(part2_server)
+    wait_painted(pg, "intervals")
+    where = """() => [...document.querySelectorAll('.slider input[type=range]')].map(e => e.getBoundingClientRect().top)"""
+    drawn = pg.evaluate(where)
+    pg.evaluate("""() => { for (const e of document.querySelectorAll('.slider .iv')) e.textContent = ""; }""")
+    assert pg.evaluate(where) == drawn
+    long = "stable: (-0.142173, 0.110883) · small gain: (-0.0434558, 0.0521234) · " * 3
+    pg.evaluate("""(t) => { for (const e of document.querySelectorAll('.slider .iv')) e.textContent = t; }""", long)
+    assert pg.evaluate(where) == drawn
+    # the intervals themselves: each line's whole text is its title
+    pg.evaluate("() => paintIntervals()")
+    first = pg.locator(".slider .iv").first
+    assert first.get_attribute("title") == first.inner_text() and "stable:" in first.inner_text()
+
+
+def test_nothing_moves_as_answers_arrive_and_values_change(page_of, gadi_server):
+    """No layout shift at all (the browser's own record of them, PerformanceObserver
+    ``layout-shift``) from the first answer on, through a drag, its heavy panels, a long CLI line, a
+    field's error and its repair: before, the CLI line and the badges grew as answers came, and a
+    drag begun then missed its slider."""
+    pg = page_of(gadi_server)
+    for op in ("map", "locus", "intervals", "analysis"):
+        wait_painted(pg, op)
+    pg.evaluate("""() => { window.__shifts = []; new PerformanceObserver((l) => { for (const e of l.getEntries())
+        window.__shifts.push([e.value, e.sources.map((s) => s.node && (s.node.id || s.node.className))]); })
+        .observe({ type: "layout-shift" }); }""")
+    track = pg.locator('.slider[data-key="controller.KA"] input[type=range]')
+    track.scroll_into_view_if_needed()
+    box = track.bounding_box()
+    y = box["y"] + box["height"] / 2
+    pg.mouse.move(box["x"] + 0.2 * box["width"], y)
+    pg.mouse.down()
+    for i in range(12):
+        pg.mouse.move(box["x"] + (0.2 + 0.05 * i) * box["width"], y)
+        wait_painted(pg, "cheap")
+    pg.mouse.up()
+    for op in ("cheap", "map", "intervals", "analysis"):
+        wait_painted(pg, op)
+    for key in [t for t in pg.evaluate("() => window.__sa.init.tunables.map(t => t.key)") if "KA" not in t][:14]:
+        num = pg.locator(f'.slider[data-key="{key}"] input[type=number]')  # a long CLI line: many --set
+        num.fill(str(float(num.input_value()) * 1.01))
+        num.press("Enter")
+        wait_painted(pg, "cheap")
+    num = pg.locator('.slider[data-key="controller.KA"] input[type=number]')
+    num.fill("-5")
+    num.press("Enter")
+    pg.wait_for_function("() => document.querySelector('.slider[data-key=\"controller.KA\"] .err').textContent",
+                         timeout=WAIT_MS)
+    num.fill("150")
+    num.press("Enter")
+    wait_painted(pg, "cheap")
+    assert pg.evaluate("() => { const c = document.getElementById('cli'); return c.scrollWidth > c.clientWidth; }")
+    pg.wait_for_timeout(300)  # a shift is reported after its frame
+    assert pg.evaluate("() => window.__shifts") == []
+
+
 def test_mouse_click_on_a_slider_track(page_of, part2_server):
     pg = page_of(part2_server)
-    box = pg.locator('.slider[data-key="compensator.Kh"] input[type=range]').bounding_box()
+    track = pg.locator('.slider[data-key="compensator.Kh"] input[type=range]')
+    track.scroll_into_view_if_needed()  # as a person scrolls to it (the page is taller than the window)
+    box = track.bounding_box()
     pg.mouse.click(box["x"] + 0.8 * box["width"], box["y"] + box["height"] / 2)
     wait_painted(pg, "cheap")
     assert shown(pg, "compensator.Kh") > 15.0

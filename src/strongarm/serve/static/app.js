@@ -186,10 +186,10 @@ function setError(source, err) {
   for (const row of document.querySelectorAll(".slider")) {
     const m = fields[row.dataset.key] || "", el = row.querySelector(".err");
     row.classList.toggle("bad", Boolean(m));
-    if (el.textContent !== m) el.textContent = m;
+    if (el.textContent !== m) el.textContent = el.title = m;
   }
   const g = $("global-error");
-  if (g.textContent !== global.join(" · ")) g.textContent = global.join(" · ");
+  if (g.textContent !== global.join(" · ")) g.textContent = g.title = global.join(" · ");
   g.hidden = !global.length;
 }
 
@@ -323,7 +323,7 @@ function updateUndo() { $("undo").disabled = !S.undo.length; $("redo").disabled 
 
 function paintIntervals() {
   for (const t of S.init.tunables) {
-    if (!(t.key in S.intervals)) { t.row.querySelector(".iv").textContent = "intervals: computing…"; continue; }
+    if (!(t.key in S.intervals)) { const iv = t.row.querySelector(".iv"); iv.textContent = "intervals: computing…"; iv.title = ""; continue; }
     const e = S.intervals[t.key];
     const parts = [];
     const paint = [];
@@ -331,7 +331,7 @@ function paintIntervals() {
     const ex = ends(e.exact), sg = ends(e.small_gain);
     if (e.exact) parts.push(`stable: ${ivText(ex, e.exact.closed, "unstable at this value")}`); else if (e.exact_error) parts.push(`stable: ${e.exact_error}`);
     if (e.small_gain) parts.push(`small gain: ${ivText(sg, e.small_gain.closed, "fails at this value")}`); else if (e.small_gain_error) parts.push(`small gain: n/a`);
-    t.row.querySelector(".iv").textContent = parts.join(" · ");
+    const iv = t.row.querySelector(".iv"); iv.textContent = iv.title = parts.join(" · ");
     t.row.dataset.stable = JSON.stringify(ex); t.row.dataset.smallGain = JSON.stringify(sg);
     const pct = (x, dflt) => x === null ? dflt : Math.max(0, Math.min(100, 100 * toPos(t, x) / POS));
     let bg = "#ddd";
@@ -386,13 +386,13 @@ function readUrl() {
 function updateCli() {
   const sets = Object.entries(S.values).filter(([k, v]) => S.base[k] !== v).map(([k, v]) => `--set ${k}=${Number.isInteger(v) ? v.toFixed(1) : String(v)}`);
   const rate = S.rate ? [`--rate ${Number.isInteger(S.rate) ? S.rate.toFixed(1) : S.rate}`] : [];
-  $("cli-line").textContent = ["strongarm", "analyze", S.init.source, ...sets, ...rate].join(" ");
+  $("cli-line").textContent = $("cli").title = ["strongarm", "analyze", S.init.source, ...sets, ...rate].join(" ");
 }
 
 // ------------------------------------------------------------------ verdicts and curves
 function badge(id, state, val, margin) {
   const b = $(id); b.classList.remove("ok", "bad", "na"); b.classList.add(state);
-  b.querySelector(".val").textContent = val; b.querySelector(".margin").textContent = margin || "";
+  b.querySelector(".val").textContent = val; const m = b.querySelector(".margin"); m.textContent = m.title = margin || "";
 }
 
 function storeIfDrawn() {  // "store for compare", once the reply for the values on screen is drawn
