@@ -582,3 +582,20 @@ def test_a_sequence_of_slider_moves_gets_the_cli_numbers_each_time(gadi_client, 
         assert max(v for v in data["bound"]["lhs"] if v is not None) == float(np.nanmax(sg.lhs))
     assert served[0] == served[2]  # the same values, the same reply
     assert served[3]["analysis"]["poles"] != served[0]["analysis"]["poles"]
+
+
+def test_a_request_that_fails_before_its_verdicts_leaves_the_next_one_answered(gadi_client):
+    """The run starts with the request and waits for the verdicts' reference root only when it is
+    done: a request refused before its verdicts (a bad rate) still lets the run end, and the next
+    request gets its whole reply."""
+    with gadi_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        ws.send_json({"id": 1, "op": "cheap", "params": {"controller.KA": 110.0}, "rate_hz": -5.0})
+        bad = ws.receive_json()
+        good = ask(ws, {"id": 2, "op": "cheap", "params": {"controller.KA": 111.0}})
+        late = []  # nothing more of request 1 after its error (its run went on meanwhile)
+        ws.send_json({"id": 3, "op": "cheap", "params": {"controller.KA": 112.0}})
+        while not late or late[-1].get("part") != "final":
+            late.append(ws.receive_json())
+    assert bad["id"] == 1 and bad["ok"] is False and bad["error"]["field"] == "--rate", bad
+    assert good["ok"] and good["id"] == 2 and "simulation" in good["parts"], good
+    assert {m["id"] for m in late} == {3}

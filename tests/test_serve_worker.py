@@ -112,3 +112,46 @@ def test_encode_writes_what_the_cli_json_writes_for_every_kind_of_value():
     assert got["x"][4] == 123456789.123456789 and got["x"][3] == 1e-300  # every digit kept
     plain = {"p": [0.1, 0.2, 1.0 / 3.0], "q": {"r": [True, None, 2]}}
     assert json.loads(encode(plain)) == plain
+
+
+def test_a_value_sent_later_reaches_its_own_task_only():
+    """The run starts before the verdicts: its reference root (the verdicts' stability result) is
+    sent while it runs (``later``).  A value for a task that ended without asking for it is never
+    taken by the next task: the run's summary is the one of its own config."""
+    from strongarm.analysis.exact import stability
+    from strongarm.config import build_system
+
+    cfg = load_config("gadi2013", [("controller.KA", 120.0)])
+    other = stability(build_system(load_config("gadi2013", [("controller.KA", 20.0)])))
+    own = stability(build_system(cfg))
+    assert other.rightmost_root != own.rightmost_root
+    want = json.loads(encode(dict(panels.side_parts(cfg, ["simulation"]))["simulation"]))["simulation"]
+    assert want["summary"]["rightmost_root"]["re"] == own.rightmost_root.real
+    bg = Background()
+    try:
+        bg.warm()
+        runs = []
+
+        async def on_part(part, text):
+            if part == "simulation":
+                runs.append(json.loads(text)["simulation"])
+
+        async def go():
+            loop = asyncio.get_running_loop()
+            stale = loop.create_future()
+            stale.set_result(other)  # sent at once; this task (the delay study) never asks for it
+            await bg.sim.run("side_parts", cfg.source, None, list(cfg.sets), {"parts": ["delay"]}, on_part,
+                             later={"stability": stale})
+            mine = loop.create_future()
+            loop.call_later(0.05, mine.set_result, own)  # while the run is on its way
+            await bg.sim.run("side_parts", cfg.source, None, list(cfg.sets), {"parts": ["simulation"]}, on_part,
+                             later={"stability": mine})
+            failed = loop.create_future()
+            failed.set_exception(RuntimeError("the verdicts failed"))  # the run then computes its own
+            await asyncio.wait_for(bg.sim.run("side_parts", cfg.source, None, list(cfg.sets),
+                                              {"parts": ["simulation"]}, on_part, later={"stability": failed}), 60)
+
+        asyncio.run(go())
+        assert runs == [want, want]
+    finally:
+        bg.close()

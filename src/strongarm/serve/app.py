@@ -12,9 +12,9 @@ where ``params`` maps config keys to numbers (applied to the given config as
                "sampled" | "final", "data": ...}``, see
                :func:`strongarm.serve.panels.cheap_parts`): the verdicts and the small-gain
                condition here, the delay study and the run in two other processes
-               (:class:`~strongarm.serve.worker.Side`): the delay study from the request
-               on, the run once the verdicts (the first part, which give its reference
-               root) are computed; ``final`` (the whole ``analyze``
+               (:class:`~strongarm.serve.worker.Side`), both from the request on (the run
+               is sent its reference root, the verdicts' rightmost root, once they have it,
+               and waits for it only when the run is done); ``final`` (the whole ``analyze``
                object, cross-checked) always last.  It is ``analyze --json`` but for the
                intervals of ``[analysis] gain`` and the stable square of independent delays
                (``delay.unequal_delays`` None, its note says why): both come with the
@@ -394,6 +394,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
         mine = f"ws{conn_no[0]}:"  # this socket's heavy slots: another page's tasks are not its to stop
         pending: dict = {"cheap": None}
         sent: dict[int, list] = {}  # request id -> the parts sent so far
+        failed: set = set()  # requests answered by an error, whose side parts are still running
         wake = asyncio.Event()
         send_lock = asyncio.Lock()
         tasks: dict[str, asyncio.Task] = {}
@@ -416,7 +417,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 pending["cheap"] = None
                 if req is None:
                     continue
-                delay_task = sim_task = None
+                delay_task = sim_task = stability = None
                 try:  # each part goes to the page as soon as it is computed, here or in the side process
                     # the config file as it is now (read again if it changed), then the values
                     sets = design.sets(req.params)  # checked once: every part is for these overrides
@@ -436,13 +437,16 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                         return got
 
                     known: dict = {}
-                    # the delay study needs nothing from here: it starts with the request
+                    # the delay study and the run need nothing from here: they start with the request;
+                    # the run's reference root follows when the verdicts (the first part) have it
+                    stability = asyncio.get_running_loop().create_future()
                     delay_task = asyncio.create_task(side_delay(req, sets, box))
+                    sim_task = asyncio.create_task(side_sim(req, sets, stability))
                     step = await asyncio.to_thread(_parts, req, sets, delay, known)
                     while (got := await asyncio.to_thread(step)) is not None:  # the delay part: from the side
                         part, text = got
-                        if sim_task is None:  # the run takes its reference root from the verdicts (first)
-                            sim_task = asyncio.create_task(side_sim(req, sets, known.get("stability")))
+                        if not stability.done():
+                            stability.set_result(known.get("stability"))
                         if part == "final":
                             await delay_task  # the reply is complete when the last part is
                             await sim_task
@@ -452,19 +456,25 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                             while len(replies) > CACHED_REPLIES:
                                 replies.popitem(last=False)
                 except Exception as e:  # noqa: BLE001 - every error goes to the page
+                    failed.add(req.id)  # the last message of this request: no part of it follows
                     await send({"id": req.id, "op": "cheap", "ok": False, "error": _error(e)})
                 finally:
                     sent.pop(req.id, None)
+                    if stability is not None and not stability.done():  # an error before the verdicts:
+                        stability.set_result(None)  # the run computes its own, and never waits for ever
                     for t in (delay_task, sim_task):
                         if t is not None:
                             with contextlib.suppress(Exception):
                                 await t
+                    failed.discard(req.id)
 
         async def send_part(rid: int, part: str, text: str):
             """A part of a cheap reply, its data already JSON text (ids are ints, parts plain names)."""
             await send_text(f'{{"id":{int(rid)},"op":"cheap","ok":true,"part":{json.dumps(part)},"data":{text}}}')
 
         async def emit(req: Request, part: str, text: str):
+            if req.id in failed:
+                return
             if req.id in sent:
                 sent[req.id].append((part, text))
             await send_part(req.id, part, text)
@@ -494,13 +504,13 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 if not handed:
                     box.put(TaskError(None, "internal error: the side process gave no delay study"))
 
-        async def side_sim(req: Request, sets: list, stability=None):
-            """The run, in its side process, to the page.  ``stability``: the config's stability
-            result, computed here, which the run's process then need not compute again for its
-            reference root (2 ms of its 13)."""
-            await background.sim.run("side_parts", design.source, design.variant, sets,
-                                     {"parts": ["simulation"], "stability": stability},
-                                     lambda part, text: emit(req, part, text))
+        async def side_sim(req: Request, sets: list, stability):
+            """The run, in its side process, to the page, from the request on.  ``stability``: a
+            future of the config's stability result, computed here for the verdicts; the run's
+            process waits for it only once the run is done, for its reference root (computing it
+            again would cost 2-3 ms of its 11-13)."""
+            await background.sim.run("side_parts", design.source, design.variant, sets, {"parts": ["simulation"]},
+                                     lambda part, text: emit(req, part, text), later={"stability": stability})
 
         async def heavy(req: Request):
             async def progress(done, total, partial):

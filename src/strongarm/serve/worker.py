@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import multiprocessing as mp
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -116,6 +117,22 @@ def _name(name: str) -> None:
             f.write(name[:15])
 
 
+#: A keyword argument of a side task whose value the server sends while the task runs (see
+#: :meth:`Side.run`): the task gets a callable that waits for it.
+LATER = "__later__"
+
+
+def _later(conn, tid: int, key: str):
+    """In a side process: wait for the value of ``key`` of task ``tid`` (``(LATER, tid, key,
+    value)``); a value of an earlier task (one that ended without asking) is skipped."""
+    while True:
+        msg = conn.recv()
+        if msg is None:
+            raise EOFError
+        if msg[0] == LATER and msg[1] == tid and msg[2] == key:
+            return msg[3]
+
+
 def _side_loop(conn, nice: int = 0, name: str = "strongarm-side"):
     """A persistent child: runs generator functions of :mod:`strongarm.serve.panels`, one task at a
     time, sending each ``(part, data)`` as it is yielded, ``data`` as JSON text (:func:`encode`: the
@@ -142,7 +159,12 @@ def _side_loop(conn, nice: int = 0, name: str = "strongarm-side"):
             return
         if task is None:
             return
+        if task[0] == LATER:  # a value for a task that ended without asking for it
+            continue
         tid, fn_name, source, variant, sets, kwargs = task
+        for k, v in kwargs.items():
+            if v == LATER:  # sent while the task runs: read when the task asks for it
+                kwargs[k] = functools.partial(_later, conn, tid, k)
         try:
             with np.errstate(all="ignore"):
                 cfg = load_config(source, sets, variant)
@@ -200,9 +222,12 @@ class Side:
     def warm(self) -> None:
         self._ensure()
 
-    async def run(self, fn_name: str, source: str, variant, sets, kwargs: dict, on_part):
+    async def run(self, fn_name: str, source: str, variant, sets, kwargs: dict, on_part, later: dict | None = None):
         """Run ``panels.<fn_name>(cfg, **kwargs)`` there; ``await on_part(part, text)`` for each part
-        (``text``: its data as JSON)."""
+        (``text``: its data as JSON).  ``later``: keyword arguments whose values are not known yet,
+        each an awaitable: the task starts at once, and gets a callable for each that waits for its
+        value, sent when it resolves (whatever it resolves to, an exception as None: the task must
+        never wait for ever)."""
         if self._lock is None:
             self._lock = asyncio.Lock()
         loop = asyncio.get_running_loop()
@@ -211,25 +236,45 @@ class Side:
             self._n += 1
             tid = self._n
             conn = self._conn
-            conn.send((tid, fn_name, source, variant, list(sets), dict(kwargs)))
-            while True:
-                try:
-                    msg = await loop.run_in_executor(self._reader, conn.recv)
-                except (EOFError, OSError):
-                    self._kill()
-                    raise TaskError(None, "internal error: the side process stopped") from None
-                except asyncio.CancelledError:
-                    # a thread still waits on the pipe: no later task may share it
-                    self._kill()
-                    raise
-                if msg[1] != tid:
-                    continue  # the rest of an abandoned task
-                if msg[0] == "part":
-                    await on_part(msg[2], msg[3])
-                elif msg[0] == "done":
-                    return
-                else:
-                    raise TaskError(msg[2], msg[3])
+            conn.send((tid, fn_name, source, variant, list(sets), dict(kwargs) | {k: LATER for k in later or {}}))
+            feeds = [asyncio.ensure_future(self._feed(conn, tid, k, v)) for k, v in (later or {}).items()]
+            try:
+                await self._read(loop, conn, tid, on_part)
+            finally:
+                for f in feeds:
+                    f.cancel()
+
+    async def _feed(self, conn, tid: int, key: str, awaitable):
+        """Send task ``tid`` the value of ``key`` once ``awaitable`` has it."""
+        try:
+            value = await awaitable
+        except asyncio.CancelledError:
+            raise
+        except Exception:  # noqa: BLE001 - the task computes it itself
+            value = None
+        with contextlib.suppress(OSError, ValueError):
+            conn.send((LATER, tid, key, value))
+
+    async def _read(self, loop, conn, tid: int, on_part):
+        """Task ``tid``'s messages, until it is done."""
+        while True:
+            try:
+                msg = await loop.run_in_executor(self._reader, conn.recv)
+            except (EOFError, OSError):
+                self._kill()
+                raise TaskError(None, "internal error: the side process stopped") from None
+            except asyncio.CancelledError:
+                # a thread still waits on the pipe: no later task may share it
+                self._kill()
+                raise
+            if msg[1] != tid:
+                continue  # the rest of an abandoned task
+            if msg[0] == "part":
+                await on_part(msg[2], msg[3])
+            elif msg[0] == "done":
+                return
+            else:
+                raise TaskError(msg[2], msg[3])
 
     def close(self):
         if self._proc is not None and self._proc.is_alive():

@@ -113,7 +113,8 @@ def simulate_config(
     ``stability``: :func:`strongarm.analysis.exact.stability` of this config's system, computed
     already (the designer's server has it for the verdicts); the run's reference root
     (:func:`reference`) is then taken from it instead of being computed again.  It must be the
-    result for this very config.
+    result for this very config.  It may also be a callable returning it (or None: computed here),
+    called once the run is done (the designer's run process starts before the verdicts exist).
     """
     st = settings(cfg)
     duration_given = duration is not None
@@ -150,6 +151,8 @@ def simulate_config(
                           record_every=record_every)
     except InputError as e:
         raise _config_field(e, {"--duration": duration_given or replay is not None, "--dt": dt_given}) from None
+    if callable(stability):
+        stability = stability()
     ref, why = reference(system, model, st, stability)
     summary = summarize(result, reference=ref, no_reference=why)
     summary["input"] = {"signal": model.human_input, "spec": human.describe()}
