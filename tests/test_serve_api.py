@@ -137,6 +137,7 @@ def test_init_lists_every_model_parameter_with_its_domain(part2_client):
 def test_page_and_vendored_plot_library_are_served_offline(part2_client):
     page = part2_client.get("/")
     assert page.status_code == 200 and "<script src=\"/static/app.js\">" in page.text
+    assert part2_client.get("/static/canvases.js").status_code == 200  # the locus and the map
     assert "http" not in page.text.split("<body>")[0].replace('href="data:,"', "")  # no CDN
     lib = part2_client.get("/static/vendor/uPlot.iife.min.js")
     assert lib.status_code == 200 and "uPlot" in lib.text
