@@ -173,6 +173,7 @@ def test_keyboard_moves_a_slider_and_the_verdicts_follow(page_of, gadi_server, t
     for op in ("map", "intervals", "locus", "analysis"):  # every panel drawn for the values shown
         wait_painted(pg, op)
     assert shown(pg, "controller.KA") == after
+    pg.screenshot(path=str(tmp_path / "page.png"), full_page=True)  # the README's picture
     # on release, the full analysis adds the square of independent delays (the CLI's) to the badge
     sq = cli["delay"]["unequal_delays"]["stable_square_s"]
     text = badge(pg, "delay").split("independent:")[1]
@@ -187,7 +188,6 @@ def test_keyboard_moves_a_slider_and_the_verdicts_follow(page_of, gadi_server, t
     again = cli_json("analyze", "gadi2013", "--set", f"controller.KA={shown(pg, 'controller.KA')!r}", "--json",
                      "--no-variants")["delay"]["unequal_delays"]["stable_square_s"]
     assert again != sq and numbers(badge(pg, "delay").split("independent:")[1])[-1] == pytest.approx(again, rel=1e-3)
-    pg.screenshot(path=str(tmp_path / "page.png"), full_page=True)  # the README's picture
 
 
 def test_sliders_stay_put_when_their_intervals_arrive(page_of, part2_server):
