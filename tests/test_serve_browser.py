@@ -246,6 +246,8 @@ def test_nothing_moves_as_answers_arrive_and_values_change(page_of, gadi_server)
     num.press("Enter")
     wait_painted(pg, "cheap")
     assert pg.evaluate("() => { const c = document.getElementById('cli'); return c.scrollWidth > c.clientWidth; }")
+    # a panel's note of any length (the map's grows when its grid comes, by how many points differ)
+    pg.evaluate("() => { for (const id of ['note-map', 'note-locus', 'note-amp', 'note-bound']) setNote(id, 'word '.repeat(300)); }")
     pg.wait_for_timeout(300)  # a shift is reported after its frame
     assert pg.evaluate("() => window.__shifts") == []
 

@@ -80,7 +80,7 @@ function onReply(r) {
     setError(r.op, r.error);
     if (r.op === "locus" || r.op === "map") {  // a heavy panel says why it has nothing to show
       S[r.op] = null; const cv = $(r.op); cv.getContext("2d").clearRect(0, 0, cv.width, cv.height);
-      $(`note-${r.op}`).textContent = r.error.text;
+      setNote(`note-${r.op}`, r.error.text);
     }
     return;  // analysis: e.g. contradictory verdicts (none is shown); intervals: the old ones stay greyed
   }
@@ -390,6 +390,10 @@ function updateCli() {
 }
 
 // ------------------------------------------------------------------ verdicts and curves
+// a panel's note: at most three lines (its height never changes: nothing below it moves), the
+// whole in its title
+function setNote(id, text) { const el = $(id); if (el.textContent !== text) el.textContent = el.title = text; }
+
 function badge(id, state, val, margin) {
   const b = $(id); b.classList.remove("ok", "bad", "na"); b.classList.add(state);
   b.querySelector(".val").textContent = val; const m = b.querySelector(".margin"); m.textContent = m.title = margin || "";
@@ -414,7 +418,7 @@ function drawStability(c) {
   if (!amp) badge("badge-amp", "na", "n/a", "");
   else badge("badge-amp", a.stable ? "ok" : "na", amp.static === null ? "inf" : fmt(amp.static), amp.load_share !== null && amp.load_share !== undefined ? `person carries ${fmt(100 * amp.load_share)} % of the load` : (a.stable ? "" : "formal: the system is unstable"));
   drawLine("amp", "plot-amp", c.amplification_curve, [["ratio", "|f_en/f_eh|", "#c62828"]], true);
-  $("note-amp").textContent = !amp ? "" : amp.static === 0 ? "f_en = 0 for this environment (free space): nothing to amplify; give a constrained environment" : `DC ${amp.static === null ? "inf" : fmt(amp.static)} (excitation ${amp.excitation})`;
+  setNote("note-amp", !amp ? "" : amp.static === 0 ? "f_en = 0 for this environment (free space): nothing to amplify; give a constrained environment" : `DC ${amp.static === null ? "inf" : fmt(amp.static)} (excitation ${amp.excitation})`);
   drawPoints();
 }
 
@@ -422,7 +426,7 @@ function drawSmallGain(c) {
   const sg = c.analysis.small_gain;
   if (!sg || sg.holds === null || sg.holds === undefined) badge("badge-sg", "na", "n/a", "");
   else badge("badge-sg", sg.holds ? "ok" : "bad", sg.holds ? "HOLDS" : "FAILS", `sup LHS/RHS ${fmt(sg.worst_ratio)}${sg.worst_frequency_rad_s === null ? "" : ` at ${fmt(sg.worst_frequency_rad_s)} rad/s`}`);
-  $("note-bound").textContent = c.bound ? (c.bound.form === "siso" ? "LHS |G_e H1 S_h + G_e H2 E_n| against RHS |1 + S_eh S_h + S_en E_n| (Part I ineq. 35)" : "sigma_max of LHS against sigma_min of RHS (Part I ineq. 34)") : "no small-gain condition for this config";
+  setNote("note-bound", c.bound ? (c.bound.form === "siso" ? "LHS |G_e H1 S_h + G_e H2 E_n| against RHS |1 + S_eh S_h + S_en E_n| (Part I ineq. 35)" : "sigma_max of LHS against sigma_min of RHS (Part I ineq. 34)") : "no small-gain condition for this config");
   drawLine("bound", "plot-bound", c.bound, [["lhs", "LHS", "#1565c0"], ["rhs", "RHS", "#212121"]], true);
 }
 
@@ -504,7 +508,7 @@ function resample(xs, ys, x) {
 
 function drawSim(c) {
   const sim = c.simulation;
-  if (!sim) { $("note-sim").textContent = c.simulation_error || "no simulation for this config"; return; }
+  if (!sim) { setNote("note-sim", c.simulation_error || "no simulation for this config"); return; }
   const units = (S.init.units || "").split(",").map(s => s.trim());
   const fu = units[0] ? ` (${units[0]})` : "";
   const inputs = Object.keys(sim.inputs);
@@ -529,7 +533,7 @@ function drawSim(c) {
   const [ud, ul, uc, udsh] = series([["u_e", "#6a1b9a"]], [], true);
   if (ul.length) linePlot("simu", "plot-sim-u", ud, ul, uc, udsh, "time (s)", "command u_e");
   const s = sim.summary || {};
-  $("note-sim").textContent = `bounded: ${s.bounded === null || s.bounded === undefined ? "undetermined" : s.bounded}` + (s.notes && s.notes.length ? ` · ${s.notes[0]}` : "");
+  setNote("note-sim", `bounded: ${s.bounded === null || s.bounded === undefined ? "undetermined" : s.bounded}` + (s.notes && s.notes.length ? ` · ${s.notes[0]}` : ""));
 }
 
 function linePlot(name, el, data, labels, colors, dash, xl, yl, right = null, yr = "") {
