@@ -128,6 +128,12 @@ def _own_hosts(server) -> set | None:
     return {f"{h}:{port}" for h in names} | (names if port == 80 else set())
 
 
+def _settle(future: asyncio.Future, value) -> None:
+    """``future``'s result, unless it has one already."""
+    if not future.done():
+        future.set_result(value)
+
+
 def _error(e: Exception) -> dict:
     if isinstance(e, StrongarmError):
         return {"field": e.field, "message": e.message, "text": str(e)}
@@ -347,14 +353,15 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
         hosts = {server[0], "127.0.0.1", "localhost", "[::1]"}
         return origin in {f"http://{h}:{port}" for h in hosts}
 
-    def _parts(req: Request, sets: list, delay, known: dict):
+    def _parts(req: Request, sets: list, delay, on_stability):
         """The cheap parts of ``req`` computed here (a generator: one ``next`` per part, run in a
         thread); the delay study and the simulation come from the side processes (``delay()``).
         ``sets``: the request's overrides (:meth:`_Design.sets`, checked once per request).
-        ``known["stability"]``: the stability result, once computed (for the run's reference)."""
+        ``on_stability(result)``: called (in that thread) with the stability result once it exists
+        (the run's reference root)."""
         cfg = load_config(design.source, sets, design.variant)
         gen = panels.cheap_parts(cfg, req.rate_hz, with_sim=False, delay=delay, unequal=False,
-                                 on_stability=lambda r: known.__setitem__("stability", r))
+                                 on_stability=on_stability)
 
         def step():  # (part, its data as JSON text), or None after the last
             with warnings.catch_warnings(), np.errstate(all="ignore"):
@@ -436,17 +443,16 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                             raise got
                         return got
 
-                    known: dict = {}
                     # the delay study and the run need nothing from here: they start with the request;
                     # the run's reference root follows when the verdicts (the first part) have it
-                    stability = asyncio.get_running_loop().create_future()
+                    loop = asyncio.get_running_loop()
+                    stability = loop.create_future()
                     delay_task = asyncio.create_task(side_delay(req, sets, box))
                     sim_task = asyncio.create_task(side_sim(req, sets, stability))
-                    step = await asyncio.to_thread(_parts, req, sets, delay, known)
+                    step = await asyncio.to_thread(_parts, req, sets, delay,
+                                                   lambda r: loop.call_soon_threadsafe(_settle, stability, r))
                     while (got := await asyncio.to_thread(step)) is not None:  # the delay part: from the side
                         part, text = got
-                        if not stability.done():
-                            stability.set_result(known.get("stability"))
                         if part == "final":
                             await delay_task  # the reply is complete when the last part is
                             await sim_task
@@ -460,8 +466,8 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                     await send({"id": req.id, "op": "cheap", "ok": False, "error": _error(e)})
                 finally:
                     sent.pop(req.id, None)
-                    if stability is not None and not stability.done():  # an error before the verdicts:
-                        stability.set_result(None)  # the run computes its own, and never waits for ever
+                    if stability is not None:  # an error before the verdicts: the run computes its own
+                        _settle(stability, None)  # root, and never waits for ever
                     for t in (delay_task, sim_task):
                         if t is not None:
                             with contextlib.suppress(Exception):

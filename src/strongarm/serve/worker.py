@@ -163,7 +163,7 @@ def _side_loop(conn, nice: int = 0, name: str = "strongarm-side"):
             continue
         tid, fn_name, source, variant, sets, kwargs = task
         for k, v in kwargs.items():
-            if v == LATER:  # sent while the task runs: read when the task asks for it
+            if isinstance(v, str) and v == LATER:  # sent while the task runs: read when the task asks for it
                 kwargs[k] = functools.partial(_later, conn, tid, k)
         try:
             with np.errstate(all="ignore"):
@@ -248,8 +248,6 @@ class Side:
         """Send task ``tid`` the value of ``key`` once ``awaitable`` has it."""
         try:
             value = await awaitable
-        except asyncio.CancelledError:
-            raise
         except Exception:  # noqa: BLE001 - the task computes it itself
             value = None
         with contextlib.suppress(OSError, ValueError):
