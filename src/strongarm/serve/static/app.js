@@ -80,7 +80,7 @@ function onReply(r) {
     setError(r.op, r.error);
     if (r.op === "locus" || r.op === "map") {  // a heavy panel says why it has nothing to show
       S[r.op] = null; const cv = $(r.op); cv.getContext("2d").clearRect(0, 0, cv.width, cv.height);
-      setNote(`note-${r.op}`, r.error.text);
+      setLine(`note-${r.op}`, r.error.text);
     }
     return;  // analysis: e.g. contradictory verdicts (none is shown); intervals: the old ones stay greyed
   }
@@ -186,10 +186,10 @@ function setError(source, err) {
   for (const row of document.querySelectorAll(".slider")) {
     const m = fields[row.dataset.key] || "", el = row.querySelector(".err");
     row.classList.toggle("bad", Boolean(m));
-    if (el.textContent !== m) el.textContent = el.title = m;
+    setLine(el, m);
   }
   const g = $("global-error");
-  if (g.textContent !== global.join(" · ")) g.textContent = g.title = global.join(" · ");
+  setLine(g, global.join(" · "));
   g.hidden = !global.length;
 }
 
@@ -323,7 +323,7 @@ function updateUndo() { $("undo").disabled = !S.undo.length; $("redo").disabled 
 
 function paintIntervals() {
   for (const t of S.init.tunables) {
-    if (!(t.key in S.intervals)) { const iv = t.row.querySelector(".iv"); iv.textContent = "intervals: computing…"; iv.title = ""; continue; }
+    if (!(t.key in S.intervals)) { setLine(t.row.querySelector(".iv"), "intervals: computing…"); continue; }
     const e = S.intervals[t.key];
     const parts = [];
     const paint = [];
@@ -331,7 +331,7 @@ function paintIntervals() {
     const ex = ends(e.exact), sg = ends(e.small_gain);
     if (e.exact) parts.push(`stable: ${ivText(ex, e.exact.closed, "unstable at this value")}`); else if (e.exact_error) parts.push(`stable: ${e.exact_error}`);
     if (e.small_gain) parts.push(`small gain: ${ivText(sg, e.small_gain.closed, "fails at this value")}`); else if (e.small_gain_error) parts.push(`small gain: n/a`);
-    const iv = t.row.querySelector(".iv"); iv.textContent = iv.title = parts.join(" · ");
+    setLine(t.row.querySelector(".iv"), parts.join(" · "));
     t.row.dataset.stable = JSON.stringify(ex); t.row.dataset.smallGain = JSON.stringify(sg);
     const pct = (x, dflt) => x === null ? dflt : Math.max(0, Math.min(100, 100 * toPos(t, x) / POS));
     let bg = "#ddd";
@@ -386,17 +386,21 @@ function readUrl() {
 function updateCli() {
   const sets = Object.entries(S.values).filter(([k, v]) => S.base[k] !== v).map(([k, v]) => `--set ${k}=${Number.isInteger(v) ? v.toFixed(1) : String(v)}`);
   const rate = S.rate ? [`--rate ${Number.isInteger(S.rate) ? S.rate.toFixed(1) : S.rate}`] : [];
-  $("cli-line").textContent = $("cli").title = ["strongarm", "analyze", S.init.source, ...sets, ...rate].join(" ");
+  setLine($("cli-line"), ["strongarm", "analyze", S.init.source, ...sets, ...rate].join(" "));
 }
 
 // ------------------------------------------------------------------ verdicts and curves
-// a panel's note: at most three lines (its height never changes: nothing below it moves), the
-// whole in its title
-function setNote(id, text) { const el = $(id); if (el.textContent !== text) el.textContent = el.title = text; }
+// A line whose height never changes (the CLI line, a message, a slider's intervals, a badge's
+// margin, a panel's note: cut by the style), so nothing below it moves: its text, the whole also in
+// its title.  ``el``: the element or its id.
+function setLine(el, text) {
+  if (typeof el === "string") el = $(el);
+  if (el.textContent !== text) el.textContent = el.title = text;
+}
 
 function badge(id, state, val, margin) {
   const b = $(id); b.classList.remove("ok", "bad", "na"); b.classList.add(state);
-  b.querySelector(".val").textContent = val; const m = b.querySelector(".margin"); m.textContent = m.title = margin || "";
+  b.querySelector(".val").textContent = val; setLine(b.querySelector(".margin"), margin || "");
 }
 
 function storeIfDrawn() {  // "store for compare", once the reply for the values on screen is drawn
@@ -418,7 +422,7 @@ function drawStability(c) {
   if (!amp) badge("badge-amp", "na", "n/a", "");
   else badge("badge-amp", a.stable ? "ok" : "na", amp.static === null ? "inf" : fmt(amp.static), amp.load_share !== null && amp.load_share !== undefined ? `person carries ${fmt(100 * amp.load_share)} % of the load` : (a.stable ? "" : "formal: the system is unstable"));
   drawLine("amp", "plot-amp", c.amplification_curve, [["ratio", "|f_en/f_eh|", "#c62828"]], true);
-  setNote("note-amp", !amp ? "" : amp.static === 0 ? "f_en = 0 for this environment (free space): nothing to amplify; give a constrained environment" : `DC ${amp.static === null ? "inf" : fmt(amp.static)} (excitation ${amp.excitation})`);
+  setLine("note-amp", !amp ? "" : amp.static === 0 ? "f_en = 0 for this environment (free space): nothing to amplify; give a constrained environment" : `DC ${amp.static === null ? "inf" : fmt(amp.static)} (excitation ${amp.excitation})`);
   drawPoints();
 }
 
@@ -426,7 +430,7 @@ function drawSmallGain(c) {
   const sg = c.analysis.small_gain;
   if (!sg || sg.holds === null || sg.holds === undefined) badge("badge-sg", "na", "n/a", "");
   else badge("badge-sg", sg.holds ? "ok" : "bad", sg.holds ? "HOLDS" : "FAILS", `sup LHS/RHS ${fmt(sg.worst_ratio)}${sg.worst_frequency_rad_s === null ? "" : ` at ${fmt(sg.worst_frequency_rad_s)} rad/s`}`);
-  setNote("note-bound", c.bound ? (c.bound.form === "siso" ? "LHS |G_e H1 S_h + G_e H2 E_n| against RHS |1 + S_eh S_h + S_en E_n| (Part I ineq. 35)" : "sigma_max of LHS against sigma_min of RHS (Part I ineq. 34)") : "no small-gain condition for this config");
+  setLine("note-bound", c.bound ? (c.bound.form === "siso" ? "LHS |G_e H1 S_h + G_e H2 E_n| against RHS |1 + S_eh S_h + S_en E_n| (Part I ineq. 35)" : "sigma_max of LHS against sigma_min of RHS (Part I ineq. 34)") : "no small-gain condition for this config");
   drawLine("bound", "plot-bound", c.bound, [["lhs", "LHS", "#1565c0"], ["rhs", "RHS", "#212121"]], true);
 }
 
@@ -435,13 +439,13 @@ function drawDelayBadge(a) {
   if (!dl) { badge("badge-delay", "na", "no delays", ""); return; }
   const cd = dl.critical_delay_s;
   badge("badge-delay", dl.stable_at_configured_delays ? "ok" : "bad", cd === null ? (dl.stable_for_all_delays ? "any delay" : "unstable at 0") : `${fmt(cd)} s`,
-    `${(dl.delays || []).length > 1 ? "equal " + dl.delays.join(" = ") : "delay " + (dl.delays || [""])[0]}; ${dl.stable_at_configured_delays ? "stable" : "UNSTABLE"} at the configured delays` + independentDelays(dl));
+    `${dl.delays.length > 1 ? "equal " + dl.delays.join(" = ") : "delay " + dl.delays[0]}; ${dl.stable_at_configured_delays ? "stable" : "UNSTABLE"} at the configured delays` + independentDelays(dl));
 }
 // Two delays: the largest square of independent delays that stays stable, from the full analysis
 // of the values on screen (the slider path leaves it out: it is two thirds of the delay study);
 // until that analysis has come (on release), the badge says so.
 function independentDelays(dl) {
-  if (!dl.delays || dl.delays.length !== 2) return "";
+  if (dl.delays.length !== 2) return "";
   const full = S.full && S.fullFor === heavyInputs("analysis") && S.full.delay;
   if (!full) return "; independent delays: on release";
   const u = full.unequal_delays;
@@ -508,7 +512,7 @@ function resample(xs, ys, x) {
 
 function drawSim(c) {
   const sim = c.simulation;
-  if (!sim) { setNote("note-sim", c.simulation_error || "no simulation for this config"); return; }
+  if (!sim) { setLine("note-sim", c.simulation_error || "no simulation for this config"); return; }
   const units = (S.init.units || "").split(",").map(s => s.trim());
   const fu = units[0] ? ` (${units[0]})` : "";
   const inputs = Object.keys(sim.inputs);
@@ -533,7 +537,7 @@ function drawSim(c) {
   const [ud, ul, uc, udsh] = series([["u_e", "#6a1b9a"]], [], true);
   if (ul.length) linePlot("simu", "plot-sim-u", ud, ul, uc, udsh, "time (s)", "command u_e");
   const s = sim.summary || {};
-  setNote("note-sim", `bounded: ${s.bounded === null || s.bounded === undefined ? "undetermined" : s.bounded}` + (s.notes && s.notes.length ? ` · ${s.notes[0]}` : ""));
+  setLine("note-sim", `bounded: ${s.bounded === null || s.bounded === undefined ? "undetermined" : s.bounded}` + (s.notes && s.notes.length ? ` · ${s.notes[0]}` : ""));
 }
 
 function linePlot(name, el, data, labels, colors, dash, xl, yl, right = null, yr = "") {

@@ -48,7 +48,7 @@ function drawLocus() {  // the locus into an offscreen canvas (again only when i
   const note = ca && ca.delay && Object.values(ca.delay.configured_delays_s || {}).some(v => v > 0)
     ? "the configured delays are non-zero: infinitely many poles, no root locus (see the delay map)"
     : "Drag a red pole along the locus to set the gain.";
-  setNote("note-locus", note);
+  setLine("note-locus", note);
   const all = pts.concat(cur);
   // clip the view to where the poles are: the locus may run off to large |s|
   const re = all.map(z => z[0]), im = all.map(z => z[1]);
@@ -119,7 +119,7 @@ function delayKeys() {
 
 function requestMap() {  // the id of the request, or null when there is no map to ask for
   const hasTwo = S.init.tunables.filter(t => t.delay).length >= 2;
-  if (!hasTwo) { setNote("note-map", "this config has fewer than two reflex delays: no two-delay map"); return null; }
+  if (!hasTwo) { setLine("note-map", "this config has fewer than two reflex delays: no two-delay map"); return null; }
   S.heavyFor.map = heavyInputs("map");
   const d = S.mapBox || {};
   return (S.inflight.map = send("map", { d1_max: d.d1_max || null, d2_max: d.d2_max || null, points: 40, curve_points: 200 }));
@@ -171,7 +171,7 @@ function drawMap() {  // the map into an offscreen canvas (once per reply); the 
   axes(ctx, v, `${M.names[0]} (s)`, `${M.names[1]} (s)`);
   S.mapBg = bg;
   drawMapPoint();
-  setNote("note-map", `${shading} (green stable)${check}; lines: exact crossing curves. Drag the blue point to set (${M.names.join(", ")}).`);
+  setLine("note-map", `${shading} (green stable)${check}; lines: exact crossing curves. Drag the blue point to set (${M.names.join(", ")}).`);
 }
 
 function drawMapPoint() {
