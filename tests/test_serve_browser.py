@@ -217,9 +217,11 @@ def test_nothing_moves_as_answers_arrive_and_values_change(page_of, gadi_server)
     pg = page_of(gadi_server)
     for op in ("map", "locus", "intervals", "analysis"):
         wait_painted(pg, op)
-    pg.evaluate("""() => { window.__shifts = []; new PerformanceObserver((l) => { for (const e of l.getEntries())
-        window.__shifts.push([e.value, e.sources.map((s) => s.node && (s.node.id || s.node.className))]); })
-        .observe({ type: "layout-shift" }); }""")
+    pg.evaluate("""() => { window.__shifts = [];
+        window.__keep = (entries) => { for (const e of entries)
+            window.__shifts.push([e.value, e.sources.map((s) => s.node && (s.node.id || s.node.className))]); };
+        window.__shiftObs = new PerformanceObserver((l) => window.__keep(l.getEntries()));
+        window.__shiftObs.observe({ type: "layout-shift" }); }""")
     track = pg.locator('.slider[data-key="controller.KA"] input[type=range]')
     track.scroll_into_view_if_needed()
     box = track.bounding_box()
@@ -247,9 +249,10 @@ def test_nothing_moves_as_answers_arrive_and_values_change(page_of, gadi_server)
     wait_painted(pg, "cheap")
     assert pg.evaluate("() => { const c = document.getElementById('cli'); return c.scrollWidth > c.clientWidth; }")
     # a panel's note of any length (the map's grows when its grid comes, by how many points differ)
-    pg.evaluate("() => { for (const id of ['note-map', 'note-locus', 'note-amp', 'note-bound']) setNote(id, 'word '.repeat(300)); }")
-    pg.wait_for_timeout(300)  # a shift is reported after its frame
-    assert pg.evaluate("() => window.__shifts") == []
+    pg.evaluate("() => { for (const id of ['note-map', 'note-locus', 'note-amp', 'note-bound']) setLine(id, 'word '.repeat(300)); }")
+    # every frame so far laid out (two more frames), and the shifts not yet delivered taken too
+    assert pg.evaluate("""async () => { await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
+        window.__keep(window.__shiftObs.takeRecords()); return window.__shifts; }""") == []
 
 
 def test_mouse_click_on_a_slider_track(page_of, part2_server):
