@@ -32,13 +32,10 @@ import time
 
 from playwright.sync_api import sync_playwright
 
+from _procs import pct, processes, server_group, tree
+
 ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-
-
-def pct(xs, q):
-    xs = sorted(xs)
-    return xs[min(len(xs) - 1, int(round(q * (len(xs) - 1))))]
 
 
 def latencies(pg, op, table="painted", start="sent"):
@@ -62,29 +59,12 @@ def process_cpu(server_pid):
     /proc (Linux): ``{group: s}``, summed over the live processes of each group."""
     import os
 
-    kids: dict = {}
-    stats = {}
-    for d in os.listdir("/proc"):
-        if not d.isdigit():
-            continue
-        try:
-            st = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
-            cmd = open(f"/proc/{d}/cmdline").read().replace("\0", " ")
-        except OSError:
-            continue
-        stats[int(d)] = ((int(st[11]) + int(st[12])) / os.sysconf("SC_CLK_TCK"), cmd)
-        kids.setdefault(int(st[1]), []).append(int(d))
+    procs = processes()
+    server = tree(procs, server_pid)  # side processes, fork server, children
     out: dict = {}
-    todo, server = [server_pid], set()
-    while todo:  # the server's tree (side processes, fork server, children)
-        p = todo.pop()
-        server.add(p)
-        todo += kids.get(p, [])
-    for pid, (t, cmd) in stats.items():
-        if pid in server:  # the side processes and tasks name themselves (/proc/PID/comm)
-            comm = open(f"/proc/{pid}/comm").read().strip() if os.path.exists(f"/proc/{pid}/comm") else ""
-            g = "server: " + ("main" if pid == server_pid else comm.removeprefix("strongarm-")
-                              if comm.startswith("strongarm-") else "other")
+    for pid, (t, _, name, cmd) in procs.items():
+        if pid in server:
+            g = "server: " + server_group(pid, server_pid, name)
         elif "chromium" in cmd:
             g = "chromium " + (cmd.split("--type=")[1].split()[0] if "--type=" in cmd else "browser")
         elif pid == os.getpid() or ("playwright" in cmd and "run-driver" in cmd):

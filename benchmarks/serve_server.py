@@ -6,8 +6,8 @@ come from the server's cache), waiting for each reply's ``final`` part: what the
 before it draws, without the browser on the cores.  Prints, per request, the median and p95 of
 the time to each part, the CPU time of each server process (the side processes name themselves),
 and the final part's median over the server's CPU per request: how well its three processes
-overlap on the cores (a host that slows down raises both; their ratio moves less, so compare
-runs by it).
+overlap on the cores.  The host's speed moves every figure, that ratio too (0.7 in slow periods
+of this project's shared machines, 1.0 in fast ones): compare trees by runs made alternately.
 
 Baseline, side by side: one ``strongarm analyze CONFIG --set ... --json`` process per change
 (median wall time), what a user does without the designer.
@@ -24,36 +24,17 @@ import subprocess
 import sys
 import time
 
-
-def pct(xs, q):
-    xs = sorted(xs)
-    return xs[min(len(xs) - 1, int(round(q * (len(xs) - 1))))]
+from _procs import pct, processes, server_group, tree
 
 
 def cpu_by_process(root: int) -> dict:
-    """CPU seconds so far of ``root`` (``main``) and of each of its descendants, by name
-    (``/proc/PID/comm``; Linux), summed per name."""
-    kids: dict = {}
-    stat: dict = {}
-    for d in os.listdir("/proc"):
-        if not d.isdigit():
-            continue
-        try:
-            fields = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
-            name = open(f"/proc/{d}/comm").read().strip()
-        except OSError:
-            continue
-        kids.setdefault(int(fields[1]), []).append(int(d))
-        stat[int(d)] = ((int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK"), name)
+    """CPU seconds so far of the server ``root`` and its descendants, by group (:func:`server_group`)."""
+    procs = processes()
     out: dict = {}
-    todo = [root]
-    while todo:
-        p = todo.pop()
-        todo += kids.get(p, [])
-        if p in stat:
-            t, name = stat[p]
-            key = "main" if p == root else name
-            out[key] = out.get(key, 0.0) + t
+    for pid in tree(procs, root):
+        if pid in procs:
+            g = server_group(pid, root, procs[pid][2])
+            out[g] = out.get(g, 0.0) + procs[pid][0]
     return out
 
 
