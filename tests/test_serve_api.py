@@ -30,6 +30,7 @@ with warnings.catch_warnings():
 from starlette.websockets import WebSocketDisconnect  # noqa: E402
 
 from strongarm.cli import main  # noqa: E402
+from strongarm.errors import StrongarmError  # noqa: E402
 from strongarm.serve.app import create_app  # noqa: E402
 
 ORIGIN = {"origin": "http://testserver:80"}
@@ -585,18 +586,47 @@ def test_a_sequence_of_slider_moves_gets_the_cli_numbers_each_time(gadi_client, 
     assert served[3]["analysis"]["poles"] != served[0]["analysis"]["poles"]
 
 
-def test_a_request_that_fails_before_its_verdicts_leaves_the_next_one_answered(gadi_client):
-    """The run starts with the request and waits for the verdicts' reference root only when it is
-    done: a request refused before its verdicts (a bad rate) still lets the run end, and the next
-    request gets its whole reply."""
+def test_a_bad_rate_is_refused_before_any_part_of_its_request(gadi_client):
+    """The request is checked whole before any work starts: a bad rate gets the designer's error
+    on the CLI's field and no part at all (the delay study and the run, which start with the
+    request, never start), and the next request gets its whole reply."""
     with gadi_client.websocket_connect("/ws", headers=ORIGIN) as ws:
         ws.send_json({"id": 1, "op": "cheap", "params": {"controller.KA": 110.0}, "rate_hz": -5.0})
         bad = ws.receive_json()
         good = ask(ws, {"id": 2, "op": "cheap", "params": {"controller.KA": 111.0}})
+    assert bad["id"] == 1 and bad["ok"] is False and bad["error"]["field"] == "--rate", bad
+    assert "got -5" in bad["error"]["message"], bad
+    assert good["ok"] and good["id"] == 2 and "simulation" in good["parts"], good
+
+
+def test_a_request_that_fails_before_its_verdicts_leaves_the_next_one_answered(gadi_client, monkeypatch):
+    """The run starts with the request and waits for the verdicts' reference root only when it is
+    done: a request whose verdicts fail (injected here, after its side parts have started) still
+    lets its run end, nothing of it follows its error, and the next request gets its whole reply."""
+    from strongarm.serve import panels
+
+    real, calls = panels.cheap_parts, []
+
+    def failing(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 1:
+            raise StrongarmError("injected failure of the verdicts")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(panels, "cheap_parts", failing)
+    with gadi_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        ws.send_json({"id": 1, "op": "cheap", "params": {"controller.KA": 110.5}})
+        first = []  # request 1's messages up to its error (a side part may come before it)
+        while not first or first[-1].get("ok"):
+            first.append(ws.receive_json())
+        good = ask(ws, {"id": 2, "op": "cheap", "params": {"controller.KA": 111.5}})
         late = []  # nothing more of request 1 after its error (its run went on meanwhile)
-        ws.send_json({"id": 3, "op": "cheap", "params": {"controller.KA": 112.0}})
+        ws.send_json({"id": 3, "op": "cheap", "params": {"controller.KA": 112.5}})
         while not late or late[-1].get("part") != "final":
             late.append(ws.receive_json())
-    assert bad["id"] == 1 and bad["ok"] is False and bad["error"]["field"] == "--rate", bad
+    bad = first[-1]
+    assert len(calls) >= 2, calls
+    assert bad["id"] == 1 and bad["ok"] is False and "injected" in bad["error"]["message"], bad
+    assert all(m["id"] == 1 and m.get("part") in ("delay", "simulation") for m in first[:-1]), first
     assert good["ok"] and good["id"] == 2 and "simulation" in good["parts"], good
     assert {m["id"] for m in late} == {3}

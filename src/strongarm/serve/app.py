@@ -428,6 +428,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 try:  # each part goes to the page as soon as it is computed, here or in the side process
                     # the config file as it is now (read again if it changed), then the values
                     sets = design.sets(req.params)  # checked once: every part is for these overrides
+                    panels.check_rate(req.rate_hz)  # the whole request checked before any part starts
                     key = (tuple(sorted(sets)), design.stamp, req.rate_hz)
                     if key in replies:  # the same values again (back along a drag, undo): the same reply
                         replies.move_to_end(key)

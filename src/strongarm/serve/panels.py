@@ -116,7 +116,7 @@ def verdicts(cfg, rate_hz: float | None = None) -> dict:
     from ..analysis import analyze
     from ..report.jsonout import analysis_to_json
 
-    _check_rate(rate_hz)
+    check_rate(rate_hz)
     a = analyze(cfg, gain=None, include_variants=False, rate_hz=rate_hz)
     out = {"analysis": analysis_to_json(a)}
     sg = a.small_gain
@@ -134,7 +134,7 @@ def analysis(cfg, rate_hz: float | None = None) -> dict:
     from ..analysis import analyze
     from ..report.jsonout import analysis_to_json
 
-    _check_rate(rate_hz)
+    check_rate(rate_hz)
     return {"analysis": analysis_to_json(analyze(cfg, gain=None, include_variants=False, rate_hz=rate_hz))}
 
 
@@ -345,7 +345,8 @@ PART_KEYS = {
 }
 
 
-def _check_rate(rate_hz):
+def check_rate(rate_hz):
+    """Refuse a sample rate (Hz) the CLI's ``--rate`` or the designer's limit would refuse."""
     if rate_hz is not None and not (math.isfinite(rate_hz) and 0 < rate_hz <= LIMITS["rate_hz"]):
         raise ConfigError(f"must be > 0 and at most {LIMITS['rate_hz']:g}, got {rate_hz}", "--rate")
 
@@ -372,7 +373,7 @@ def cheap_parts(cfg, rate_hz: float | None = None, with_sim: bool = True, delay=
     from ..analysis.quick import stages
     from ..report.jsonout import analysis_to_json
 
-    _check_rate(rate_hz)
+    check_rate(rate_hz)
     sim_done = not with_sim or cfg.model.model == "quasipolynomial"
     for stage, a in stages(cfg, rate_hz, delay, unequal):
         if stage in ("sampled", "final") and not sim_done:
@@ -463,7 +464,7 @@ def cli_line(source: str, params: dict, base: dict, rate_hz: float | None = None
     config's variant the server was started with)."""
     import shlex
 
-    _check_rate(rate_hz)
+    check_rate(rate_hz)
     sets = [f"--set {k}={_num(v)}" for k, v in params.items() if base.get(k) != v]
     rate = [f"--rate {_num(rate_hz)}"] if rate_hz else []
     var = ["--variant", shlex.quote(variant)] if variant else []
