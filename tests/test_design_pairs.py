@@ -22,7 +22,7 @@ from strongarm.design.requirements import BOX_SCALE_TOL, DelayBox, Stability
 from strongarm.design.search import Problem, robust_search
 from strongarm.design.uncertainty import UncertaintySet
 from strongarm.design.variables import apply_design, configured_value, parse_tune
-from strongarm.errors import ConfigError
+from strongarm.errors import ConfigError, ModelError
 
 DATA = Path(__file__).parent / "data"
 SIM = """
@@ -221,6 +221,25 @@ def test_certificate_states_the_delay_box_tolerance(gadi):
     assert "Brent" in r.description and f"{BOX_SCALE_TOL:g}" in r.description
     assert r.margin == pytest.approx(0.7601726904605601 - 1.0, abs=1e-9)
 
+
+def test_a_delay_box_whose_map_would_trace_more_than_its_bound_is_refused(gadi):
+    """``max_points`` bounds one evaluation's map: the same box is measured with the bound above
+    what its map traces, and refused (infeasible, counted; a one-line error from ``check``) with
+    the bound below it."""
+    from strongarm.design.requirements import REFUSED
+
+    design = {"controller.KA": 125.0}
+    s = Builder(gadi).system(design, {})
+    m = two_delay_map(s.force_characteristic, ("d1", "d2"), 0.2, 0.4, 300, region=False)
+    traced = sum(len(c.points) for c in m.curves)
+    assert traced > 0
+    roomy = DelayBox(Builder(gadi), D1=0.1, D2=0.2, max_points=10 * traced + 10_000)
+    assert roomy.evaluate(design, {}) == pytest.approx(DelayBox(Builder(gadi), D1=0.1, D2=0.2).evaluate(design, {}))
+    tight = DelayBox(Builder(gadi), D1=0.1, D2=0.2, max_points=traced // 2)
+    assert tight.evaluate(design, {}) == REFUSED and tight.refused == 1
+    with pytest.raises(ModelError) as e:
+        tight.check(design, {})
+    assert e.value.field == "--delay-box" and "twice the box" in str(e.value)
 
 # ------------------------------------------------------------------ did you mean
 def _cli(*args):

@@ -10,6 +10,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -25,6 +26,7 @@ with warnings.catch_warnings():
     from fastapi.testclient import TestClient  # noqa: E402
 
 import strongarm  # noqa: E402
+from strongarm.serve import panels  # noqa: E402
 from strongarm.serve.app import create_app  # noqa: E402
 from test_serve_api import ORIGIN, EXAMPLES, ask, cli_error, cli_json  # noqa: E402
 
@@ -207,3 +209,29 @@ def test_a_heavy_task_whose_process_dies_is_an_error_not_cancelled(tmp_path):
                 break
     assert r["ok"] is False and not r.get("cancelled"), r
     assert "background process stopped" in r["error"]["text"]
+
+
+@pytest.mark.parametrize("box,field", [((1e4, 1e4), "map.d1_max"), ((-1.0, 0.2), "map.d1_max"),
+                                       ((0.2, 0.0), "map.d2_max")])
+def test_the_cost_of_a_map_box_is_bounded(tmp_path, box, field):
+    """A box the page may ask for is checked, and one so large that its crossing curves would take
+    minutes (the library's own bound is 4e7 points) is refused by the designer's smaller bound
+    before any curve is traced."""
+    with TestClient(create_app("gadi2013", root=tmp_path)) as c, c.websocket_connect("/ws", headers=ORIGIN) as ws:
+        t0 = time.perf_counter()
+        r = ask(ws, {"id": 1, "op": "map", "params": {}, "points": 8, "d1_max": box[0], "d2_max": box[1]})
+        elapsed = time.perf_counter() - t0
+        ok = ask(ws, {"id": 2, "op": "map", "params": {}, "points": 8, "d1_max": 1.0, "d2_max": 0.5})
+    assert r["ok"] is False and r["error"]["field"] == field, r
+    if box[0] > 1:
+        assert f"{panels.LIMITS['map_trace_points']:.3g}" in r["error"]["message"], r
+        assert elapsed < 60, elapsed  # refused from the estimate, never traced (loose: a loaded machine)
+    assert ok["ok"] and ok["data"]["d1_max"] == 1.0 and ok["data"]["curves"], ok
+
+
+def test_a_design_delay_box_too_large_to_map_is_refused(tmp_path):
+    with TestClient(create_app("gadi2013", root=tmp_path)) as c, c.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, {"id": 5, "op": "design", "params": {},
+                     "options": ["--tune", "controller.KA=50:150", "--delay-box", "1e4,1e4", "--samples", "1"]})
+    assert r["ok"] is False and r["error"]["field"] == "--delay-box", r
+    assert f"{panels.LIMITS['map_trace_points']:.3g}" in r["error"]["message"], r

@@ -70,8 +70,10 @@ def _num(v, field: str, positive: bool = True) -> float:
     return float(v)
 
 
-def design_from_args(args, progress=None):
-    """Parse and check a request, search, certify: ``(problem, result, certificate, pareto, notes)``."""
+def design_from_args(args, progress=None, map_points: int | None = None):
+    """Parse and check a request, search, certify: ``(problem, result, certificate, pareto, notes)``.
+    ``map_points``: the most points one two-delay map of ``--delay-box`` may trace (None: the
+    map's own bound; the designer passes its smaller one)."""
     from ..config import load_config
     from .builder import Builder
     from .certificate import certify
@@ -130,7 +132,7 @@ def design_from_args(args, progress=None):
             D1, D2 = (float(x) for x in parts)
         except ValueError:
             raise ConfigError(f"expected D1,D2 in seconds, got {args.delay_box!r}", "--delay-box") from None
-        reqs.append(DelayBox(b, D1=_num(D1, "--delay-box"), D2=_num(D2, "--delay-box")))
+        reqs.append(DelayBox(b, D1=_num(D1, "--delay-box"), D2=_num(D2, "--delay-box"), max_points=map_points))
     if args.rate is not None:
         sm = cfg.model.simulation
         reqs.append(Sampled(b, rate_hz=_num(args.rate, "--rate"), discretization=args.discretization or sm.discretization,

@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ConfigError, NotSupportedError, StrongarmError
+from ..errors import ConfigError, ModelError, NotSupportedError, StrongarmError
 
 __all__ = [
     "Requirement",
@@ -278,6 +278,9 @@ class DelayBox(Requirement):
     D1: float = 0.0
     D2: float = 0.0
     points_per_curve: int = 300
+    #: the most points one map may trace (None: the map's own bound); a person whose map would
+    #: trace more is refused (counted in ``refused``), the nominal one by :meth:`check`
+    max_points: int | None = None
     name: str = "delay box"
     unit: str = "(box scale) - 1"
 
@@ -299,8 +302,14 @@ class DelayBox(Requirement):
             raise NotSupportedError(f"the model has {len(names)} reflex delay(s); a delay box needs two (d1, d2)",
                                     "--delay-box")
         reach = 2.0
-        m = two_delay_map(system.force_characteristic, tuple(names), reach * self.D1, reach * self.D2,
-                          self.points_per_curve, region=False)
+        cap = {} if self.max_points is None else {"max_points": self.max_points}
+        try:
+            m = two_delay_map(system.force_characteristic, tuple(names), reach * self.D1, reach * self.D2,
+                              self.points_per_curve, region=False, **cap)
+        except ModelError as e:
+            if e.field != "d1_max":
+                raise
+            raise ModelError(f"{e.message} (the map to twice the box, which the margin needs)", "--delay-box") from None
         if not m.stable_at_origin:
             return 0.0, None
         lam, where = box_scale(m, self.D1, self.D2)

@@ -33,6 +33,7 @@ LIMITS = {
     "locus_points": 400,
     "map_points": 80,
     "map_curve_points": 500,
+    "map_trace_points": 500_000,  # branches x points per curve of one two-delay map (about 2 s)
     "sim_duration_s": 60.0,
     "sim_steps": 200_000,
     "plot_points": 500,
@@ -282,7 +283,12 @@ def delay_map(cfg, d1_max: float | None = None, d2_max: float | None = None, n: 
         raise ConfigError(f"must be between 20 and {LIMITS['map_curve_points']}, got {curve_points}",
                           "map.curve_points")
     system = build_system(cfg)
-    m = delay_study.delay_map(system, d1_max, d2_max, points=curve_points)
+    try:
+        m = delay_study.delay_map(system, d1_max, d2_max, points=curve_points, max_points=LIMITS["map_trace_points"])
+    except StrongarmError as e:  # the box: named as the page's map request names it
+        if e.field not in ("d1_max", "d2_max"):
+            raise
+        raise ConfigError(e.message, f"map.{e.field}") from None
     rc = m.region
     out = {
         "names": list(m.names),
@@ -455,7 +461,7 @@ def design(cfg, options: list, progress=None) -> dict:
         raise ConfigError(f"at most {LIMITS['design_samples']} in the designer, got {args.samples}", "--samples")
     if getattr(args, "rate", None) is not None and not args.rate <= LIMITS["rate_hz"]:
         raise ConfigError(f"at most {LIMITS['rate_hz']:g} in the designer, got {args.rate}", "--rate")
-    prob, res, cert, pareto, notes = design_cli.design_from_args(args, progress)
+    prob, res, cert, pareto, notes = design_cli.design_from_args(args, progress, LIMITS["map_trace_points"])
     return design_cli.to_json(prob, res, cert, pareto, notes)
 
 

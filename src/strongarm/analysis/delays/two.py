@@ -413,6 +413,7 @@ def two_delay_map(
     *,
     region: bool = True,
     columns: int = COLUMNS,
+    max_points: int = MAX_MAP_POINTS,
 ) -> TwoDelayMap:
     """Stability crossing curves of ``a0 + a1 e^{-s d1} + a2 e^{-s d2}`` in a box.
 
@@ -454,6 +455,11 @@ def two_delay_map(
         (:class:`~.region.RegionCounts`, the shading of the map).
     columns : int
         Columns of ``d1`` for ``region`` (the count is exact along each).
+    max_points : int
+        The most points (branches in the box x ``points_per_curve``, estimated from the crossing
+        set before any is traced) the map may trace; a larger box is refused
+        (:class:`~strongarm.errors.ModelError` on ``d1_max``).  Default :data:`MAX_MAP_POINTS`;
+        callers that answer while a person waits pass less (the designer).
 
     Raises
     ------
@@ -487,10 +493,10 @@ def two_delay_map(
     # the box holds about (w D1 / 2 pi)(w D2 / 2 pi) branches per interval: refuse a box so large
     # that tracing them would not finish (rather than run out of memory)
     branches = sum((wr * D1 / TWO_PI + 2) * (wr * D2 / TWO_PI + 2) for wl, wr in intervals if math.isfinite(wr))
-    if branches * ppc > MAX_MAP_POINTS:
+    if branches * ppc > max_points:
         raise ModelError(
             f"the box [0, {D1p:g}] x [0, {D2p:g}] s holds about {branches:.3g} crossing-curve branches "
-            f"({branches * ppc:.3g} points at {ppc} per curve, more than {MAX_MAP_POINTS:.0e}); shrink the box "
+            f"({branches * ppc:.3g} points at {ppc} per curve, more than {max_points:.3g}); shrink the box "
             "or the points per curve", "d1_max")
     curves: list[CrossingCurve] = []
     for wl, wr in intervals:
