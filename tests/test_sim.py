@@ -413,3 +413,20 @@ def test_a_known_stability_result_gives_the_run_the_reference_it_computes(name, 
     # it is what the reference comes from: another loop's result shows in the cross-check
     other = real(build_system(load_config("gadi2013", [("controller.KA", 60.0)])))
     assert R.simulate_config(cfg, stability=other).summary["rightmost_root"] != alone["rightmost_root"]
+
+
+@pytest.mark.parametrize("engine_name", ["python", "native"])
+def test_a_delay_longer_than_the_run_reads_the_history_and_never_overflows(engine_name):
+    """A reflex delay longer than the run: every tap lies before t = 0, so the delayed signal is its
+    first sample throughout, as with a delay just past the run's end.  A delay of 3e8 s once made
+    the delay buffer's size and offsets overflow (the C kernel wrote out of bounds and aborted)."""
+    h = parse_spec("smooth:to=0.5,t0=0.2,t1=1")
+    runs = {}
+    for d1 in (2.5, 3e8, 1e11):
+        cfg = load_example("gadi2013", sets=[f"human.d1={d1}", "human.d2=0.01"])
+        runs[d1] = simulate(build_sim_model(build_system(cfg)), h, duration=2.0, dt=1e-3, engine=engine_name)
+    for d1 in (3e8, 1e11):
+        for k in runs[2.5].signals:
+            assert _maxrel(runs[d1].signals[k], runs[2.5].signals[k]) < 1e-12, (d1, k)
+    moved = runs[2.5].signals["f_eh"]
+    assert np.ptp(moved) > 0  # the input reached the run: the comparison is not of two constants

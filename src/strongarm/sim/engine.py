@@ -475,7 +475,10 @@ def _prepare(pl, model, human, load, taus, steps, dt, ratio, record_every, x, xc
     dw = np.zeros((M, 3, nD, 4))
     Lbuf = 4
     if nD:
-        lag = taus / dt
+        # a delay longer than the run reads only the history before t = 0 (the first sample, as
+        # every tap before it is clamped there): taken as a delay of the run's length, the same
+        # values with a buffer and offsets the run's size (a delay of 1e9 s overflowed them)
+        lag = np.minimum(taus / dt, steps + 8.0)
         Lbuf = int(math.ceil(float(np.max(lag)))) + 6
         for st, c in enumerate((0.0, 0.5, 1.0)):
             p = c - lag
