@@ -630,3 +630,13 @@ def test_a_request_that_fails_before_its_verdicts_leaves_the_next_one_answered(g
     assert all(m["id"] == 1 and m.get("part") in ("delay", "simulation") for m in first[:-1]), first
     assert good["ok"] and good["id"] == 2 and "simulation" in good["parts"], good
     assert {m["id"] for m in late} == {3}
+
+
+def test_a_reflex_delays_error_is_on_its_slider_with_the_clis_text(gadi_client):
+    """The analyses name a human model's delay ``d1``; the CLI and the page name the config key
+    that sets it, ``human.d1``, so the message lands on that slider."""
+    text = cli_error("analyze", "gadi2013", "--set", "human.d1=1e9")
+    assert text.startswith("human.d1: ") and "implausibly long" in text
+    with gadi_client.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, {"id": 1, "op": "cheap", "params": {"human.d1": 1e9}})
+    assert r["ok"] is False and r["error"]["field"] == "human.d1" and r["error"]["text"] == text, r

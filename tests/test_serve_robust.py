@@ -215,7 +215,7 @@ def test_a_heavy_task_whose_process_dies_is_an_error_not_cancelled(tmp_path):
                                        ((0.2, 0.0), "map.d2_max")])
 def test_the_cost_of_a_map_box_is_bounded(tmp_path, box, field):
     """A box the page may ask for is checked, and one so large that its crossing curves would take
-    minutes (the library's own bound is 4e7 points) is refused by the designer's smaller bound
+    minutes (the library's own bound is 2e7 points) is refused by the designer's smaller bound
     before any curve is traced."""
     with TestClient(create_app("gadi2013", root=tmp_path)) as c, c.websocket_connect("/ws", headers=ORIGIN) as ws:
         t0 = time.perf_counter()

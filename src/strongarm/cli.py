@@ -525,7 +525,9 @@ def _main(argv) -> int:
         print(f"{e} (see strongarm --help)", file=sys.stderr)
         return 2
     except StrongarmError as e:
-        print(f"strongarm: error: {e}", file=sys.stderr)
+        cfg = getattr(args, "loaded_config", None) if args is not None else None
+        key = cfg.key_of(e.field) if cfg is not None else e.field
+        print(f"strongarm: error: {e if key == e.field else f'{key}: {e.message}'}", file=sys.stderr)
         return 2
     except (np.linalg.LinAlgError, OverflowError, FloatingPointError) as e:
         # extreme parameter values (e.g. --set human.E=1e300) overflow the numerics

@@ -220,6 +220,22 @@ class LoadedConfig:
         ]
         return label + (f" [{', '.join(extra)}]" if extra else "")
 
+    def key_of(self, field: str | None) -> str | None:
+        """The config key a model-level field of an error stands for: a human model's reflex delay
+        ``d1`` (how the analyses name it) is ``human.d1`` here, a quasi-polynomial's delay ``tau``
+        is ``quasipolynomial.delays.tau``; any other field is returned as it is."""
+        if not field or any(c in field for c in ".[- "):
+            return field
+        for table in ("human", "quasipolynomial.delays"):
+            path = f"{table}.{field}"
+            try:
+                v = get_path(self.raw, path)
+            except (ConfigError, KeyError, TypeError, IndexError):
+                continue
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                return path
+        return field
+
     def raw_value(self, path: str):
         """The value at a dotted config path (raises :class:`ConfigError` if unknown)."""
         return get_path(self.raw, path)

@@ -134,11 +134,13 @@ def _settle(future: asyncio.Future, value) -> None:
         future.set_result(value)
 
 
-def _error(e: Exception) -> dict:
-    if isinstance(e, StrongarmError):
-        return {"field": e.field, "message": e.message, "text": str(e)}
-    if isinstance(e, TaskError):
-        return {"field": e.field, "message": e.message, "text": str(e)}
+def _error(e: Exception, cfg=None) -> dict:
+    """The page's form of an error: its field (a model-level one, such as a reflex delay ``d1``,
+    as the config key of ``cfg`` that sets it: :meth:`~strongarm.config.LoadedConfig.key_of`, as
+    the CLI names it), message and the CLI's text."""
+    if isinstance(e, (StrongarmError, TaskError)):
+        key = cfg.key_of(e.field) if cfg is not None else e.field
+        return {"field": key, "message": e.message, "text": str(e) if key == e.field else f"{key}: {e.message}"}
     if isinstance(e, ValidationError):
         err = e.errors()[0]
         loc = [str(p) for p in err["loc"]]
@@ -464,7 +466,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                                 replies.popitem(last=False)
                 except Exception as e:  # noqa: BLE001 - every error goes to the page
                     failed.add(req.id)  # the last message of this request: no part of it follows
-                    await send({"id": req.id, "op": "cheap", "ok": False, "error": _error(e)})
+                    await send({"id": req.id, "op": "cheap", "ok": False, "error": _error(e, design.base)})
                 finally:
                     sent.pop(req.id, None)
                     if stability is not None:  # an error before the verdicts: the run computes its own
@@ -532,7 +534,7 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
             except Cancelled:
                 await send({"id": req.id, "op": req.op, "ok": False, "cancelled": True})
             except Exception as e:  # noqa: BLE001
-                await send({"id": req.id, "op": req.op, "ok": False, "error": _error(e)})
+                await send({"id": req.id, "op": req.op, "ok": False, "error": _error(e, design.base)})
 
         loop_task = asyncio.create_task(cheap_loop())
         try:
