@@ -155,3 +155,40 @@ def test_a_value_sent_later_reaches_its_own_task_only():
         assert runs == [want, want]
     finally:
         bg.close()
+
+
+def test_an_abandoned_side_task_keeps_its_process_and_the_next_task_gets_its_own_parts():
+    """A request abandoned mid-run (a newer one, a closed page) leaves the side process running: the
+    next task is answered by the same process (no restart, tens of ms), with its own parts only,
+    also when the abandoned task was still waiting for a value sent later (it gets None and ends)."""
+    cfgs = [load_config("gadi2013", [("controller.KA", ka)]) for ka in (120.0, 60.0)]
+    want = [json.loads(encode(dict(panels.side_parts(c, ["simulation"]))["simulation"]))["simulation"] for c in cfgs]
+    assert want[0] != want[1]
+    bg = Background()
+    try:
+        bg.warm()
+        pid = bg.sim._proc.pid
+        runs = []
+
+        async def on_part(part, text):
+            runs.append(json.loads(text)["simulation"])
+
+        async def go():
+            loop = asyncio.get_running_loop()
+            never = loop.create_future()  # the abandoned task's value never comes
+            first = asyncio.create_task(bg.sim.run("side_parts", cfgs[0].source, None, list(cfgs[0].sets),
+                                                   {"parts": ["simulation"]}, on_part, later={"stability": never}))
+            await asyncio.sleep(0.005)
+            first.cancel()
+            with pytest.raises(asyncio.CancelledError):
+                await first
+            for c in cfgs[::-1]:  # the next tasks, in the same process
+                runs.clear()
+                await asyncio.wait_for(bg.sim.run("side_parts", c.source, None, list(c.sets),
+                                                  {"parts": ["simulation"]}, on_part), 120)
+                assert runs == [want[cfgs.index(c)]], c.sets
+
+        asyncio.run(go())
+        assert bg.sim._proc is not None and bg.sim._proc.pid == pid
+    finally:
+        bg.close()

@@ -117,6 +117,12 @@ def _name(name: str) -> None:
             f.write(name[:15])
 
 
+def _reap(p) -> None:
+    """Wait for a terminated child in a thread of its own (it ends in milliseconds, but an event
+    loop must not wait even that long, and a child is never left a zombie)."""
+    threading.Thread(target=p.join, args=(2.0,), daemon=True, name="reaper").start()
+
+
 #: A keyword argument of a side task whose value the server sends while the task runs (see
 #: :meth:`Side.run`): the task gets a callable that waits for it.
 LATER = "__later__"
@@ -215,7 +221,7 @@ class Side:
             self._proc = self._conn = None
         if p is not None:
             p.terminate()
-            p.join(1.0)
+            _reap(p)
         if c is not None:
             c.close()
 
@@ -237,12 +243,15 @@ class Side:
             tid = self._n
             conn = self._conn
             conn.send((tid, fn_name, source, variant, list(sets), dict(kwargs) | {k: LATER for k in later or {}}))
-            feeds = [asyncio.ensure_future(self._feed(conn, tid, k, v)) for k, v in (later or {}).items()]
+            feeds = {k: asyncio.ensure_future(self._feed(conn, tid, k, v)) for k, v in (later or {}).items()}
             try:
                 await self._read(loop, conn, tid, on_part)
             finally:
-                for f in feeds:
-                    f.cancel()
+                for k, f in feeds.items():
+                    if not f.done():  # abandoned before its value came: the task gets None, so it ends
+                        f.cancel()
+                        with contextlib.suppress(OSError, ValueError):
+                            conn.send((LATER, tid, k, None))
 
     async def _feed(self, conn, tid: int, key: str, awaitable):
         """Send task ``tid`` the value of ``key`` once ``awaitable`` has it."""
@@ -262,8 +271,10 @@ class Side:
                 self._kill()
                 raise TaskError(None, "internal error: the side process stopped") from None
             except asyncio.CancelledError:
-                # a thread still waits on the pipe: no later task may share it
-                self._kill()
+                # abandoned (a newer request, a closed page): the process goes on with this task, and
+                # the reader thread's pending read takes its next message, so the next task's reads
+                # queue behind it and skip the rest of this one by its number; restarting the
+                # process instead would cost the next request tens of ms
                 raise
             if msg[1] != tid:
                 continue  # the rest of an abandoned task
@@ -365,6 +376,11 @@ class Background:
                 c.close()
         return self._start_child()
 
+    def _after(self, p) -> None:
+        """After a task: wait for its child to end, then start a spare for the next one."""
+        p.join(0.5)
+        self._replenish()
+
     def cancel(self, slot: str) -> bool:
         """Stop the slot's running task; True if one was running."""
         with self._lock:
@@ -373,7 +389,7 @@ class Background:
                 self._stopped.add(p.pid)
         if p is not None and p.is_alive():
             p.terminate()
-            p.join(1.0)
+            _reap(p)  # off the event loop, which calls this
             return True
         return False
 
@@ -431,8 +447,7 @@ class Background:
                 if self._procs.get(slot) is p:
                     del self._procs[slot]
                 self._stopped.discard(p.pid)
-            p.join(0.5)
-            loop.run_in_executor(None, self._replenish)  # for the next task, off the event loop
+            loop.run_in_executor(None, self._after, p)  # off the event loop
         if msg[0] == "ok":
             return msg[1]
         raise TaskError(msg[1], msg[2])
