@@ -235,3 +235,32 @@ def test_a_design_delay_box_too_large_to_map_is_refused(tmp_path):
                      "options": ["--tune", "controller.KA=50:150", "--delay-box", "1e4,1e4", "--samples", "1"]})
     assert r["ok"] is False and r["error"]["field"] == "--delay-box", r
     assert f"{panels.LIMITS['map_trace_points']:.3g}" in r["error"]["message"], r
+
+
+def _ws_ok(client, base, origin, host=None) -> bool:
+    headers = {"origin": origin} | ({"host": host} if host else {})
+    try:
+        with client.websocket_connect(base.replace("http://", "ws://") + "/ws", headers=headers) as ws:
+            ws.send_json({"id": 1, "op": "cli", "params": {}})
+            ws.receive_json()
+        return True
+    except Exception:  # noqa: BLE001 - refused: closed before accept
+        return False
+
+
+@pytest.mark.parametrize("base,good,bad", [
+    # loopback on a port: its address and the loopback names; never another site's name (rebinding)
+    ("http://127.0.0.1:8765", [("http://127.0.0.1:8765", None), ("http://localhost:8765", "localhost:8765")],
+     [("http://127.0.0.1:8766", None), ("http://evil.example:8765", "evil.example:8765"),
+      ("http://127.0.0.1:8765", "evil.example:8765")]),
+    # port 80: a browser's origin has no port
+    ("http://127.0.0.1", [("http://127.0.0.1", None), ("http://localhost", "localhost")],
+     [("http://evil.example", "evil.example"), ("https://127.0.0.1", None)]),
+    # beyond loopback (--host): the page's origin is the host it was asked by
+    ("http://192.0.2.7:8765", [("http://192.0.2.7:8765", None), ("http://lab-pc.local:8765", "lab-pc.local:8765")],
+     [("http://evil.example:8765", "lab-pc.local:8765"), ("http://192.0.2.7:8766", None)]),
+])
+def test_the_websocket_takes_its_own_page_only_wherever_it_listens(tmp_path, base, good, bad):
+    with TestClient(create_app("kazerooni_part2", root=tmp_path), base_url=base) as c:
+        assert [_ws_ok(c, base, o, h) for o, h in good] == [True] * len(good)
+        assert [_ws_ok(c, base, o, h) for o, h in bad] == [False] * len(bad)

@@ -128,6 +128,17 @@ def _own_hosts(server) -> set | None:
     return {f"{h}:{port}" for h in names} | (names if port == 80 else set())
 
 
+def _page_hosts(server, host: str) -> set | None:
+    """The ``host[:port]`` names this server's own page may have, for a request that names
+    ``host`` as its Host; None when ``host`` is not this server (on loopback: a page of another
+    site whose name was made to resolve to 127.0.0.1, DNS rebinding).  Beyond loopback the name a
+    client uses cannot be known: the page's own origin is the host it was asked by."""
+    own = _own_hosts(server)
+    if own is None:
+        return {host, host.removesuffix(":80"), f"{host}:80"}
+    return own if host in own else None
+
+
 def _settle(future: asyncio.Future, value) -> None:
     """``future``'s result, unless it has one already."""
     if not future.done():
@@ -269,15 +280,12 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
         of another site whose name was made to resolve to 127.0.0.1, DNS rebinding, cannot read
         or save), and a request that changes something must come from the server's own page
         (Origin, when the browser sends one)."""
-        server = request.scope.get("server") or ("127.0.0.1", 80)
-        own = _own_hosts(server)
         host = request.headers.get("host", "")
-        if own is not None and host not in own:
+        own = _page_hosts(request.scope.get("server") or ("127.0.0.1", 80), host)
+        if own is None:
             return JSONResponse(status_code=403, content={"ok": False, "error": {
                 "field": "Host", "message": f"not this server ({host!r})", "text": f"Host: not this server ({host!r})"}})
         origin = request.headers.get("origin")
-        if own is None:  # beyond loopback: the page's own origin is the host it was asked by
-            own = {host, host.removesuffix(":80"), f"{host}:80"}
         if request.method not in ("GET", "HEAD") and origin is not None and origin.removeprefix("http://") not in own:
             return JSONResponse(status_code=403, content={"ok": False, "error": {
                 "field": "Origin", "message": f"not this server's page ({origin!r})",
@@ -347,13 +355,13 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
         return {"ok": True, "line": line}
 
     def _allowed(ws: WebSocket) -> bool:
+        """The socket's Host is this server and its Origin this server's page (as for HTTP: on
+        port 80 a browser's origin has no port; beyond loopback the page's origin is its Host)."""
         origin = ws.headers.get("origin")
-        if origin is None:
+        if origin is None or not origin.startswith("http://"):
             return False
-        server = ws.scope.get("server") or ("127.0.0.1", 80)
-        port = server[1]
-        hosts = {server[0], "127.0.0.1", "localhost", "[::1]"}
-        return origin in {f"http://{h}:{port}" for h in hosts}
+        own = _page_hosts(ws.scope.get("server") or ("127.0.0.1", 80), ws.headers.get("host", ""))
+        return own is not None and origin.removeprefix("http://") in own
 
     def _parts(req: Request, sets: list, delay, on_stability):
         """The cheap parts of ``req`` computed here (a generator: one ``next`` per part, run in a
