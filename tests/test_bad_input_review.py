@@ -70,6 +70,17 @@ def cli(capsys, *args):
         # a missing recording names the option that gave it, not an internal "csv"
         (("simulate", GADI, "--replay", "{tmp}/missing.csv"), "--replay", "CSV file not found"),
         (("simulate", GADI, "--input", "csv:file={tmp}/missing.csv,column=f_eh"), "--input", "CSV file not found"),
+        # found by a fuzzer of extreme values: runs too stiff to take (they allocated TiB), a model
+        # that is not finite, verdicts that contradict each other at absurd values (exit 1), a reflex
+        # delay named as the analyses name it
+        (("simulate", GADI, "--set", "human.J=1e-9"), "human.J", "stiff model: its fastest mode"),
+        (("simulate", GADI, "--set", "human.B=1e300"), "human.B", "more than the 1e+08 one run may take"),
+        (("simulate", str(EX / "kazerooni1990.toml"), "--set", "extender.loop.K_ad=1e9"), "extender.loop.K_ad",
+         "stiff model"),
+        (("simulate", str(EX / "kazerooni1990.toml"), "--set", "environment.C=1e-300"), "environment.C",
+         "not finite"),
+        (("analyze", P2, "--set", "compensator.tau=1e9"), "compensator.tau", "contradictory verdicts, none is reported"),
+        (("analyze", GADI, "--set", "human.d1=1e9"), "human.d1", "implausibly long for a reflex delay"),
     ],
 )
 def test_refused_with_status_2_and_one_line(capsys, tmp_path, args, field, text):
@@ -299,3 +310,18 @@ def test_an_unknown_initial_state_is_refused_by_every_integrator(part2):
     for method in ("rk4", "adaptive"):
         with pytest.raises(InputError, match=r"^initial: unknown initial state 'bogus'"):
             simulate(model, config_input(part2), duration=1.0, method=method, initial="bogus")
+
+
+def test_contradictory_verdicts_are_a_defect_unless_a_parameter_is_extreme(monkeypatch):
+    """No verdict is output either way; the error says whose it is: strongarm's (InternalError)
+    at ordinary values, the input's (AnalysisError naming the parameter) past EXTREME_DECADES."""
+    from strongarm.analysis import analyze, consistency
+    from strongarm.errors import AnalysisError, InternalError
+
+    monkeypatch.setattr(consistency, "contradictions", lambda a: ["a planted contradiction"])
+    with pytest.raises(InternalError, match="a planted contradiction"):
+        analyze(load_example("kazerooni_part2"), include_variants=False)
+    far = 10 ** (consistency.EXTREME_DECADES + 1)
+    with pytest.raises(AnalysisError, match="a planted contradiction") as e:
+        analyze(load_example("kazerooni_part2", sets=[f"compensator.tau={far}"]), include_variants=False)
+    assert e.value.field == "compensator.tau"

@@ -264,3 +264,14 @@ def test_the_websocket_takes_its_own_page_only_wherever_it_listens(tmp_path, bas
     with TestClient(create_app("kazerooni_part2", root=tmp_path), base_url=base) as c:
         assert [_ws_ok(c, base, o, h) for o, h in good] == [True] * len(good)
         assert [_ws_ok(c, base, o, h) for o, h in bad] == [False] * len(bad)
+
+
+def test_the_cost_of_a_stiff_run_is_bounded_by_its_internal_steps(tmp_path):
+    """A stiff model sub-steps RK4 (human.J = 1e-5: 418 steps per output step, 4.2e6 in all, which
+    the CLI runs): the designer refuses runs past its own bound on those steps, naming the
+    parameter, and its verdicts still come."""
+    with TestClient(create_app("gadi2013", root=tmp_path)) as c, c.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, {"id": 1, "op": "cheap", "params": {"human.J": 1e-5}})
+    assert r["ok"] and "simulation" not in r["data"] and "stable" in r["data"]["analysis"], r
+    err = r["data"]["simulation_error"]
+    assert err.startswith("human.J: stiff model") and f"{panels.LIMITS['sim_internal_steps']:.3g}" in err, err

@@ -78,5 +78,8 @@ class InternalError(RuntimeError):
     """Two results of one analysis contradict each other (e.g. a sufficient condition holds
     where the exact analysis finds an unstable root): a defect in strongarm, never the user's
     input, so it is not a :class:`StrongarmError`.  The CLI reports it in one line as an
-    internal error (exit status 1); no verdict of that analysis is output.
+    internal error (exit status 1); no verdict of that analysis is output.  (Where a parameter
+    lies many decades outside any physical range, the numerics are the likely cause, and the
+    analyses raise an :class:`AnalysisError` naming it instead:
+    :func:`strongarm.analysis.consistency.check_verdicts`.)
     """

@@ -187,5 +187,5 @@ def analyze(cfg, gain: str | None = None, include_variants: bool = True, rate_hz
         amplification_slope=slope,
         stable_intervals=ivs,
     )
-    check_verdicts(out)  # contradictory verdicts are a defect: raise InternalError, output none
+    check_verdicts(out, cfg)  # contradictory verdicts: none is output (a defect, or an extreme parameter)
     return out

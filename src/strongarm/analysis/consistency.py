@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 
-from ..errors import InternalError
+from ..errors import AnalysisError, InternalError
 
 __all__ = ["contradictions", "check_verdicts", "interval_inside"]
 
@@ -108,8 +108,27 @@ def contradictions(a) -> list[str]:
     return out
 
 
-def check_verdicts(a) -> None:
-    """Raise :class:`~strongarm.errors.InternalError` if the verdicts of ``a`` contradict each other."""
+#: A parameter more than this many decades from 1 (in the config's SI units) is called extreme
+#: when two verdicts contradict each other (the examples' parameters lie within 5).
+EXTREME_DECADES = 6.0
+
+
+def check_verdicts(a, cfg=None) -> None:
+    """Raise if the verdicts of ``a`` contradict each other: none of them is reported.
+
+    An :class:`~strongarm.errors.InternalError` (a defect of strongarm), unless ``cfg`` (the
+    config ``a`` is for) has a parameter more than :data:`EXTREME_DECADES` decades from 1: then
+    the likely cause is the numerics at that value, and the error is an
+    :class:`~strongarm.errors.AnalysisError` naming it (the input's to change)."""
     bad = contradictions(a)
-    if bad:
-        raise InternalError("contradictory verdicts, none is reported: " + "; ".join(bad))
+    if not bad:
+        return
+    text = "contradictory verdicts, none is reported: " + "; ".join(bad)
+    if cfg is not None:
+        from ..config import extreme_parameter
+
+        ext = extreme_parameter(cfg.model)
+        if ext is not None and abs(math.log10(abs(ext[1]))) > EXTREME_DECADES:
+            raise AnalysisError(f"{text}; the most extreme parameter is {ext[0]} = {ext[1]:g}, where the numerics "
+                                "may fail: is it in a physical range, in the config's units?", ext[0])
+    raise InternalError(text)

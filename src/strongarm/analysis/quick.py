@@ -120,7 +120,7 @@ def stages(cfg, rate_hz: float | None = None, delay=None, unequal: bool = True):
     if sampled_error is not None:
         notes.append(f"sampled-loop analysis not done: {sampled_error}")
     a = replace(a, notes=notes)
-    check_verdicts(a)
+    check_verdicts(a, cfg)
     yield "final", a
 
 

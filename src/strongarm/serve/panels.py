@@ -36,6 +36,7 @@ LIMITS = {
     "map_trace_points": 500_000,  # branches x points per curve of one two-delay map (about 2 s)
     "sim_duration_s": 60.0,
     "sim_steps": 200_000,
+    "sim_internal_steps": 2_000_000,  # RK4 steps of one run, a stiff model's sub-steps included
     "plot_points": 500,
     "rate_hz": 1e6,
     "design_samples": 64,
@@ -329,7 +330,7 @@ def simulation(cfg, duration: float | None = None, stability=None) -> dict:
     if dur / st["dt"] > LIMITS["sim_steps"]:
         raise ConfigError(f"{dur / st['dt']:.0f} steps is more than the designer runs "
                           f"({LIMITS['sim_steps']}); raise simulation.dt or shorten the run", "simulation.dt")
-    run = simulate_config(cfg, duration=duration, stability=stability)
+    run = simulate_config(cfg, duration=duration, stability=stability, max_steps=LIMITS["sim_internal_steps"])
     r = run.result
     sig = {k: v for k, v in r.signals.items() if np.ndim(v) == 1}
     inp = {k: v for k, v in r.inputs.items() if np.ndim(v) == 1}

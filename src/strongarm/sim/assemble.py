@@ -180,6 +180,9 @@ def _realize_row(name: str, terms: dict[str, TF], names: tuple) -> _Row:
         B = np.column_stack(bcols) if bcols else np.zeros((n, 0))
         C = np.zeros((1, n))
         C[0, 0] = 1.0
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+            raise ModelError("a realisation of the model is not finite (a parameter overflows its arithmetic)",
+                             "model")
         # balance the coordinates: states of similar size for RK4
         _, (sc, _) = matrix_balance(A, permute=False, separate=True)
         T = sc

@@ -269,6 +269,7 @@ def simulate(
     record_every: int = 1,
     engine: str = "auto",
     threads: int | None = None,
+    max_steps: int = MAX_STEPS,
 ) -> SimResult:
     """Run the model (see the module docstring).
 
@@ -298,6 +299,13 @@ def simulate(
         A ``model.digital`` that overrides :meth:`DiscreteController.step` (a controller
         in the loop, e.g. the C runtime through :mod:`strongarm.cosim`) always runs in the
         numpy loop, which calls ``step(x, m)`` exactly once per sample, in order.
+    max_steps : int
+        The most RK4 steps the run may take, the internal sub-steps of a stiff model included
+        (:data:`MAX_STEPS`; the designer passes fewer).  More is refused before anything is
+        allocated: an :class:`~strongarm.errors.InputError` on ``--duration`` when the output grid
+        alone has more, a :class:`~strongarm.errors.ModelError` on ``model`` when the stiffness does
+        (a parameter far out of its physical range; :func:`strongarm.sim.run.simulate_config`
+        names it).
     threads : int, optional
         Threads for the C kernel on a batch (default: one per core).
     """
@@ -329,9 +337,9 @@ def simulate(
         if abs(ratio - round(ratio)) > 1e-9 * ratio:
             raise InputError(f"Ts = {dig.Ts:g} s must be a whole multiple of dt = {dt:g} s", "--dt")
         ratio = int(round(ratio))
-    if duration / dt > MAX_STEPS:
+    if duration / dt > max_steps:
         raise InputError(
-            f"{duration / dt:.3g} steps of {dt:g} s: more than the {MAX_STEPS:.0e} one run may take (its time "
+            f"{duration / dt:.3g} steps of {dt:g} s: more than the {max_steps:.3g} one run may take (its time "
             f"grid alone would need {8 * duration / dt / 2**30:.3g} GiB); shorten the run or raise dt", "--duration")
     if method == "adaptive":
         if batch is not None or P.delayed:
@@ -349,7 +357,15 @@ def simulate(
     # stiff models: RK4 needs dt |lambda| well inside its stability region (2.78); sub-step
     # internally so that dt_int |lambda|max <= 0.5, and record on the requested grid
     lam = _fastest_mode(pl)
-    n_sub = max(1, int(math.ceil(lam * dt / 0.5))) if lam > 0 else 1
+    if not math.isfinite(lam):
+        raise ModelError("the model's state matrix is not finite (a parameter overflows its arithmetic)", "model")
+    need = max(1.0, lam * dt / 0.5)  # RK4 sub-steps per output step (a float: it may be huge)
+    if steps * need > max_steps:
+        raise ModelError(
+            f"stiff model: its fastest mode, {lam:.4g} rad/s, needs {math.ceil(need):.3g} RK4 steps per step of "
+            f"{dt:g} s, {steps * math.ceil(need):.3g} in all, more than the {max_steps:.3g} one run may take (such a "
+            "mode comes from a parameter far outside its physical range)", "model")
+    n_sub = math.ceil(need)
     dt_user = dt
     if n_sub > 1:
         dt = dt / n_sub
@@ -418,6 +434,8 @@ def _fastest_mode(pl) -> float:
     batch: the sub-steps it sets must keep the fastest sample inside RK4's stability region."""
     if not pl.Ax.size:
         return 0.0
+    if not np.all(np.isfinite(pl.Ax)):
+        return math.inf
     return float(np.max(np.abs(np.linalg.eigvals(pl.Ax))))
 
 

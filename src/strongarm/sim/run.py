@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, InputError
+from ..errors import ConfigError, InputError, ModelError
 from .engine import SimResult, simulate
 from .inputs import Signal, from_mapping, parse_spec
 from .model import Limits, SimModel, build_sim_model
@@ -94,6 +94,18 @@ def dividing_step(Ts: float, dt: float) -> float:
     return Ts / n
 
 
+def _blame(e: ModelError, cfg) -> ModelError:
+    """An error on the whole ``model`` (too stiff to run, not finite) named after the config's most
+    extreme parameter, the likely cause; any other error as it is."""
+    from ..config import extreme_parameter
+
+    ext = extreme_parameter(cfg.model) if e.field == "model" else None
+    if ext is None:
+        return e
+    return ModelError(f"{e.message}; the most extreme parameter is {ext[0]} = {ext[1]:g}: is it in a physical "
+                      "range, in the config's units?", ext[0])
+
+
 def simulate_config(
     cfg,
     duration: float | None = None,
@@ -107,6 +119,7 @@ def simulate_config(
     method: str | None = None,
     record_every: int = 1,
     stability=None,
+    max_steps: int | None = None,
 ) -> SimRun:
     """Simulate a loaded config; arguments override its ``[simulation]`` table.
 
@@ -115,6 +128,8 @@ def simulate_config(
     (:func:`reference`) is then taken from it instead of being computed again.  It must be the
     result for this very config.  It may also be a callable returning it (or None: computed here),
     called once the run is done (the designer's run process starts before the verdicts exist).
+    ``max_steps``: see :func:`strongarm.sim.engine.simulate` (None: its default); a model too
+    stiff for it is refused naming the config's most extreme parameter.
     """
     st = settings(cfg)
     duration_given = duration is not None
@@ -126,7 +141,10 @@ def simulate_config(
     from ..config import build_system
 
     system = build_system(cfg)
-    model = config_model(cfg, Ts, system=system, replay=replay is not None)
+    try:
+        model = config_model(cfg, Ts, system=system, replay=replay is not None)
+    except ModelError as e:
+        raise _blame(e, cfg) from None
     if replay is not None:
         if input_spec is not None:
             raise InputError("give either --input or --replay, not both", "--replay")
@@ -148,9 +166,11 @@ def simulate_config(
     load = config_load(cfg, load_spec)
     try:
         result = simulate(model, human, load, duration=duration, dt=dt, method=method, initial=st["initial"],
-                          record_every=record_every)
+                          record_every=record_every, **({} if max_steps is None else {"max_steps": int(max_steps)}))
     except InputError as e:
         raise _config_field(e, {"--duration": duration_given or replay is not None, "--dt": dt_given}) from None
+    except ModelError as e:
+        raise _blame(e, cfg) from None
     if callable(stability):
         stability = stability()
     ref, why = reference(system, model, st, stability)
