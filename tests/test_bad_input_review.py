@@ -81,6 +81,8 @@ def cli(capsys, *args):
          "not finite"),
         (("analyze", P2, "--set", "compensator.tau=1e9"), "compensator.tau", "contradictory verdicts, none is reported"),
         (("analyze", GADI, "--set", "human.d1=1e9"), "human.d1", "implausibly long for a reflex delay"),
+        (("delays", GADI, "--sweep", "controller.KA=50:200:1000000000", "-o", "{tmp}/s.csv"), "--sweep",
+         "more than the 100000 one sweep may take"),
     ],
 )
 def test_refused_with_status_2_and_one_line(capsys, tmp_path, args, field, text):

@@ -196,8 +196,13 @@ def delay_map(system, d1_max: float | None = None, d2_max: float | None = None, 
     return D.two_delay_map(q, names=tuple(names), d1_max=d1_max, d2_max=d2_max, points_per_curve=points, **cap)
 
 
+#: The most values one ``--sweep`` may take (each is a whole delay study, milliseconds to seconds).
+MAX_SWEEP_POINTS = 100_000
+
+
 def parse_sweep(text: str) -> tuple[str, np.ndarray]:
-    """``"controller.KA=50:200:151"`` -> ``("controller.KA", linspace(50, 200, 151))``."""
+    """``"controller.KA=50:200:151"`` -> ``("controller.KA", linspace(50, 200, 151))`` (N at most
+    :data:`MAX_SWEEP_POINTS`)."""
     if "=" not in text:
         raise ConfigError(f"expected KEY=LO:HI:N, got {text!r}", "--sweep")
     key, _, rng = text.partition("=")
@@ -210,6 +215,8 @@ def parse_sweep(text: str) -> tuple[str, np.ndarray]:
         raise ConfigError(f"LO:HI:N must be numbers (N an integer), got {rng!r}", "--sweep") from None
     if not (math.isfinite(lo) and math.isfinite(hi)) or n < 2 or not lo < hi:
         raise ConfigError("needs finite LO < HI and N >= 2", "--sweep")
+    if n > MAX_SWEEP_POINTS:
+        raise ConfigError(f"N = {n} values is more than the {MAX_SWEEP_POINTS} one sweep may take", "--sweep")
     return key.strip(), np.linspace(lo, hi, n)
 
 
