@@ -38,7 +38,7 @@ def test_a_delay_in_ms_is_refused_as_implausible_with_the_size_it_needs(tmp_path
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in err
     msg = lines[0]
-    assert msg.startswith("strongarm: error: d1: 30 s is implausibly long for a reflex delay")
+    assert msg.startswith("strongarm: error: human.d1: 30 s is implausibly long for a reflex delay")  # its config key
     assert "delays are in seconds" in msg and "0.03" in msg
     assert "raise max_size" not in msg
     need = int(msg.split("max_size=")[1].split(")")[0])

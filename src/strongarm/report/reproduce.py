@@ -591,16 +591,25 @@ starts small next to slower-decaying or other growing modes takes longer.  {lag_
 """
 
 
+#: Relative differences of a noise-free fit below this are round-off: printed as ``< 1e-09`` (their
+#: digits differed between two machines with other numpy and BLAS builds, 1.9e-12 against 5.3e-12).
+ROUNDOFF = 1e-9
+
+
 def identify_section(ctx: Context) -> str:
     """Part II App. A (and the arm parameters the seeds cite) fitted back by ``strongarm identify``."""
     from ..identify.reproduce import appendix_a_rows
 
     fits = appendix_a_rows()
-    rows = [[r.block, f"`{r.quantity}`", r.unit, g(r.printed, 6), g(r.identified, 6), f"{r.rel_error:.1e}",
+
+    def rel(e):  # below ROUNDOFF the digits are the machine's arithmetic (BLAS, numpy), not the fit's
+        return f"< {ROUNDOFF:.0e}" if e < ROUNDOFF else f"{e:.1e}"
+
+    rows = [[r.block, f"`{r.quantity}`", r.unit, g(r.printed, 6), g(r.identified, 6), rel(r.rel_error),
              r.source + (f"; {r.note}" if r.note else "")] for r in fits]
     worst = max(fits, key=lambda r: r.rel_error)
-    verdict = (f"every row comes back to the printed value (largest relative difference {worst.rel_error:.1e}, "
-               f"`{worst.quantity}`)" if worst.rel_error < 1e-6 else
+    verdict = (f"every row comes back to the printed value (largest relative difference {rel(worst.rel_error)}"
+               + ("" if worst.rel_error < ROUNDOFF else f", `{worst.quantity}`") + ")" if worst.rel_error < 1e-6 else
                f"`{worst.quantity}` comes back {worst.rel_error:.1e} away from the printed value")
     return f"""## Identification: the printed models fitted back
 
