@@ -81,6 +81,13 @@ def cli(capsys, *args):
          "not finite"),
         (("analyze", P2, "--set", "compensator.tau=1e9"), "compensator.tau", "contradictory verdicts, none is reported"),
         (("analyze", GADI, "--set", "human.d1=1e9"), "human.d1", "implausibly long for a reflex delay"),
+        (("simulate", GADI, "--Ts", "4294967.296"), "--Ts", "longer than the run"),  # 2^32 steps: SIGFPE once
+        (("simulate", GADI, "--set", "simulation.Ts=1e300"), "simulation.Ts", "longer than the run"),
+        (("simulate", P2, "--Ts", "1e300"), "--Ts", "longer than the run"),  # blamed beta_e (its discretisation)
+        # argparse's own refusals: the same form as every error, naming the option
+        (("delays", GADI, "--map", "--points", "1.5", "-o", "{tmp}/m.csv"), "--points", "invalid int value: '1.5'"),
+        (("plot", P2, "--what", "bode", "-o", "{tmp}/p.png"), "--what", "see strongarm plot --help"),
+        (("analyze", P2, "--frob"), None, "unrecognized arguments: --frob"),
         (("delays", GADI, "--sweep", "controller.KA=50:200:1000000000", "-o", "{tmp}/s.csv"), "--sweep",
          "more than the 100000 one sweep may take"),
     ],
@@ -92,6 +99,7 @@ def test_refused_with_status_2_and_one_line(capsys, tmp_path, args, field, text)
     lines = err.strip().splitlines()
     assert len(lines) == 1, err
     assert text in lines[0]
+    assert lines[0].startswith("strongarm: error: ")
     if field is not None:
         assert lines[0].startswith(f"strongarm: error: {field}: ")
     assert not list(tmp_path.iterdir())  # nothing written
@@ -327,3 +335,17 @@ def test_contradictory_verdicts_are_a_defect_unless_a_parameter_is_extreme(monke
     with pytest.raises(AnalysisError, match="a planted contradiction") as e:
         analyze(load_example("kazerooni_part2", sets=[f"compensator.tau={far}"]), include_variants=False)
     assert e.value.field == "compensator.tau"
+
+
+def test_the_native_kernel_is_never_passed_a_size_that_wraps_or_a_zero_divisor():
+    import collections
+
+    from strongarm.errors import InternalError
+    from strongarm.native import available
+    from strongarm.sim.native import run_native
+
+    if not available():
+        pytest.skip("the native kernel is not built")
+    for k, v in (("ratio", 0), ("steps", 2**32), ("Lbuf", 0)):
+        with pytest.raises(InternalError, match=k):
+            run_native(collections.defaultdict(lambda: 1, {k: v}), 1, 1e-3)

@@ -522,7 +522,7 @@ def _main(argv) -> int:
         with _options({"delays": _DELAY_OPTIONS, "simulate": _SIM_OPTIONS}.get(args.command, {})):
             return handler(args)
     except _UsageError as e:
-        print(f"{e} (see strongarm --help)", file=sys.stderr)
+        print(f"strongarm: error: {e} (see {e.prog} --help)", file=sys.stderr)
         return 2
     except StrongarmError as e:
         cfg = getattr(args, "loaded_config", None) if args is not None else None

@@ -17,11 +17,21 @@ class Parser(argparse.ArgumentParser):
     """argparse with one-line errors and exit status 2."""
 
     def error(self, message):  # noqa: D401
-        raise UsageError(f"{self.prog}: {message}")
+        field, text = None, message
+        if message.startswith("argument ") and ": " in message:  # "argument -o/--output: invalid ..."
+            name, text = message[len("argument "):].split(": ", 1)
+            field = name.split("/")[-1]
+        raise UsageError(text, field, self.prog)
 
 
 class UsageError(Exception):
-    """A command line argparse refuses (the CLI prints it in one line and exits 2)."""
+    """A command line argparse refuses: ``message``, the option it is about (``field``, None when
+    it is about the whole line) and the command (``prog``).  The CLI prints it as every error,
+    ``strongarm: error: FIELD: MESSAGE``, in one line, with where the help is, and exits 2."""
+
+    def __init__(self, message: str, field: str | None = None, prog: str = "strongarm"):
+        self.message, self.field, self.prog = message, field, prog
+        super().__init__(f"{field}: {message}" if field else message)
 
 
 def output_path(path: str, force: bool, what: str = "-o") -> Path:

@@ -455,7 +455,7 @@ def design(cfg, options: list, progress=None) -> dict:
         args = parser.parse_args(["design", cfg.source, *(["--variant", cfg.variant] if cfg.variant else []),
                                   *sets, *opts, "--scheduler", "serial", "--json"])
     except _UsageError as e:
-        raise ConfigError(str(e).removeprefix("strongarm design: "), "design") from None
+        raise ConfigError(e.message, e.field or "design") from None
     # serially: the design already runs in the server's background (daemonic) process, which may
     # start no pool of its own, and the page's cores are the user's
     if args.samples > LIMITS["design_samples"]:

@@ -16,7 +16,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from ..errors import ModelError
+from ..errors import InternalError, ModelError
 from ..native import library
 
 __all__ = ["run_native"]
@@ -92,7 +92,12 @@ def run_native(prob: dict, N: int, dt: float, threads: int | None = None, kernel
     P = _Problem()
     for k in ("N", "n", "nS", "nD", "nK", "nc", "nm", "nd", "nrec", "has_nl", "has_u", "cont_ctrl", "digital",
               "comp_delay", "steps", "ratio", "record_every", "Lbuf", "nl_kind", "iy", "iv", "limits_active", "T_out"):
-        setattr(P, k, int(prob[k]))
+        v = int(prob[k])
+        # the kernel's sizes and divisors are C ints: a value that would wrap is a defect of the
+        # caller's checks (a wrapped ratio once made it divide by zero), never passed on
+        if not -2**31 <= v < 2**31 or (k in ("ratio", "record_every", "Lbuf") and v < 1):
+            raise InternalError(f"the native kernel cannot take {k} = {v}")
+        setattr(P, k, v)
     for k in ("s_Lx", "s_Ld", "s_LrK", "s_Lrnl", "s_Lru", "s_Ax", "s_Bd", "s_BrK", "s_Brnl", "s_Bru", "s_delay"):
         setattr(P, k, int(prob[k]))
     for k in ("nl_p0", "nl_p1", "nl_p2", "lo", "hi", "rate"):

@@ -136,7 +136,11 @@ def simulate_config(
     dt_given = dt is not None
     duration = st["duration"] if duration is None else _number(duration, "--duration")
     dt = st["dt"] if dt is None else _number(dt, "--dt")
+    Ts_given = Ts is not None
     Ts = st["Ts"] if Ts is None else (None if _number(Ts, "--Ts") == 0 else float(Ts))
+    if Ts is not None and replay is None and Ts > duration:  # before the controller is discretised at it
+        raise _config_field(InputError(f"the controller's sample time Ts = {Ts:g} s is longer than the run "
+                                       f"({duration:g} s): it would never update", "--Ts"), {"--Ts": Ts_given})
     method = method or st["method"]
     from ..config import build_system
 
@@ -168,7 +172,8 @@ def simulate_config(
         result = simulate(model, human, load, duration=duration, dt=dt, method=method, initial=st["initial"],
                           record_every=record_every, **({} if max_steps is None else {"max_steps": int(max_steps)}))
     except InputError as e:
-        raise _config_field(e, {"--duration": duration_given or replay is not None, "--dt": dt_given}) from None
+        raise _config_field(e, {"--duration": duration_given or replay is not None, "--dt": dt_given,
+                                "--Ts": Ts_given}) from None
     except ModelError as e:
         raise _blame(e, cfg) from None
     if callable(stability):
