@@ -31,7 +31,7 @@ def cli(capsys, *args):
         (("analyze", P2, "--gain", "title"), "title", "not a scalar number"),
         (("analyze", P2, "--gain", "human"), "human", "not a scalar number"),
         (("plot", P2, "--what", "rootlocus", "--gain", "title", "-o", "{tmp}/r.png"), "title", "not a scalar"),
-        (("simulate", GADI, "--duration", "1e7"), "--duration", "more than the 1e+08"),
+        (("simulate", GADI, "--duration", "1e7"), "--duration", "more than the 2e+07"),
         (("simulate", GADI, "--samples", "3", "--spread", "device.M=5%", "--seed", "-1"), "--seed", "non-negative"),
         (("simulate", GADI, "--samples", "3", "--spread", "device.M=5%", "--spread", "device.M=9%"),
          "--spread device.M", "more than once"),
@@ -74,13 +74,16 @@ def cli(capsys, *args):
         # that is not finite, verdicts that contradict each other at absurd values (exit 1), a reflex
         # delay named as the analyses name it
         (("simulate", GADI, "--set", "human.J=1e-9"), "human.J", "stiff model: its fastest mode"),
-        (("simulate", GADI, "--set", "human.B=1e300"), "human.B", "more than the 1e+08 one run may take"),
+        (("simulate", GADI, "--set", "human.B=1e300"), "human.B", "more than the 2e+07 one run may take"),
         (("simulate", str(EX / "kazerooni1990.toml"), "--set", "extender.loop.K_ad=1e9"), "extender.loop.K_ad",
          "stiff model"),
         (("simulate", str(EX / "kazerooni1990.toml"), "--set", "environment.C=1e-300"), "environment.C",
          "not finite"),
         (("analyze", P2, "--set", "compensator.tau=1e9"), "compensator.tau", "contradictory verdicts, none is reported"),
         (("analyze", GADI, "--set", "human.d1=1e9"), "human.d1", "implausibly long for a reflex delay"),
+        (("simulate", GADI, "--duration", "99999"), "--duration", "more than the 2e+07"),  # once out of memory
+        (("simulate", GADI, "--method", "adaptive", "--set", "human.J=1e-9"), "--method", "use --method rk4"),  # hung
+        (("simulate", GADI, "--method", "adaptive", "--duration", "2000"), "--duration", "the adaptive integrator"),
         (("simulate", GADI, "--Ts", "4294967.296"), "--Ts", "longer than the run"),  # 2^32 steps: SIGFPE once
         (("simulate", GADI, "--set", "simulation.Ts=1e300"), "simulation.Ts", "longer than the run"),
         (("simulate", P2, "--Ts", "1e300"), "--Ts", "longer than the run"),  # blamed beta_e (its discretisation)
@@ -349,3 +352,17 @@ def test_the_native_kernel_is_never_passed_a_size_that_wraps_or_a_zero_divisor()
     for k, v in (("ratio", 0), ("steps", 2**32), ("Lbuf", 0)):
         with pytest.raises(InternalError, match=k):
             run_native(collections.defaultdict(lambda: 1, {k: v}), 1, 1e-3)
+
+
+def test_the_adaptive_integrator_stops_at_its_evaluation_budget(monkeypatch):
+    from strongarm.errors import ModelError
+    from strongarm.sim import engine
+    from strongarm.sim.run import simulate_config
+
+    cfg = load_example("kazerooni_part2")
+    ok = simulate_config(cfg, method="adaptive", duration=1.0)
+    assert ok.result.method == "adaptive"
+    monkeypatch.setattr(engine, "MAX_ADAPTIVE_EVALUATIONS", 200)
+    with pytest.raises(ModelError, match="evaluated the model 2e\\+02 times") as e:
+        simulate_config(cfg, method="adaptive", duration=1.0)
+    assert e.value.field == "--method"

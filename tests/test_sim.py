@@ -430,3 +430,25 @@ def test_a_delay_longer_than_the_run_reads_the_history_and_never_overflows(engin
             assert _maxrel(runs[d1].signals[k], runs[2.5].signals[k]) < 1e-12, (d1, k)
     moved = runs[2.5].signals["f_eh"]
     assert np.ptp(moved) > 0  # the input reached the run: the comparison is not of two constants
+
+
+def test_pulses_are_their_sum_and_cost_nothing_per_pulse():
+    """A pulse train is the sum of its smoothed pulses (summed here one by one, off the pulse edges,
+    where a sum of rounded edge times can double a value); evaluating it touches only the pulse
+    each time falls in, so a count of 1e8 is the same signal as a count of 60 over 50 s."""
+    from strongarm.sim.inputs import _smooth_step
+
+    for spec in ["pulses:amp=10,t0=0.5,width=2,period=4,count=3,rise=0.2", "pulses:amp=1,t0=0,width=0.1,period=1,count=50",
+                 "pulses:amp=3,t0=1,width=5,period=1,count=1,rise=0.5",
+                 "pulses:amp=1,t0=0,width=0.3,period=0.5,count=7,rise=0.2"]:
+        sig = parse_spec(spec)
+        p = sig.params
+        t = np.linspace(-1.0, 60.0, 20011)
+        for k in range(sig.max_derivative() + 1):
+            ref = sum(_smooth_step(t, p["t0"] + i * p["period"], p["rise"], k)
+                      - _smooth_step(t, p["t0"] + i * p["period"] + p["width"], p["rise"], k) for i in range(p["count"]))
+            assert np.array_equal(sig(t, k), p["amp"] * ref), (spec, k)
+    t = np.linspace(0.0, 50.0, 5001)
+    many = parse_spec("pulses:amp=1,t0=0.05,width=0.1,period=1,count=100000000,rise=0.02")
+    few = parse_spec("pulses:amp=1,t0=0.05,width=0.1,period=1,count=60,rise=0.02")
+    assert np.array_equal(many(t), few(t)) and np.array_equal(many(t, 1), few(t, 1)) and np.ptp(many(t)) == 1.0

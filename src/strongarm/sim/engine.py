@@ -251,10 +251,13 @@ def _equilibrium(pl: _Plant, Rk0: np.ndarray, digital):
     return equilibrium(pl, Rk0, digital, target)
 
 
-#: Largest number of output steps in one run (its time grid is 8 bytes a step).
-MAX_STEPS = 100_000_000
+#: Largest number of RK4 steps in one run, a stiff model's sub-steps included.  A run holds about
+#: 170 bytes a step (its half-step input grid, the tables of the loop, the recorded signals; peak
+#: RSS of `strongarm simulate gadi2013 --duration 1000`, 1e6 steps: 265 MB against 95 MB for 1e4):
+#: 2e7 steps are about 3.4 GB (1e8 ran out of 8 GB).
+MAX_STEPS = 20_000_000
 #: Largest number of recorded samples per signal over all the runs of a batch.
-MAX_RECORDED = 100_000_000
+MAX_RECORDED = 20_000_000
 
 
 def simulate(
@@ -638,11 +641,34 @@ def _loop_python(prob: dict, pl: _Plant, dt: float) -> None:
             xc = xc + (dt / 6.0) * (kc1 + 2 * kc2 + 2 * kc3 + kc4)
 
 
+#: The adaptive integrator's bounds: output points, and evaluations of the model (about 30 us each
+#: in Python: a minute).  An explicit method on a stiff model would need far more: refused, naming rk4.
+MAX_ADAPTIVE_POINTS = 1_000_000
+MAX_ADAPTIVE_EVALUATIONS = 1_000_000
+
+
+class _Budget(Exception):
+    pass
+
+
 def _simulate_adaptive(model, human, load, duration, dt, initial) -> SimResult:
-    """One delay-free run by scipy's DOP853 (rtol 1e-9), restarted at every controller sample."""
+    """One delay-free run by scipy's DOP853 (rtol 1e-9), restarted at every controller sample;
+    at most :data:`MAX_ADAPTIVE_POINTS` output points and :data:`MAX_ADAPTIVE_EVALUATIONS`
+    evaluations of the model."""
     from scipy.integrate import solve_ivp
 
+    if duration / dt > MAX_ADAPTIVE_POINTS:
+        raise InputError(f"{duration / dt:.3g} output steps of {dt:g} s: more than the {MAX_ADAPTIVE_POINTS:.0e} the "
+                         "adaptive integrator records (rk4 takes more); shorten the run or raise dt", "--duration")
     pl = _Plant(model, human, load, None)
+    lam = _fastest_mode(pl)
+    # an explicit method's steps are bounded by its stability region (|h lambda| <= about 6 for
+    # DOP853, 12 evaluations a step): at least 2 lambda T evaluations, whatever the tolerance
+    if 2.0 * lam * duration > MAX_ADAPTIVE_EVALUATIONS:
+        raise ModelError(
+            f"stiff model for the adaptive integrator: its fastest mode, {lam:.4g} rad/s, needs at least "
+            f"{2.0 * lam * duration:.2g} evaluations of the model over {duration:g} s, more than its "
+            f"{MAX_ADAPTIVE_EVALUATIONS:.0e}; use --method rk4, which sub-steps it", "--method")
     dig = model.digital
     Rk0 = pl.known_inputs(0.0)
     u = np.zeros((1, 1)) if pl.i_u else None
@@ -663,7 +689,12 @@ def _simulate_adaptive(model, human, load, duration, dt, initial) -> SimResult:
         v = pl.known_inputs(t)
         return v[None, :] if v.size else None
 
+    calls = [0]
+
     def f(t, zz, u_held):
+        calls[0] += 1
+        if calls[0] > MAX_ADAPTIVE_EVALUATIONS:
+            raise _Budget
         _, xd, xcd, _ = pl.evaluate(zz[None, :n], zz[None, n:], None, rk(t), u_held)
         return np.concatenate([xd[0], xcd[0]]) if nc else xd[0]
 
@@ -688,8 +719,14 @@ def _simulate_adaptive(model, human, load, duration, dt, initial) -> SimResult:
                 u = ucmd
             u_prev = u
         mask = (t_grid >= a - 1e-12) & (t_grid <= b + 1e-12)
-        sol = solve_ivp(f, (a, b), z, method="DOP853", t_eval=t_grid[mask], rtol=1e-9,
-                        atol=1e-12 * max(scale, 1.0), args=(u,))
+        try:
+            sol = solve_ivp(f, (a, b), z, method="DOP853", t_eval=t_grid[mask], rtol=1e-9,
+                            atol=1e-12 * max(scale, 1.0), args=(u,))
+        except _Budget:
+            raise ModelError(
+                f"the adaptive integrator evaluated the model {MAX_ADAPTIVE_EVALUATIONS:.0e} times by t = {a:.4g} s of "
+                f"{duration:g} s (fastest mode {lam:.4g} rad/s: an explicit method on a stiff model); use --method rk4, "
+                "which sub-steps it", "--method") from None
         if not sol.success:
             raise ModelError(f"the adaptive integrator failed: {sol.message}", "method")
         Z[mask] = sol.y.T

@@ -117,10 +117,15 @@ class Signal:
         if kind == "step":
             return p["amp"] * _smooth_step(t, p["t0"], p["rise"], k)
         if kind == "pulses":
-            out = np.zeros_like(t)
-            for i in range(int(p["count"])):
-                a = p["t0"] + i * p["period"]
-                out = out + _smooth_step(t, a, p["rise"], k) - _smooth_step(t, a + p["width"], p["rise"], k)
+            # pulses never overlap (width + rise <= period): at each t only the pulse it falls in and
+            # the one before (against rounding of the index) can differ from 0, so those two are
+            # summed, not all `count` of them (a count of 1e8 took minutes)
+            n, T, out = int(p["count"]), p["period"], np.zeros_like(t)
+            here = np.floor((t - p["t0"]) / T) if n > 1 else np.zeros_like(t)
+            for j in (here - 1, here):
+                a = p["t0"] + np.clip(j, 0, n - 1) * T
+                one = _smooth_step(t, a, p["rise"], k) - _smooth_step(t, a + p["width"], p["rise"], k)
+                out = out + np.where((j >= 0) & (j < n), one, 0.0)
             return p["amp"] * out
         if kind == "ramp":
             t0, t1 = p["t0"], p["t1"]
