@@ -82,6 +82,7 @@ def cli(capsys, *args):
         (("analyze", P2, "--set", "compensator.tau=1e9"), "compensator.tau", "contradictory verdicts, none is reported"),
         (("analyze", GADI, "--set", "human.d1=1e9"), "human.d1", "implausibly long for a reflex delay"),
         (("simulate", GADI, "--duration", "99999"), "--duration", "more than the 2e+07"),  # once out of memory
+        (("analyze", GADI, "--set", "human.J=1e-9"), "delays", "crossing frequencies up to"),  # blamed horizon_s
         (("simulate", GADI, "--method", "adaptive", "--set", "human.J=1e-9"), "--method", "use --method rk4"),  # hung
         (("simulate", GADI, "--method", "adaptive", "--duration", "2000"), "--duration", "the adaptive integrator"),
         (("simulate", GADI, "--Ts", "4294967.296"), "--Ts", "longer than the run"),  # 2^32 steps: SIGFPE once

@@ -511,7 +511,16 @@ def single_delay(
     crossings, freqs = _crossings(sc)
     single_qp = _LazySingle(terms)  # for spectral fallbacks
     Hs, complete = _horizon(sc, crossings, n0, horizon_s, rho, notes)
-    switches, changes = _switches(sc, crossings, Hs, rho, n0, single_qp, max_switches, notes)
+    try:
+        switches, changes = _switches(sc, crossings, Hs, rho, n0, single_qp, max_switches, notes)
+    except AnalysisError as e:
+        if horizon_s is not None:
+            raise
+        # the horizon was not the caller's: say what made it hold so many switches
+        w = max((c[0] for c in crossings), default=0.0) * rho
+        raise AnalysisError(
+            f"more than {max_switches} stability switches up to the delay {Hs / rho:.4g} s the study needs (crossing "
+            f"frequencies up to {w:.4g} rad/s: a parameter far outside its physical range?)", "delays") from e
     counts = _interval_counts(changes, n0, Hs, bool(crossings), zero_pinned)
 
     stable_possible = not persistent and not zero_pinned
