@@ -83,6 +83,12 @@ def cli(capsys, *args):
         (("analyze", GADI, "--set", "human.d1=1e9"), "human.d1", "implausibly long for a reflex delay"),
         (("simulate", GADI, "--duration", "99999"), "--duration", "more than the 2e+07"),  # once out of memory
         (("analyze", GADI, "--set", "human.J=1e-9"), "delays", "crossing frequencies up to"),  # blamed horizon_s
+        # design: bounds on what one run may ask for (these ran for minutes or exited 1)
+        (("design", GADI, "--tune", "controller.KA=1:200", "--delay-box", "10,10"), "--delay-box", "more than 3e+05"),
+        (("design", GADI, "--tune", "controller.KA=1:200", "--seed", "4294967296"), "--seed", "2^32 - 1"),
+        (("design", GADI, "--tune", "controller.KA=1:200", "--samples", "10000000"), "--samples", "from 1 to 100000"),
+        (("design", GADI, "--tune", "controller.KA=1:200", "--delay-margin", "0.05", "--pareto", "100000"), "--pareto",
+         "at most 200"),
         (("simulate", GADI, "--method", "adaptive", "--set", "human.J=1e-9"), "--method", "use --method rk4"),  # hung
         (("simulate", GADI, "--method", "adaptive", "--duration", "2000"), "--duration", "the adaptive integrator"),
         (("simulate", GADI, "--Ts", "4294967.296"), "--Ts", "longer than the run"),  # 2^32 steps: SIGFPE once
@@ -367,3 +373,10 @@ def test_the_adaptive_integrator_stops_at_its_evaluation_budget(monkeypatch):
     with pytest.raises(ModelError, match="evaluated the model 2e\\+02 times") as e:
         simulate_config(cfg, method="adaptive", duration=1.0)
     assert e.value.field == "--method"
+
+
+def test_a_people_table_that_is_not_text_is_refused(capsys, tmp_path):
+    path = tmp_path / "bin.csv"
+    path.write_bytes(b"\xff\xfe\x00human.K\n\x00\x01")
+    code, out, err = cli(capsys, "design", GADI, "--tune", "controller.KA=1:200", "--people", str(path))
+    assert code == 2 and err.strip() == f"strongarm: error: --people: {path} is not a UTF-8 text CSV", err

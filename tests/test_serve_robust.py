@@ -233,8 +233,10 @@ def test_a_design_delay_box_too_large_to_map_is_refused(tmp_path):
     with TestClient(create_app("gadi2013", root=tmp_path)) as c, c.websocket_connect("/ws", headers=ORIGIN) as ws:
         r = ask(ws, {"id": 5, "op": "design", "params": {},
                      "options": ["--tune", "controller.KA=50:150", "--delay-box", "1e4,1e4", "--samples", "1"]})
+    from strongarm.design.cli import MAP_POINTS
+
     assert r["ok"] is False and r["error"]["field"] == "--delay-box", r
-    assert f"{panels.LIMITS['map_trace_points']:.3g}" in r["error"]["message"], r
+    assert f"{min(panels.LIMITS['map_trace_points'], MAP_POINTS):.3g}" in r["error"]["message"], r
 
 
 def _ws_ok(client, base, origin, host=None) -> bool:

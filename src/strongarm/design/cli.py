@@ -70,10 +70,18 @@ def _num(v, field: str, positive: bool = True) -> float:
     return float(v)
 
 
+#: The most people one re-verification simulates, and points one Pareto front searches.
+MAX_SAMPLES = 100_000
+MAX_FRONT = 200
+#: The most points one two-delay map of ``--delay-box`` may trace (about 1 s; a design traces one
+#: per evaluation): a box whose map would hold more is refused before the search.
+MAP_POINTS = 300_000
+
+
 def design_from_args(args, progress=None, map_points: int | None = None):
     """Parse and check a request, search, certify: ``(problem, result, certificate, pareto, notes)``.
-    ``map_points``: the most points one two-delay map of ``--delay-box`` may trace (None: the
-    map's own bound; the designer passes its smaller one)."""
+    ``map_points``: the most points one two-delay map of ``--delay-box`` may trace (None:
+    :data:`MAP_POINTS`; the designer passes its smaller one)."""
     from ..config import load_config
     from .builder import Builder
     from .certificate import certify
@@ -85,10 +93,13 @@ def design_from_args(args, progress=None, map_points: int | None = None):
 
     if not args.tune:
         raise ConfigError("give at least one design variable, e.g. --tune compensator.Kh=1:200", "--tune")
-    if isinstance(args.seed, bool) or args.seed < 0:
-        raise ConfigError(f"must be a non-negative integer, got {args.seed}", "--seed")
-    if args.samples < 1:
-        raise ConfigError(f"must be a positive integer, got {args.samples}", "--samples")
+    if isinstance(args.seed, bool) or not 0 <= args.seed < 2**32:
+        raise ConfigError(f"must be an integer from 0 to 2^32 - 1, got {args.seed}", "--seed")
+    if not 1 <= args.samples <= MAX_SAMPLES:
+        raise ConfigError(f"must be an integer from 1 to {MAX_SAMPLES}, got {args.samples}", "--samples")
+    for opt, n in (("--pareto", args.pareto), ("--pareto-spread", args.pareto_spread)):
+        if n is not None and n > MAX_FRONT:
+            raise ConfigError(f"at most {MAX_FRONT} points (each is a whole search), got {n}", opt)
     _num(args.abscissa, "--abscissa", positive=False)
     if args.compute_delay and args.rate is None:
         raise ConfigError("needs --rate HZ", "--compute-delay")
@@ -132,7 +143,7 @@ def design_from_args(args, progress=None, map_points: int | None = None):
             D1, D2 = (float(x) for x in parts)
         except ValueError:
             raise ConfigError(f"expected D1,D2 in seconds, got {args.delay_box!r}", "--delay-box") from None
-        reqs.append(DelayBox(b, D1=_num(D1, "--delay-box"), D2=_num(D2, "--delay-box"), max_points=map_points))
+        reqs.append(DelayBox(b, D1=_num(D1, "--delay-box"), D2=_num(D2, "--delay-box"), max_points=map_points or MAP_POINTS))
     if args.rate is not None:
         sm = cfg.model.simulation
         reqs.append(Sampled(b, rate_hz=_num(args.rate, "--rate"), discretization=args.discretization or sm.discretization,

@@ -98,6 +98,8 @@ def load_people(path, cfg, option: str = "--people") -> list[dict]:
         text = p.read_text()
     except FileNotFoundError:
         raise ConfigError(f"file not found: {p}", option) from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{p} is not a UTF-8 text CSV", option) from None
     except OSError as e:
         raise ConfigError(f"cannot read {p}: {e.strerror}", option) from None
     rows = list(csv.reader(text.splitlines()))

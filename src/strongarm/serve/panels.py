@@ -462,7 +462,8 @@ def design(cfg, options: list, progress=None) -> dict:
         raise ConfigError(f"at most {LIMITS['design_samples']} in the designer, got {args.samples}", "--samples")
     if getattr(args, "rate", None) is not None and not args.rate <= LIMITS["rate_hz"]:
         raise ConfigError(f"at most {LIMITS['rate_hz']:g} in the designer, got {args.rate}", "--rate")
-    prob, res, cert, pareto, notes = design_cli.design_from_args(args, progress, LIMITS["map_trace_points"])
+    prob, res, cert, pareto, notes = design_cli.design_from_args(
+        args, progress, min(LIMITS["map_trace_points"], design_cli.MAP_POINTS))
     return design_cli.to_json(prob, res, cert, pareto, notes)
 
 
