@@ -83,6 +83,11 @@ def cli(capsys, *args):
         (("analyze", GADI, "--set", "human.d1=1e9"), "human.d1", "implausibly long for a reflex delay"),
         (("simulate", GADI, "--duration", "99999"), "--duration", "more than the 2e+07"),  # once out of memory
         (("analyze", GADI, "--set", "human.J=1e-9"), "delays", "crossing frequencies up to"),  # blamed horizon_s
+        # a file whose folder exists but that cannot be created (exit 1 with FileNotFoundError)
+        (("plot", P2, "--what", "bound", "-o", "/proc/strongarm-no-such.png"), "/proc/strongarm-no-such.png",
+         "cannot be written"),
+        (("design", GADI, "--tune", "controller.KA=1:200", "--samples", "1", "-o", "/proc/strongarm-no-such.toml"),
+         "-o", "/proc/strongarm-no-such.toml cannot be written"),
         # design: bounds on what one run may ask for (these ran for minutes or exited 1)
         (("design", GADI, "--tune", "controller.KA=1:200", "--delay-box", "10,10"), "--delay-box", "more than 3e+05"),
         (("design", GADI, "--tune", "controller.KA=1:200", "--seed", "4294967296"), "--seed", "2^32 - 1"),

@@ -268,3 +268,33 @@ def test_json_and_report_carry_the_profile_intervals(tmp_path, capsys):
     assert main(["identify", str(f), "--model", "human.servo_reflex", *fix]) == 0
     out = capsys.readouterr().out
     assert any(line.split()[0] == "K" and line.endswith("(profile)") for line in out.splitlines() if line.strip())
+
+
+@pytest.mark.parametrize("extra,match", [
+    (["--seed", "-1"], "--seed: must be an integer from 0 to 2^32 - 1"),
+    (["--seed", "4294967296"], "--seed: must be an integer from 0 to 2^32 - 1"),
+    (["--starts", "0"], "--starts: must be an integer from 1 to"),
+    (["--bootstrap", "100000000"], "--bootstrap: N must be from 0 to 10000"),
+    (["--window", "foo"], "--window: not a window scipy.signal.get_window takes"),
+    (["--window", "kaiser"], "--window: not a window"),  # needs a parameter
+    (["--png", "/proc/strongarm-no-such.png"], "/proc/strongarm-no-such.png: cannot be written"),
+])
+def test_options_the_fit_would_fail_on_are_refused_first(tmp_path, capsys, extra, match):
+    """Found by fuzzing: each exited 1 from deep inside scipy, an unwritable path when the figure
+    was saved, or ran for hours (a 1e8-refit bootstrap)."""
+    import os
+
+    if extra[0] == "--png" and not os.path.isdir("/proc"):
+        pytest.skip("needs a folder where files cannot be created (Linux /proc)")
+    one_line_error(capsys, ["identify", person(tmp_path), "--model", "human.flesh_muscle", "--fix", "kappa=0", *extra],
+                   match)
+
+
+def test_a_time_series_whose_spectra_overflow_is_refused(tmp_path, capsys):
+    t = np.arange(2000) * 1e-3
+    rng = np.random.default_rng(0)
+    path = tmp_path / "huge.csv"
+    np.savetxt(path, np.column_stack([t, 1e298 * rng.standard_normal(t.size), 1e300 * rng.standard_normal(t.size)]),
+               delimiter=",", header="t,r,y_e", comments="")
+    one_line_error(capsys, ["identify", str(path), "--model", "tf:1/2", "--columns", "input=r,output=y_e"],
+                   "no usable frequency bin")

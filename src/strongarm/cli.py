@@ -549,6 +549,12 @@ def _main(argv) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as e:  # a file that cannot be written or read where its folder exists (/proc, a full disk)
+        if os.environ.get("STRONGARM_DEBUG"):
+            raise
+        where = e.filename if e.filename is not None else "file"
+        print(f"strongarm: error: {where}: cannot be written or read ({e.strerror or e})", file=sys.stderr)
+        return 2
     except Exception as e:  # a bug: still one line, unless debugging
         if os.environ.get("STRONGARM_DEBUG"):
             raise

@@ -11,6 +11,7 @@ nothing behind and an existing file is replaced only when ``force``).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -83,6 +84,11 @@ def write(raw: dict, path, *, force: bool = False, header: str = "", field: str 
         raise ConfigError("internal: the config does not read back as written (please report)", field)
     validate(back, str(p))
     tmp = p.with_name(f".{p.name}.tmp{os.getpid()}")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, p)
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, p)
+    except OSError as e:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise ConfigError(f"{p} cannot be written ({e.strerror or e})", field) from None
     return p

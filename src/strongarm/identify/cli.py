@@ -156,6 +156,9 @@ def identify_one(path, args, cfg=None, fixed=None):
                 raise InputError("applies to time series; the data are a frequency response", opt)
         freq = data
     notes_pre = []
+    if freq.n_bins == 0 or (freq.coherence is not None and not np.any(np.isfinite(freq.coherence))):
+        raise InputError(f"{freq.source}: no usable frequency bin (the columns' spectra overflow or vanish: are the "
+                         "values in a physical range?)", "DATA")
     band = _parse_band(args.band)
     if band is not None:
         m = (freq.w >= band[0]) & (freq.w <= band[1])
@@ -347,10 +350,38 @@ def _text(result, extras) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The most bootstrap refits and multi-start starts one run may ask for (each is a whole fit).
+MAX_BOOTSTRAP = 10_000
+MAX_STARTS = 1_000
+
+
+def _check_options(args) -> None:
+    """Refuse, naming the option, what the fit would otherwise fail on deep inside (scipy's
+    messages, exit 1) or run for hours on."""
+    if isinstance(args.seed, bool) or not 0 <= args.seed < 2**32:
+        raise InputError(f"must be an integer from 0 to 2^32 - 1, got {args.seed}", "--seed")
+    if not 1 <= args.starts <= MAX_STARTS:
+        raise InputError(f"must be an integer from 1 to {MAX_STARTS}, got {args.starts}", "--starts")
+    if args.bootstrap not in ("auto", "0"):
+        try:
+            n = int(args.bootstrap)
+        except ValueError:
+            raise InputError(f"expected N, auto or 0, got {args.bootstrap!r}", "--bootstrap") from None
+        if not 0 <= n <= MAX_BOOTSTRAP:
+            raise InputError(f"N must be from 0 to {MAX_BOOTSTRAP}, got {n}", "--bootstrap")
+    from scipy.signal import get_window
+
+    try:
+        get_window(args.window, 16)
+    except (ValueError, TypeError) as e:
+        raise InputError(f"not a window scipy.signal.get_window takes ({e})", "--window") from None
+
+
 def run(args) -> int:
     """Run ``strongarm identify`` (see :func:`add_parser`)."""
     from ..cliutil import figure_path, output_path
 
+    _check_options(args)
     fixed = _parse_fix(args.fix)
     cfg = None
     if args.output and not args.into:
