@@ -277,3 +277,15 @@ def test_the_cost_of_a_stiff_run_is_bounded_by_its_internal_steps(tmp_path):
     assert r["ok"] and "simulation" not in r["data"] and "stable" in r["data"]["analysis"], r
     err = r["data"]["simulation_error"]
     assert err.startswith("human.J: stiff model") and f"{panels.LIMITS['sim_internal_steps']:.3g}" in err, err
+
+
+def test_a_design_over_a_box_of_people_runs_from_the_page(tmp_path):
+    """Its certificate simulates a batch of people (64 > one chunk): on the design's own serial
+    executor, since the designer's background process is daemonic and may start no pool (it
+    answered 'daemonic processes are not allowed to have children')."""
+    opts = ["--tune", "controller.KA=1:200", "--human", "human.K=-50%:50%", "--samples", "64"]
+    with TestClient(create_app("gadi2013", root=tmp_path)) as c, c.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, {"id": 1, "op": "design", "params": {}, "options": opts})
+    assert r["ok"], r
+    v = r["data"]["verified"]
+    assert v["simulated"]["samples"] == 64 and "batch simulation" in v["simulated"]["method"], v

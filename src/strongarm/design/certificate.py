@@ -213,7 +213,9 @@ def _simulated(prob, design, n: int) -> dict:
         spreads = [f"{i.key}={i.lo!r}:{i.hi!r}" for i in uset.free]
         fixed = {i.key: i.lo for i in uset.box if i.hi == i.lo}
         cfg = prob.builder.config(design, fixed)
-        res = run_batch(cfg, n, spreads, seed=prob.seed)
+        # on the search's own executor: the designer's (serial) runs in a daemonic process,
+        # which may start no pool of its own
+        res = run_batch(cfg, n, spreads, seed=prob.seed, executor=getattr(prob, "executor", None))
         s = res.summary
         return {"samples": s["samples"], "unstable": s["unbounded"], "undecided": s["undecided"],
                 "method": "batch simulation of the config's manoeuvre, uniform over the box"}
