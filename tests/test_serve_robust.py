@@ -289,3 +289,40 @@ def test_a_design_over_a_box_of_people_runs_from_the_page(tmp_path):
     assert r["ok"], r
     v = r["data"]["verified"]
     assert v["simulated"]["samples"] == 64 and "batch simulation" in v["simulated"]["method"], v
+
+
+def test_a_cancel_is_answered_and_names_a_bad_slot(tmp_path):
+    with TestClient(create_app("gadi2013", root=tmp_path)) as c, c.websocket_connect("/ws", headers=ORIGIN) as ws:
+        ws.send_json({"id": 1, "op": "map", "params": {}, "points": 80})
+        ws.send_json({"id": 2, "op": "cancel", "key": "map"})
+        got = {}
+        while 1 not in got or 2 not in got:
+            m = ws.receive_json()
+            if not m.get("progress"):
+                got[m["id"]] = m
+        idle = ask(ws, {"id": 3, "op": "cancel", "key": "locus"})  # nothing of that slot running
+        bad = ask(ws, {"id": 4, "op": "cancel", "key": "nope"})
+        none = ask(ws, {"id": 5, "op": "cancel"})
+    assert got[2]["ok"] and got[2]["key"] == "map" and isinstance(got[2]["cancelled"], bool), got
+    assert got[2]["cancelled"] or not got[1].get("cancelled"), got  # a map it cancelled was running
+    assert idle["ok"] and idle["cancelled"] is False, idle
+    assert bad["ok"] is False and bad["error"]["field"] == "key" and none["error"]["field"] == "key", (bad, none)
+
+
+@pytest.mark.parametrize("params", ["notjson", '{"controller.KA": 1' + "0" * 5000 + "}", "[" * 3000 + "]" * 3000])
+def test_cli_line_refuses_params_that_are_not_a_json_object(tmp_path, params):
+    with TestClient(create_app("gadi2013", root=tmp_path)) as c:
+        r = c.get("/api/cli", params={"params": params})
+    assert r.status_code == 422 and r.json()["error"]["field"] == "params", r.text
+
+
+def test_save_refuses_a_name_the_file_system_refuses_and_a_loose_overwrite(tmp_path):
+    with TestClient(create_app("gadi2013", root=tmp_path)) as c:
+        r = c.post("/api/save", json={"params": {}, "path": "a" * 300 + ".toml"})
+        assert r.status_code == 422 and r.json()["error"]["field"] == "path", r.text
+        assert c.get("/api/exists", params={"path": "a" * 300 + ".toml"}).status_code == 422
+        assert c.post("/api/save", json={"params": {}, "path": "x.toml"}).status_code == 200
+        before = (tmp_path / "x.toml").read_text()
+        r = c.post("/api/save", json={"params": {"controller.KA": 50.0}, "path": "x.toml", "overwrite": "yes"})
+        assert r.status_code == 422 and r.json()["error"]["field"] == "overwrite", r.text
+        assert (tmp_path / "x.toml").read_text() == before

@@ -67,7 +67,7 @@ import numpy as np
 from fastapi import FastAPI, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, ValidationError
 
 from ..config import load_config
 from ..errors import ConfigError, StrongarmError
@@ -108,7 +108,11 @@ class SaveRequest(_Msg):
 
     params: dict[str, object] = Field(default_factory=dict, max_length=2000)
     path: str
-    overwrite: bool = False
+    overwrite: StrictBool = False  # true only as JSON's true ("yes" once overwrote a file)
+
+
+#: The ops whose tasks a ``cancel`` message may stop (its ``key``).
+CANCELLABLE = ("analysis", "intervals", "locus", "map", "design")
 
 
 def _own_hosts(server) -> set | None:
@@ -333,6 +337,9 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
             write(raw, path, force=body.overwrite, header=header, field="path")
         except (StrongarmError, ValidationError) as e:
             return JSONResponse(status_code=422, content={"ok": False, "error": _error(e)})
+        except OSError as e:  # a name the file system refuses (too long, ...): it was answered 500
+            return JSONResponse(status_code=422, content={"ok": False, "error": _error(
+                ConfigError(f"cannot be written ({e.strerror or e})", "path"))})
         return {"ok": True, "path": str(path.relative_to(design.root))}
 
     @app.get("/api/exists")
@@ -341,11 +348,17 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
             return {"ok": True, "exists": design.save_path(path).exists()}
         except StrongarmError as e:
             return JSONResponse(status_code=422, content={"ok": False, "error": _error(e)})
+        except OSError as e:
+            return JSONResponse(status_code=422, content={"ok": False, "error": _error(
+                ConfigError(f"not a name a file can have here ({e.strerror or e})", "path"))})
 
     @app.get("/api/cli")
     def cli(params: str = "", rate_hz: float | None = None):
         try:
-            p = json.loads(params) if params else {}
+            try:
+                p = json.loads(params) if params else {}
+            except (ValueError, RecursionError):  # not JSON, an integer past Python's digit limit, deep nesting
+                raise ConfigError("must be a JSON object of config keys and numbers", "params") from None
             if not isinstance(p, dict):
                 raise ConfigError("must be a JSON object", "params")
             design.sets(p)
@@ -565,10 +578,16 @@ def create_app(source: str = "kazerooni_part2", variant: str | None = None, root
                 if req.op == "cheap":
                     pending["cheap"] = req  # supersedes a queued one
                     wake.set()
-                elif req.op == "cancel":
+                elif req.op == "cancel":  # answered: whether a task of that slot was running
                     slot = req.key or ""
-                    if slot in tasks and not tasks[slot].done():
+                    if slot not in CANCELLABLE:
+                        await send({"id": req.id, "op": "cancel", "ok": False, "error": _error(ConfigError(
+                            f"not a task that can be cancelled (one of {', '.join(CANCELLABLE)})", "key"))})
+                        continue
+                    running = slot in tasks and not tasks[slot].done()
+                    if running:
                         background.cancel(mine + slot)
+                    await send({"id": req.id, "op": "cancel", "ok": True, "key": slot, "cancelled": running})
                 else:
                     old = tasks.get(req.op)
                     if old is not None and not old.done():
