@@ -385,3 +385,29 @@ def test_a_people_table_that_is_not_text_is_refused(capsys, tmp_path):
     path.write_bytes(b"\xff\xfe\x00human.K\n\x00\x01")
     code, out, err = cli(capsys, "design", GADI, "--tune", "controller.KA=1:200", "--people", str(path))
     assert code == 2 and err.strip() == f"strongarm: error: --people: {path} is not a UTF-8 text CSV", err
+
+
+@pytest.mark.parametrize("tail,needle", [
+    ("\nx = " + "[" * 2000 + "]" * 2000 + "\n", "too deeply to read"),  # tomllib's recursion
+    ("\n[" + ".".join(["a"] * 5000) + "]\n", "more than 32 deep"),  # parsed, then pickled and merged recursively
+    ("\n[variants.v]\ncontroller = " + "{a=" * 500 + "1" + "}" * 500 + "\n", "too deeply"),
+])
+def test_a_config_nested_too_deeply_is_refused(capsys, tmp_path, tail, needle):
+    path = tmp_path / "deep.toml"
+    path.write_text(Path(GADI).read_text() + tail)
+    code, out, err = cli(capsys, "analyze", str(path))
+    assert code == 2 and err.startswith("strongarm: error: CONFIG: ") and needle in err and err.count("\n") == 1, err
+
+
+def test_a_config_that_is_not_a_regular_file_is_refused_unread(capsys):
+    import os
+
+    if not os.path.exists("/dev/zero"):
+        pytest.skip("no /dev/zero")
+    code, out, err = cli(capsys, "analyze", "/dev/zero")  # read for ever, then MemoryError
+    assert code == 2 and err.strip() == "strongarm: error: CONFIG: /dev/zero is not a regular file", err
+
+
+def test_an_infinite_percentage_of_a_human_box_is_refused(capsys):
+    code, out, err = cli(capsys, "design", GADI, "--tune", "controller.KA=1:200", "--human", "human.K=-50%:1e999%")
+    assert code == 2 and err.startswith("strongarm: error: --human human.K: ") and "inf%" in err, err

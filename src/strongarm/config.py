@@ -394,6 +394,25 @@ def validate(raw: dict, origin: str = "") -> Config:
 _TOML: dict = {}
 
 
+#: The deepest nesting of tables and arrays a config may have (the examples' is 4).
+MAX_DEPTH = 32
+
+
+def _depth(node) -> int:
+    """How deep ``node``'s dicts and lists nest (iteratively: no recursion limit to meet)."""
+    deepest, stack = 0, [(node, 0)]
+    while stack:
+        n, d = stack.pop()
+        deepest = max(deepest, d)
+        if d > MAX_DEPTH:
+            break
+        if isinstance(n, dict):
+            stack.extend((v, d + 1) for v in n.values())
+        elif isinstance(n, list):
+            stack.extend((v, d + 1) for v in n)
+    return deepest
+
+
 def _read_toml(path: Path) -> dict:
     from .textfile import read_text
 
@@ -409,6 +428,10 @@ def _read_toml(path: Path) -> dict:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path} is not valid TOML: {e}", "CONFIG") from None
+    except RecursionError:  # tomllib's parser recurses per level of nesting
+        raise ConfigError(f"{path} nests its tables or arrays too deeply to read", "CONFIG") from None
+    if _depth(raw) > MAX_DEPTH:  # what reads it next (validation, merging, the cache) recurses too
+        raise ConfigError(f"{path} nests its tables or arrays more than {MAX_DEPTH} deep", "CONFIG")
     if key is not None:
         if len(_TOML) >= 64:
             _TOML.clear()

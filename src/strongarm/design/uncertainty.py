@@ -76,7 +76,7 @@ def parse_human(text: str, cfg, option: str = "--human") -> Interval:
             raise ConfigError("is not a scalar number", field)
         if v == 0:
             raise ConfigError("a relative range needs a non-zero configured value; give LO:HI", field)
-        if not a < b or a <= -100:
+        if not (math.isfinite(a) and math.isfinite(b)) or not a < b or a <= -100:
             raise ConfigError(f"expected -P%:+Q% with -100 < -P < Q, got {a:g}%:{b:g}%", field)
         lo, hi = sorted((float(v) * (1 + a / 100), float(v) * (1 + b / 100)))
     else:
