@@ -88,6 +88,10 @@ def cli(capsys, *args):
          "cannot be written"),
         (("design", GADI, "--tune", "controller.KA=1:200", "--samples", "1", "-o", "/proc/strongarm-no-such.toml"),
          "-o", "/proc/strongarm-no-such.toml cannot be written"),
+        # a sample time so long that the discretisation overflows: no field, "numerical failure"
+        (("design", GADI, "--tune", "controller.KA=1:200", "--samples", "1", "--rate", "1e-300"), "--rate",
+         "too long for the loop's dynamics"),
+        (("analyze", GADI, "--rate", "1e-300"), "--rate", "its discretisation overflows"),
         # design: bounds on what one run may ask for (these ran for minutes or exited 1)
         (("design", GADI, "--tune", "controller.KA=1:200", "--delay-box", "10,10"), "--delay-box", "more than 3e+05"),
         (("design", GADI, "--tune", "controller.KA=1:200", "--seed", "4294967296"), "--seed", "2^32 - 1"),

@@ -326,3 +326,13 @@ def test_save_refuses_a_name_the_file_system_refuses_and_a_loose_overwrite(tmp_p
         r = c.post("/api/save", json={"params": {"controller.KA": 50.0}, "path": "x.toml", "overwrite": "yes"})
         assert r.status_code == 422 and r.json()["error"]["field"] == "overwrite", r.text
         assert (tmp_path / "x.toml").read_text() == before
+
+
+@pytest.mark.parametrize("op", ["cheap", "analysis"])
+def test_a_rate_too_slow_for_the_loop_is_refused_on_the_rate(tmp_path, op):
+    """1e-300 Hz passes the rate's own check (> 0) but its discretisation overflows: the CLI's
+    message (analyze --rate), on the page's rate field, not a numerical failure without a field."""
+    text = cli_error("analyze", "gadi2013", "--rate", "1e-300")
+    with TestClient(create_app("gadi2013", root=tmp_path)) as c, c.websocket_connect("/ws", headers=ORIGIN) as ws:
+        r = ask(ws, {"id": 1, "op": op, "params": {}, "rate_hz": 1e-300})
+    assert r["ok"] is False and r["error"]["field"] == "--rate" and r["error"]["text"] == text, (r, text)

@@ -233,6 +233,20 @@ def sampled_stability(system, Ts: float, method: str = "zoh", prewarp_rad_s=None
 
     if not (Ts > 0 and math.isfinite(Ts)):
         raise AnalysisError(f"must be > 0, got {Ts}", "Ts")
+    try:
+        return _sampled_stability(system, Ts, method, prewarp_rad_s, computation_delay, margins)
+    except (np.linalg.LinAlgError, OverflowError, FloatingPointError, ValueError) as e:
+        if isinstance(e, AnalysisError) or (type(e) is ValueError and "inf" not in str(e).lower()):
+            raise
+        # a sample time so long against the loop's dynamics that exp(A Ts) overflows (a rate of 1e-300 Hz)
+        raise AnalysisError(f"the sample time Ts = {Ts:g} s (a rate of {1 / Ts:g} Hz) is too long for the loop's "
+                            f"dynamics: its discretisation overflows ({type(e).__name__})", "Ts") from None
+
+
+def _sampled_stability(system, Ts, method, prewarp_rad_s, computation_delay, margins) -> SampledResult:
+    from ..sim.model import build_sim_model
+    from .exact import stability
+
     model = build_sim_model(system, Ts=Ts, discretization=method, prewarp_rad_s=prewarp_rad_s,
                             computation_delay=computation_delay, linear=True)
     hidden = system.hidden_integrators

@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ConfigError, ModelError, NotSupportedError, StrongarmError
+from ..errors import AnalysisError, ConfigError, ModelError, NotSupportedError, StrongarmError
 
 __all__ = [
     "Requirement",
@@ -350,8 +350,13 @@ class Sampled(Requirement):
 
         # only the verdict and |z| are needed: the command factor's stable range (margins=True) costs a
         # hundred eigenvalue problems more, of the lifted loop's hundreds of states when there are delays
-        r = sampled_stability(self.builder.system(design, person), 1.0 / self.rate_hz, self.discretization,
-                              self.prewarp_rad_s, self.computation_delay, margins=False)
+        try:
+            r = sampled_stability(self.builder.system(design, person), 1.0 / self.rate_hz, self.discretization,
+                                  self.prewarp_rad_s, self.computation_delay, margins=False)
+        except AnalysisError as e:  # the sample time is the design's --rate
+            if e.field != "Ts":
+                raise
+            raise AnalysisError(e.message, "--rate") from None
         if self.sigma_min:
             return math.exp(-self.sigma_min / self.rate_hz) - float(r.spectral_radius)
         m = 1.0 - float(r.spectral_radius)

@@ -155,6 +155,7 @@ def _error(e: Exception, cfg=None) -> dict:
     the CLI names it), message and the CLI's text."""
     if isinstance(e, (StrongarmError, TaskError)):
         key = cfg.key_of(e.field) if cfg is not None else e.field
+        key = {"Ts": "--rate"}.get(key, key)  # the sampled analysis' sample time is the page's rate (1 / Ts)
         return {"field": key, "message": e.message, "text": str(e) if key == e.field else f"{key}: {e.message}"}
     if isinstance(e, ValidationError):
         err = e.errors()[0]
