@@ -92,6 +92,9 @@ def cli(capsys, *args):
         (("design", GADI, "--tune", "controller.KA=1:200", "--samples", "1", "--rate", "1e-300"), "--rate",
          "too long for the loop's dynamics"),
         (("analyze", GADI, "--rate", "1e-300"), "--rate", "its discretisation overflows"),
+        # a delay far too short for the spectral method named as itself (it blamed radius, max_size)
+        (("analyze", GADI, "--set", "human.d2=1e-300"), "human.d2", "too short against the model's time scale"),
+        (("analyze", GADI, "--set", "human.d2=1e-16"), "human.d2", "give 0 for no delay"),
         # design: bounds on what one run may ask for (these ran for minutes or exited 1)
         (("design", GADI, "--tune", "controller.KA=1:200", "--delay-box", "10,10"), "--delay-box", "more than 3e+05"),
         (("design", GADI, "--tune", "controller.KA=1:200", "--seed", "4294967296"), "--seed", "2^32 - 1"),

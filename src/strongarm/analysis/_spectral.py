@@ -452,6 +452,23 @@ def too_large(need: int, max_size: int, radius_rad_s: float, delays, tau_max_s: 
     return AnalysisError(msg, name or "delays")
 
 
+#: A delay shorter than this fraction of the model's time scale (1 / its frequency scale) is
+#: named as the likely cause when the spectral method fails.
+TINY_DELAY = 1e-6
+
+
+def _tiny_delay(delays, rho: float) -> AnalysisError | None:
+    """The error for a failure of the spectral method when a delay is far shorter than the
+    model's time scale ``1/rho`` (s): the discretisation cannot resolve it (1e-300 s, a value in
+    the wrong units); None when no delay is."""
+    named = {k: float(v) for k, v in (delays or {}).items() if 0 < float(v) < TINY_DELAY / rho}
+    if not named:
+        return None
+    name = min(named, key=named.get)
+    return AnalysisError(f"{named[name]:.3g} s is too short against the model's time scale ({1 / rho:.3g} s) for the "
+                         "spectral method to resolve its roots; give 0 for no delay", name)
+
+
 def _prepare(P: QPoly, delays: Mapping[str, float] | None, field: str = "P"):
     check_qpoly(P, field)
     coll = P.collect(delays)
@@ -641,7 +658,7 @@ def rightmost_roots(
     if bad.size:
         worst = float(np.max(bad.real))
         if worst >= gamma:
-            raise AnalysisError(
+            raise _tiny_delay(delays, rho) or AnalysisError(
                 f"the spectral method could not settle the roots near Re s = {worst * rho:.4g} 1/s "
                 "(discretisations of different sizes disagree, or a root did not refine): the stability "
                 f"verdict is not established at size {n + sum(Ns)} (limit max_size = {max_size}; from Python, "
@@ -651,7 +668,7 @@ def rightmost_roots(
             f"the discretisations disagree on roots near Re s = {worst * rho:.4g} 1/s: the listing is "
             f"complete only right of Re s = {complete * rho:.4g} (the verdict does not depend on them)")
     if roots.size == 0:
-        raise AnalysisError("the spectral method found no root; increase radius", "radius")
+        raise _tiny_delay(delays, rho) or AnalysisError("the spectral method found no root; increase radius", "radius")
     mr = float(roots[0].real)
     # conjugate-symmetric tidy: tiny imaginary parts of real roots
     roots = np.where(np.abs(roots.imag) <= 1e-12 * np.maximum(np.abs(roots), 1), roots.real + 0j, roots)
