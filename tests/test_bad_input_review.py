@@ -12,7 +12,10 @@ import pytest
 
 from strongarm.cli import main
 from strongarm.config import load_config, load_example
+from strongarm.analysis.delay_study import MAX_SWEEP_POINTS
+from strongarm.design import cli as design_cli
 from strongarm.errors import ConfigError, InputError, StrongarmError
+from strongarm.sim.engine import MAX_STEPS
 
 EX = Path(__file__).resolve().parents[1] / "examples"
 GADI = str(EX / "gadi2013.toml")
@@ -31,7 +34,7 @@ def cli(capsys, *args):
         (("analyze", P2, "--gain", "title"), "title", "not a scalar number"),
         (("analyze", P2, "--gain", "human"), "human", "not a scalar number"),
         (("plot", P2, "--what", "rootlocus", "--gain", "title", "-o", "{tmp}/r.png"), "title", "not a scalar"),
-        (("simulate", GADI, "--duration", "1e7"), "--duration", "more than the 2e+07"),
+        (("simulate", GADI, "--duration", "1e7"), "--duration", f"more than the {MAX_STEPS:.3g}"),
         (("simulate", GADI, "--samples", "3", "--spread", "device.M=5%", "--seed", "-1"), "--seed", "non-negative"),
         (("simulate", GADI, "--samples", "3", "--spread", "device.M=5%", "--spread", "device.M=9%"),
          "--spread device.M", "more than once"),
@@ -74,14 +77,14 @@ def cli(capsys, *args):
         # that is not finite, verdicts that contradict each other at absurd values (exit 1), a reflex
         # delay named as the analyses name it
         (("simulate", GADI, "--set", "human.J=1e-9"), "human.J", "stiff model: its fastest mode"),
-        (("simulate", GADI, "--set", "human.B=1e300"), "human.B", "more than the 2e+07 one run may take"),
+        (("simulate", GADI, "--set", "human.B=1e300"), "human.B", f"more than the {MAX_STEPS:.3g} one run may take"),
         (("simulate", str(EX / "kazerooni1990.toml"), "--set", "extender.loop.K_ad=1e9"), "extender.loop.K_ad",
          "stiff model"),
         (("simulate", str(EX / "kazerooni1990.toml"), "--set", "environment.C=1e-300"), "environment.C",
          "not finite"),
         (("analyze", P2, "--set", "compensator.tau=1e9"), "compensator.tau", "contradictory verdicts, none is reported"),
         (("analyze", GADI, "--set", "human.d1=1e9"), "human.d1", "implausibly long for a reflex delay"),
-        (("simulate", GADI, "--duration", "99999"), "--duration", "more than the 2e+07"),  # once out of memory
+        (("simulate", GADI, "--duration", "99999"), "--duration", f"more than the {MAX_STEPS:.3g}"),  # once out of memory
         (("analyze", GADI, "--set", "human.J=1e-9"), "delays", "crossing frequencies up to"),  # blamed horizon_s
         # a file whose folder exists but that cannot be created (exit 1 with FileNotFoundError)
         (("plot", P2, "--what", "bound", "-o", "/proc/strongarm-no-such.png"), "/proc/strongarm-no-such.png",
@@ -96,11 +99,13 @@ def cli(capsys, *args):
         (("analyze", GADI, "--set", "human.d2=1e-300"), "human.d2", "too short against the model's time scale"),
         (("analyze", GADI, "--set", "human.d2=1e-16"), "human.d2", "give 0 for no delay"),
         # design: bounds on what one run may ask for (these ran for minutes or exited 1)
-        (("design", GADI, "--tune", "controller.KA=1:200", "--delay-box", "10,10"), "--delay-box", "more than 3e+05"),
+        (("design", GADI, "--tune", "controller.KA=1:200", "--delay-box", "10,10"), "--delay-box",
+         f"more than {design_cli.MAP_POINTS:.3g}"),
         (("design", GADI, "--tune", "controller.KA=1:200", "--seed", "4294967296"), "--seed", "2^32 - 1"),
-        (("design", GADI, "--tune", "controller.KA=1:200", "--samples", "10000000"), "--samples", "from 1 to 100000"),
+        (("design", GADI, "--tune", "controller.KA=1:200", "--samples", "10000000"), "--samples",
+         f"from 1 to {design_cli.MAX_SAMPLES}"),
         (("design", GADI, "--tune", "controller.KA=1:200", "--delay-margin", "0.05", "--pareto", "100000"), "--pareto",
-         "at most 200"),
+         f"at most {design_cli.MAX_FRONT}"),
         (("simulate", GADI, "--method", "adaptive", "--set", "human.J=1e-9"), "--method", "use --method rk4"),  # hung
         (("simulate", GADI, "--method", "adaptive", "--duration", "2000"), "--duration", "the adaptive integrator"),
         (("simulate", GADI, "--Ts", "4294967.296"), "--Ts", "longer than the run"),  # 2^32 steps: SIGFPE once
@@ -111,7 +116,7 @@ def cli(capsys, *args):
         (("plot", P2, "--what", "bode", "-o", "{tmp}/p.png"), "--what", "see strongarm plot --help"),
         (("analyze", P2, "--frob"), None, "unrecognized arguments: --frob"),
         (("delays", GADI, "--sweep", "controller.KA=50:200:1000000000", "-o", "{tmp}/s.csv"), "--sweep",
-         "more than the 100000 one sweep may take"),
+         f"more than the {MAX_SWEEP_POINTS} one sweep may take"),
     ],
 )
 def test_refused_with_status_2_and_one_line(capsys, tmp_path, args, field, text):
@@ -391,7 +396,7 @@ def test_a_people_table_that_is_not_text_is_refused(capsys, tmp_path):
     path = tmp_path / "bin.csv"
     path.write_bytes(b"\xff\xfe\x00human.K\n\x00\x01")
     code, out, err = cli(capsys, "design", GADI, "--tune", "controller.KA=1:200", "--people", str(path))
-    assert code == 2 and err.strip() == f"strongarm: error: --people: {path} is not a UTF-8 text CSV", err
+    assert code == 2 and err.startswith(f"strongarm: error: --people: {path} is not UTF-8 text") and err.count("\n") == 1, err
 
 
 @pytest.mark.parametrize("tail,needle", [

@@ -93,15 +93,10 @@ def parse_human(text: str, cfg, option: str = "--human") -> Interval:
 
 def load_people(path, cfg, option: str = "--people") -> list[dict]:
     """Read a CSV of people: a header of config keys, one numeric row per person."""
+    from ..textfile import read_text
+
     p = Path(path)
-    try:
-        text = p.read_text()
-    except FileNotFoundError:
-        raise ConfigError(f"file not found: {p}", option) from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{p} is not a UTF-8 text CSV", option) from None
-    except OSError as e:
-        raise ConfigError(f"cannot read {p}: {e.strerror}", option) from None
+    text = read_text(p, option, "file", ConfigError)
     rows = list(csv.reader(text.splitlines()))
     rows = [r for r in rows if r and any(c.strip() for c in r)]
     if len(rows) < 2:
