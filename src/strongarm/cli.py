@@ -536,12 +536,11 @@ def _main(argv) -> int:
         hint, field = "are the parameters in a physical range?", ""
         cfg = getattr(args, "loaded_config", None) if args is not None else None
         if cfg is not None:
-            from .config import extreme_parameter
+            from .config import extreme_hint
 
-            ext = extreme_parameter(cfg.model)
-            if ext is not None:
-                field = f"{ext[0]}: "
-                hint = f"the most extreme parameter is {ext[0]} = {ext[1]:g}: is it in a physical range, in the config's units?"
+            blame = extreme_hint(cfg.model)
+            if blame is not None:
+                field, hint = f"{blame[0]}: ", blame[1]
         print(f"strongarm: error: {field}numerical failure ({type(e).__name__}: {e}); {hint}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -687,6 +687,15 @@ def extreme_parameter(model: Config) -> tuple[str, float] | None:
     return None if best is None else (best[1], best[2])
 
 
+def extreme_hint(model: Config, decades: float = 0.0) -> tuple[str, str] | None:
+    """``(key, hint)`` naming :func:`extreme_parameter` as the likely cause of a numerical failure,
+    when it lies more than ``decades`` decades from 1; None otherwise."""
+    ext = extreme_parameter(model)
+    if ext is None or abs(math.log10(abs(ext[1]))) <= decades:
+        return None
+    return ext[0], f"the most extreme parameter is {ext[0]} = {ext[1]:g}: is it in a physical range, in the config's units?"
+
+
 def _raise_overflow(model: Config, what: str):
     culprit = extreme_parameter(model)
     where, value = (culprit[0], f" = {culprit[1]:g}") if culprit else ("config", "")

@@ -125,10 +125,9 @@ def check_verdicts(a, cfg=None) -> None:
         return
     text = "contradictory verdicts, none is reported: " + "; ".join(bad)
     if cfg is not None:
-        from ..config import extreme_parameter
+        from ..config import extreme_hint
 
-        ext = extreme_parameter(cfg.model)
-        if ext is not None and abs(math.log10(abs(ext[1]))) > EXTREME_DECADES:
-            raise AnalysisError(f"{text}; the most extreme parameter is {ext[0]} = {ext[1]:g}, where the numerics "
-                                "may fail: is it in a physical range, in the config's units?", ext[0])
+        blame = extreme_hint(cfg.model, EXTREME_DECADES)
+        if blame is not None:  # where the numerics may fail
+            raise AnalysisError(f"{text}; {blame[1]}", blame[0])
     raise InternalError(text)

@@ -180,10 +180,10 @@ def delay_study(system, horizon_s: float | None = None, unequal: bool = True) ->
 
 
 def delay_map(system, d1_max: float | None = None, d2_max: float | None = None, points: int = 500,
-              max_points: int | None = None):
+              max_points: int = D.MAX_MAP_POINTS):
     """Two-delay crossing curves (Gadi et al. Fig. 4) over ``[0, d1_max] x [0, d2_max]`` (s; by
     default 6 and 3 times the equal-delay critical delay).  ``max_points``: the most points the
-    map may trace (:func:`~strongarm.analysis.delays.two_delay_map`; None: its default)."""
+    map may trace (:func:`~strongarm.analysis.delays.two_delay_map`)."""
     q, names = _q(system)
     if len(names) != 2:
         raise AnalysisError(f"a two-delay map needs exactly two delays, the system has {list(names)}", "delays")
@@ -192,8 +192,8 @@ def delay_map(system, d1_max: float | None = None, d2_max: float | None = None, 
         base = s.critical_delay_s or 1.0
         d1_max = d1_max or 6.0 * base
         d2_max = d2_max or 3.0 * base
-    cap = {} if max_points is None else {"max_points": max_points}
-    return D.two_delay_map(q, names=tuple(names), d1_max=d1_max, d2_max=d2_max, points_per_curve=points, **cap)
+    return D.two_delay_map(q, names=tuple(names), d1_max=d1_max, d2_max=d2_max, points_per_curve=points,
+                           max_points=max_points)
 
 
 #: The most values one ``--sweep`` may take (each is a whole delay study, milliseconds to seconds).

@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..analysis.delays import MAX_MAP_POINTS
 from ..errors import AnalysisError, ConfigError, ModelError, NotSupportedError, StrongarmError
 
 __all__ = [
@@ -278,9 +279,9 @@ class DelayBox(Requirement):
     D1: float = 0.0
     D2: float = 0.0
     points_per_curve: int = 300
-    #: the most points one map may trace (None: the map's own bound); a person whose map would
-    #: trace more is refused (counted in ``refused``), the nominal one by :meth:`check`
-    max_points: int | None = None
+    #: the most points one map may trace (the map's own bound by default); a person whose map
+    #: would trace more is refused (counted in ``refused``), the nominal one by :meth:`check`
+    max_points: int = MAX_MAP_POINTS
     name: str = "delay box"
     unit: str = "(box scale) - 1"
 
@@ -302,10 +303,9 @@ class DelayBox(Requirement):
             raise NotSupportedError(f"the model has {len(names)} reflex delay(s); a delay box needs two (d1, d2)",
                                     "--delay-box")
         reach = 2.0
-        cap = {} if self.max_points is None else {"max_points": self.max_points}
         try:
             m = two_delay_map(system.force_characteristic, tuple(names), reach * self.D1, reach * self.D2,
-                              self.points_per_curve, region=False, **cap)
+                              self.points_per_curve, region=False, max_points=self.max_points)
         except ModelError as e:
             if e.field != "d1_max":
                 raise

@@ -260,6 +260,14 @@ MAX_STEPS = 20_000_000
 MAX_RECORDED = 20_000_000
 
 
+def check_sample_time(Ts: float, duration: float) -> None:
+    """Refuse a controller sample time ``Ts`` (s) longer than the run: it would never update (and
+    a ratio ``Ts/dt`` past int32 made the C kernel divide by zero)."""
+    if Ts > duration * (1 + 1e-12):
+        raise InputError(f"the controller's sample time Ts = {Ts:g} s is longer than the run ({duration:g} s): it "
+                         "would never update", "--Ts")
+
+
 def simulate(
     model: SimModel,
     human: Signal,
@@ -340,9 +348,7 @@ def simulate(
         if abs(ratio - round(ratio)) > 1e-9 * ratio:
             raise InputError(f"Ts = {dig.Ts:g} s must be a whole multiple of dt = {dt:g} s", "--dt")
         ratio = int(round(ratio))
-        if dig.Ts > duration * (1 + 1e-12):  # (a ratio past int32 also made the C kernel divide by 0)
-            raise InputError(f"the controller's sample time Ts = {dig.Ts:g} s is longer than the run "
-                             f"({duration:g} s): it would never update", "--Ts")
+        check_sample_time(dig.Ts, duration)
     if duration / dt > max_steps:
         raise InputError(
             f"{duration / dt:.3g} steps of {dt:g} s: more than the {max_steps:.3g} one run may take (its time "

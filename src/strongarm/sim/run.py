@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, InputError, ModelError
-from .engine import SimResult, simulate
+from .engine import MAX_STEPS, SimResult, check_sample_time, simulate
 from .inputs import Signal, from_mapping, parse_spec
 from .model import Limits, SimModel, build_sim_model
 from .summary import Reference, summarize
@@ -97,13 +97,10 @@ def dividing_step(Ts: float, dt: float) -> float:
 def _blame(e: ModelError, cfg) -> ModelError:
     """An error on the whole ``model`` (too stiff to run, not finite) named after the config's most
     extreme parameter, the likely cause; any other error as it is."""
-    from ..config import extreme_parameter
+    from ..config import extreme_hint
 
-    ext = extreme_parameter(cfg.model) if e.field == "model" else None
-    if ext is None:
-        return e
-    return ModelError(f"{e.message}; the most extreme parameter is {ext[0]} = {ext[1]:g}: is it in a physical "
-                      "range, in the config's units?", ext[0])
+    blame = extreme_hint(cfg.model) if e.field == "model" else None
+    return e if blame is None else ModelError(f"{e.message}; {blame[1]}", blame[0])
 
 
 def simulate_config(
@@ -119,7 +116,7 @@ def simulate_config(
     method: str | None = None,
     record_every: int = 1,
     stability=None,
-    max_steps: int | None = None,
+    max_steps: int = MAX_STEPS,
 ) -> SimRun:
     """Simulate a loaded config; arguments override its ``[simulation]`` table.
 
@@ -128,8 +125,8 @@ def simulate_config(
     (:func:`reference`) is then taken from it instead of being computed again.  It must be the
     result for this very config.  It may also be a callable returning it (or None: computed here),
     called once the run is done (the designer's run process starts before the verdicts exist).
-    ``max_steps``: see :func:`strongarm.sim.engine.simulate` (None: its default); a model too
-    stiff for it is refused naming the config's most extreme parameter.
+    ``max_steps``: see :func:`strongarm.sim.engine.simulate`; a model too stiff for it is refused
+    naming the config's most extreme parameter.
     """
     st = settings(cfg)
     duration_given = duration is not None
@@ -138,9 +135,11 @@ def simulate_config(
     dt = st["dt"] if dt is None else _number(dt, "--dt")
     Ts_given = Ts is not None
     Ts = st["Ts"] if Ts is None else (None if _number(Ts, "--Ts") == 0 else float(Ts))
-    if Ts is not None and replay is None and Ts > duration:  # before the controller is discretised at it
-        raise _config_field(InputError(f"the controller's sample time Ts = {Ts:g} s is longer than the run "
-                                       f"({duration:g} s): it would never update", "--Ts"), {"--Ts": Ts_given})
+    if Ts is not None and replay is None:  # before the controller is discretised at it
+        try:
+            check_sample_time(Ts, duration)
+        except InputError as e:
+            raise _config_field(e, {"--Ts": Ts_given}) from None
     method = method or st["method"]
     from ..config import build_system
 
@@ -170,7 +169,7 @@ def simulate_config(
     load = config_load(cfg, load_spec)
     try:
         result = simulate(model, human, load, duration=duration, dt=dt, method=method, initial=st["initial"],
-                          record_every=record_every, **({} if max_steps is None else {"max_steps": int(max_steps)}))
+                          record_every=record_every, max_steps=int(max_steps))
     except InputError as e:
         raise _config_field(e, {"--duration": duration_given or replay is not None, "--dt": dt_given,
                                 "--Ts": Ts_given}) from None
