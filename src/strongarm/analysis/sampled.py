@@ -228,9 +228,6 @@ def sampled_stability(system, Ts: float, method: str = "zoh", prewarp_rad_s=None
     ``margins=False`` skips the search of the command factor's stable range (the gain margins are
     then ``None`` and ``stable_factors`` empty): for callers that need only the verdict and ``|z|``.
     """
-    from ..sim.model import build_sim_model
-    from .exact import stability
-
     if not (Ts > 0 and math.isfinite(Ts)):
         raise AnalysisError(f"must be > 0, got {Ts}", "Ts")
     try:
