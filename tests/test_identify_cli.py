@@ -8,6 +8,7 @@ import pytest
 
 from strongarm.cli import main
 from strongarm.config import build_system, load_config
+from strongarm.identify.cli import MAX_BOOTSTRAP
 
 
 def sh_fm(I1, g, ph, k, w):
@@ -274,7 +275,7 @@ def test_json_and_report_carry_the_profile_intervals(tmp_path, capsys):
     (["--seed", "-1"], "--seed: must be an integer from 0 to 2^32 - 1"),
     (["--seed", "4294967296"], "--seed: must be an integer from 0 to 2^32 - 1"),
     (["--starts", "0"], "--starts: must be an integer from 1 to"),
-    (["--bootstrap", "100000000"], "--bootstrap: N must be from 0 to 10000"),
+    (["--bootstrap", "100000000"], f"--bootstrap: N must be from 0 to {MAX_BOOTSTRAP}"),
     (["--window", "foo"], "--window: not a window scipy.signal.get_window takes"),
     (["--window", "kaiser"], "--window: not a window"),  # needs a parameter
     (["--png", "/proc/strongarm-no-such.png"], "/proc/strongarm-no-such.png: cannot be written"),
