@@ -255,6 +255,33 @@ def test_nothing_moves_as_answers_arrive_and_values_change(page_of, gadi_server)
         window.__keep(window.__shiftObs.takeRecords()); return window.__shifts; }""") == []
 
 
+def test_a_drag_writes_the_url_once_the_values_rest(page_of, gadi_server):
+    """During a drag the page does not write the URL on every event (each write costs the browser
+    process CPU on the cores that compute the reply): a write comes only 250 ms after the last
+    value, and the URL then holds the value shown, the button still held."""
+    pg = page_of(gadi_server)
+    track = pg.locator('.slider[data-key="controller.KA"] input[type=range]')
+    track.scroll_into_view_if_needed()
+    pg.evaluate("""() => { window.__writes = []; window.__inputs = [];
+        const orig = history.replaceState.bind(history);
+        history.replaceState = (...a) => { window.__writes.push(performance.now()); return orig(...a); };
+        document.addEventListener("input", () => window.__inputs.push(performance.now()), true); }""")
+    box = track.bounding_box()
+    y = box["y"] + box["height"] / 2
+    pg.mouse.move(box["x"] + 0.2 * box["width"], y)
+    pg.mouse.down()
+    for i in range(10):
+        pg.mouse.move(box["x"] + (0.25 + 0.04 * i) * box["width"], y)
+        wait_painted(pg, "cheap")
+    pg.wait_for_function("""() => new URLSearchParams(location.search).get("controller.KA")
+        === String(window.__sa.values["controller.KA"])""", timeout=WAIT_MS)
+    writes, inputs = pg.evaluate("() => [window.__writes, window.__inputs]")
+    pg.mouse.up()
+    assert len(inputs) >= 10 and writes
+    for w in writes:  # each write at least 250 ms after the newest value before it
+        assert w - max(t for t in inputs if t <= w) >= 249.0
+
+
 def test_mouse_click_on_a_slider_track(page_of, part2_server):
     pg = page_of(part2_server)
     track = pg.locator('.slider[data-key="compensator.Kh"] input[type=range]')
@@ -327,7 +354,7 @@ def test_dragging_the_delay_point_sets_both_delays(page_of, gadi_server, tmp_pat
     pg.mouse.up()
     wait_painted(pg, "cheap")
     d1, d2 = shown(pg, "human.d1"), shown(pg, "human.d2")
-    # the URL follows a drag at most every 250 ms, and holds the values shown once the point is let go
+    # the URL holds the values shown once the point is let go (during the drag: once they rest)
     q = pg.evaluate("() => Object.fromEntries(new URLSearchParams(location.search))")
     assert float(q["human.d1"]) == d1 and float(q["human.d2"]) == d2
     m = pg.evaluate("() => [window.__sa.map.d1_max, window.__sa.map.d2_max]")

@@ -360,16 +360,17 @@ function ivText(r, closed, none) {
 }
 
 // ------------------------------------------------------------------ URL, CLI line, rate
-// each history write is an IPC that the browser throttles (and a drag makes one per event): during a
-// drag the URL follows at most every 250 ms; a release, an undo or a typed value writes it at once
-let urlTimer = null, urlLast = -Infinity;
+// each history write is an IPC that costs the browser process CPU on the cores that compute and draw
+// the reply (written every 250 ms of a drag, 4 ms per slider event of its CPU; without, 2): during a
+// drag the URL is written once the values have rested 250 ms (a link is copied from a page at rest);
+// a release, an undo or a typed value writes it at once
+let urlTimer = null;
 function writeUrlSoon() {
-  const since = performance.now() - urlLast;
-  if (since >= 250) writeUrl();
-  else if (!urlTimer) urlTimer = setTimeout(writeUrl, 250 - since);
+  clearTimeout(urlTimer);
+  urlTimer = setTimeout(writeUrl, 250);
 }
 function writeUrl() {
-  clearTimeout(urlTimer); urlTimer = null; urlLast = performance.now();
+  clearTimeout(urlTimer); urlTimer = null;
   const q = new URLSearchParams();
   for (const [k, v] of Object.entries(S.values)) if (S.base[k] !== v) q.set(k, String(v));
   if (S.rate) q.set("rate", String(S.rate));
