@@ -116,27 +116,38 @@ def wait_painted(pg, op):
         raise _no_reply(pg, f"wait_painted({op!r})", e) from None
 
 
+#: The page's side of :func:`arm`: ``__sa.__arm(op)`` makes the promise (also called by
+#: :func:`wait_armed` with ``rearm``, in the same round trip as the wait).
+ARM = """(op) => { const S = window.__sa; S.__arm = S.__arm || ((op) => { S.__before = S.latest[op];
+        S.__painted = new Promise((resolve) => { S.onPainted = (o, id) => { if (o === op && id === S.latest[op]) {
+            S.onPainted = null; resolve(); } }; }); });
+    S.__arm(op); }"""
+
+
 def arm(pg, op):
     """Before an event: a promise in the page that resolves when the reply to the newest ``op``
     request sent from now on has been painted (the page calls ``__sa.onPainted``), so that waiting
     for it polls nothing.  Playwright's ``wait_for_function`` polls in every animation frame: a
     frame the page would not otherwise make, on the cores the page and the server share."""
-    pg.evaluate("""(op) => { const S = window.__sa; S.__before = S.latest[op];
-        S.__painted = new Promise((resolve) => { S.onPainted = (o, id) => { if (o === op && id === S.latest[op]) {
-            S.onPainted = null; resolve(); } }; }); }""", op)
+    pg.evaluate(ARM, op)
 
 
-def wait_armed(pg, op, timeout_ms=None):
+def wait_armed(pg, op, timeout_ms=None, rearm=False):
     """After an event: wait for the promise of :func:`arm` (at once when the event sent nothing); a
     reply that is never painted (an error) fails after ``timeout_ms`` (:data:`WAIT_MS`), as
-    :func:`wait_painted` does, with the page's state."""
+    :func:`wait_painted` does, with the page's state.  ``rearm``: then :func:`arm` for the next
+    event, in the same round trip (one call to the page per event besides the mouse's: each costs
+    the harness and Playwright's driver CPU on the cores the page and the server share)."""
     ms = WAIT_MS if timeout_ms is None else timeout_ms
     try:
-        pg.evaluate("""([op, ms]) => { const S = window.__sa; if (S.latest[op] === S.__before) { S.onPainted = null; return; }
-            const P = S.perf.painted[op]; if (P && P[S.latest[op]]) { S.onPainted = null; return; }
-            let timer;
-            const late = new Promise((_, no) => { timer = setTimeout(() => no(new Error(`no ${op} reply painted in ${ms} ms`)), ms); });
-            return Promise.race([S.__painted, late]).finally(() => clearTimeout(timer)); }""", [op, ms])
+        pg.evaluate("""async ([op, ms, rearm]) => { const S = window.__sa;
+            const wait = () => { if (S.latest[op] === S.__before) { S.onPainted = null; return; }
+                const P = S.perf.painted[op]; if (P && P[S.latest[op]]) { S.onPainted = null; return; }
+                let timer;
+                const late = new Promise((_, no) => { timer = setTimeout(() => no(new Error(`no ${op} reply painted in ${ms} ms`)), ms); });
+                return Promise.race([S.__painted, late]).finally(() => clearTimeout(timer)); };
+            await wait();
+            if (rearm) S.__arm(op); }""", [op, ms, rearm])
     except Exception as e:  # noqa: BLE001
         raise _no_reply(pg, f"wait_armed({op!r})", e) from None
 
@@ -259,12 +270,13 @@ def main():
                     pg.evaluate(DRIVE, [a.key, 1, a.events, 0.1, WAIT_MS])
                 except Exception as e:  # noqa: BLE001
                     raise _no_reply(pg, "the page's drag", e) from None
+            if a.drive == "mouse" and a.wait == "hook" and a.events:
+                arm(pg, "cheap")
             for i in range(a.events if a.drive == "mouse" else 0):
                 x0 += 0.8 * box["width"] / a.events
-                if a.wait == "hook":
-                    arm(pg, "cheap")
+                if a.wait == "hook":  # the next event's promise made in the same call as this wait
                     pg.mouse.move(x0, y)
-                    wait_armed(pg, "cheap")
+                    wait_armed(pg, "cheap", rearm=i + 1 < a.events)
                 else:
                     pg.mouse.move(x0, y)
                     wait_painted(pg, "cheap")
