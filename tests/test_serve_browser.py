@@ -209,6 +209,20 @@ def test_sliders_stay_put_when_their_intervals_arrive(page_of, part2_server):
     assert first.get_attribute("title") == first.inner_text() and "stable:" in first.inner_text()
 
 
+def drag_slider(pg, key, start, stops):
+    """Press the mouse on ``key``'s slider at the fraction ``start`` of its track and drag it
+    through the fractions ``stops``, waiting for each reply to be painted; the button stays held."""
+    track = pg.locator(f'.slider[data-key="{key}"] input[type=range]')
+    track.scroll_into_view_if_needed()
+    box = track.bounding_box()
+    y = box["y"] + box["height"] / 2
+    pg.mouse.move(box["x"] + start * box["width"], y)
+    pg.mouse.down()
+    for f in stops:
+        pg.mouse.move(box["x"] + f * box["width"], y)
+        wait_painted(pg, "cheap")
+
+
 def test_nothing_moves_as_answers_arrive_and_values_change(page_of, gadi_server):
     """No layout shift at all (the browser's own record of them, PerformanceObserver
     ``layout-shift``) from the first answer on, through a drag, its heavy panels, a long CLI line, a
@@ -222,15 +236,7 @@ def test_nothing_moves_as_answers_arrive_and_values_change(page_of, gadi_server)
             window.__shifts.push([e.value, e.sources.map((s) => s.node && (s.node.id || s.node.className))]); };
         window.__shiftObs = new PerformanceObserver((l) => window.__keep(l.getEntries()));
         window.__shiftObs.observe({ type: "layout-shift" }); }""")
-    track = pg.locator('.slider[data-key="controller.KA"] input[type=range]')
-    track.scroll_into_view_if_needed()
-    box = track.bounding_box()
-    y = box["y"] + box["height"] / 2
-    pg.mouse.move(box["x"] + 0.2 * box["width"], y)
-    pg.mouse.down()
-    for i in range(12):
-        pg.mouse.move(box["x"] + (0.2 + 0.05 * i) * box["width"], y)
-        wait_painted(pg, "cheap")
+    drag_slider(pg, "controller.KA", 0.2, [0.2 + 0.05 * i for i in range(12)])
     pg.mouse.up()
     for op in ("cheap", "map", "intervals", "analysis"):
         wait_painted(pg, op)
@@ -260,25 +266,20 @@ def test_a_drag_writes_the_url_once_the_values_rest(page_of, gadi_server):
     process CPU on the cores that compute the reply): a write comes only 250 ms after the last
     value, and the URL then holds the value shown, the button still held."""
     pg = page_of(gadi_server)
-    track = pg.locator('.slider[data-key="controller.KA"] input[type=range]')
-    track.scroll_into_view_if_needed()
     pg.evaluate("""() => { window.__writes = []; window.__inputs = [];
         const orig = history.replaceState.bind(history);
         history.replaceState = (...a) => { window.__writes.push(performance.now()); return orig(...a); };
         document.addEventListener("input", () => window.__inputs.push(performance.now()), true); }""")
-    box = track.bounding_box()
-    y = box["y"] + box["height"] / 2
-    pg.mouse.move(box["x"] + 0.2 * box["width"], y)
-    pg.mouse.down()
-    for i in range(10):
-        pg.mouse.move(box["x"] + (0.25 + 0.04 * i) * box["width"], y)
-        wait_painted(pg, "cheap")
+    drag_slider(pg, "controller.KA", 0.2, [0.25 + 0.04 * i for i in range(10)])
     pg.wait_for_function("""() => new URLSearchParams(location.search).get("controller.KA")
         === String(window.__sa.values["controller.KA"])""", timeout=WAIT_MS)
     writes, inputs = pg.evaluate("() => [window.__writes, window.__inputs]")
     pg.mouse.up()
-    assert len(inputs) >= 10 and writes
-    for w in writes:  # each write at least 250 ms after the newest value before it
+    # a write before the drag's first value comes from the page's load (its timer the drag replaces)
+    assert len(inputs) >= 10
+    during = [w for w in writes if w >= inputs[0]]
+    assert during
+    for w in during:  # each write at least 250 ms after the newest value before it
         assert w - max(t for t in inputs if t <= w) >= 249.0
 
 
